@@ -1,0 +1,34 @@
+# SPDX-License-Identifier: MIT
+cmake_minimum_required(VERSION 3.20)
+project(restyle VERSION 0.1.0 LANGUAGES CXX)
+
+option(RESTYLE_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(RESTYLE_BUILD_BENCH "Build the Google Benchmark programs" OFF)
+option(RESTYLE_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(RESTYLE_WERROR "Treat warnings as errors" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(RestyleWarnings)
+
+message(STATUS "restyle ${PROJECT_VERSION}: build type ${CMAKE_BUILD_TYPE}")
+message(STATUS "  RESTYLE_BUILD_TESTS=${RESTYLE_BUILD_TESTS} RESTYLE_BUILD_BENCH=${RESTYLE_BUILD_BENCH}")
+message(STATUS "  RESTYLE_SANITIZE=${RESTYLE_SANITIZE} RESTYLE_WERROR=${RESTYLE_WERROR}")
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Protobuf REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_subdirectory(proto)
+add_subdirectory(core)
+add_subdirectory(io)
+add_subdirectory(tools)
+
+if(RESTYLE_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,12 @@
+# SPDX-License-Identifier: MIT
+# The method, pure: Eigen only. No sockets, files, clocks or threads.
+add_library(restyle_core
+  src/angles.cpp
+  src/kinematics.cpp
+  src/skeleton.cpp
+  src/style_model.cpp
+)
+add_library(restyle::core ALIAS restyle_core)
+target_include_directories(restyle_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(restyle_core PUBLIC Eigen3::Eigen)
+restyle_target_defaults(restyle_core)

@@ -1,0 +1,24 @@
+# SPDX-License-Identifier: MIT
+include(GoogleTest)
+
+# Real-data tests read ../shared/data beside the checkout and skip when absent.
+set(RESTYLE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The read-only shared folder")
+
+add_library(restyle_test_support STATIC support/test_support.cpp)
+target_include_directories(restyle_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(restyle_test_support PUBLIC restyle::core GTest::gtest)
+target_compile_definitions(restyle_test_support PUBLIC
+  RESTYLE_SHARED_DIR="${RESTYLE_SHARED_DIR}")
+restyle_target_defaults(restyle_test_support)
+
+function(restyle_add_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE restyle_test_support restyle::io GTest::gtest_main)
+  restyle_target_defaults(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+restyle_add_test(core_test
+  core/angles_test.cpp
+  core/kinematics_test.cpp
+)
