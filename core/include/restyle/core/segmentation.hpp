@@ -1,0 +1,100 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "restyle/core/motion.hpp"
+
+namespace restyle {
+
+// Per-channel statistics for normalising Φ (paper eq. 4: A is normalised).
+struct ChannelStats {
+  Eigen::VectorXd mean;
+  Eigen::VectorXd std;  // population standard deviation (ddof 0)
+};
+ChannelStats channel_stats(const MotionMatrix& unwrapped);
+
+// The channels Φ counts by default: every rotation channel except those of the
+// root joint and of the first joint below it (global heading lives there).
+// This is the channel set `eval/stylescore.py` scores on, so cycles found here
+// are the cycles the scorer finds.
+std::vector<char> default_phi_channels(const Skeleton& s);
+
+struct PhiOptions {
+  bool signed_sum = false;  // the paper's eq. 7 sums signed differences; they cancel
+  double smooth_hz = 6.0;   // 2nd-order Butterworth, applied forwards and backwards
+};
+
+// Net velocity Φ of every frame (eq. 4-7), from unwrapped angles:
+// z = (a - mean) / (std + 1e-6) on the chosen channels, v_t = sum |z_t - z_{t-1}|,
+// v_0 = v_1, then zero-phase low-pass at `smooth_hz` (scipy.signal.filtfilt
+// with its default odd padding). Clips too short to pad are left unsmoothed.
+Eigen::VectorXd net_velocity(const MotionMatrix& unwrapped, double fps,
+                             const std::vector<char>& channels, const ChannelStats& stats,
+                             const PhiOptions& options = {});
+
+// 2nd-order Butterworth low-pass at `cutoff_hz` for a signal sampled at `fps`
+// (scipy.signal.butter(2, cutoff / (fps / 2)), clipped at 0.99 of Nyquist).
+struct Biquad {
+  double b[3];
+  double a[3];  // a[0] == 1
+};
+Biquad butter2_lowpass(double cutoff_hz, double fps);
+// scipy.signal.filtfilt(b, a, x) with padtype 'odd', padlen 9, lfilter_zi.
+Eigen::VectorXd filtfilt(const Biquad& f, const Eigen::VectorXd& x);
+
+// Step period in frames: the first clear autocorrelation peak of Φ between
+// 0.2 s and 1.2 s (a later, often higher peak is the whole cycle).
+int step_period_frames(const Eigen::VectorXd& phi, double fps);
+
+// Local minima of Φ at least `min_gap_frames` apart; of two minima closer
+// than that, the lower one is kept.
+std::vector<int> find_minima(const Eigen::VectorXd& phi, double min_gap_frames);
+
+// Tells left steps from right ones (K = 2) by where a boundary pose falls on
+// the line between the two mean boundary poses of a base-style reference.
+struct ParityReference {
+  Eigen::VectorXd mid;  // degrees, every channel (unused channels 0)
+  Eigen::VectorXd dir;
+  std::vector<char> channels;
+};
+// From the boundaries of a reference clip (at least 4); the even-indexed
+// boundaries define parity 0.
+ParityReference make_parity_reference(const MotionMatrix& unwrapped,
+                                      const std::vector<int>& boundaries,
+                                      const std::vector<char>& channels);
+// Signed score of one pose: > 0 is parity 0, <= 0 parity 1.
+double parity_score(const ParityReference& ref, const double* pose);
+
+// Boundaries with alternating parity: of two neighbours with the same parity,
+// the weaker (smaller |score|) is taken for a spurious minimum and dropped.
+struct LabelledBoundaries {
+  std::vector<int> frames;
+  std::vector<int> parity;  // 0 or 1, alternating
+};
+LabelledBoundaries label_boundaries(const MotionMatrix& unwrapped, const std::vector<int>& minima,
+                                    const ParityReference& ref);
+
+// A cycle of K steps: K + 1 boundary frames, the first of parity 0.
+struct Cycle {
+  std::vector<int> bounds;
+};
+// Every run of K + 1 consecutive labelled boundaries starting at parity 0
+// (K = 1: every pair of neighbours).
+std::vector<Cycle> cycles_of(const LabelledBoundaries& b, int steps_per_cycle);
+
+// One clip cut into cycles the way the scorer does it: Φ with the clip's own
+// statistics, minima at least 0.6 step apart (the step from `step_period_s`,
+// or the clip's own when <= 0), parity from `ref`.
+struct Segmentation {
+  Eigen::VectorXd phi;
+  std::vector<int> minima;
+  LabelledBoundaries boundaries;
+  std::vector<Cycle> cycles;
+};
+Segmentation segment(const MotionMatrix& unwrapped, double fps, const std::vector<char>& channels,
+                     const ParityReference* ref, double step_period_s, int steps_per_cycle,
+                     const PhiOptions& options = {});
+
+}  // namespace restyle
