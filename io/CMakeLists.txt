@@ -1,4 +1,9 @@
 # SPDX-License-Identifier: MIT
-add_library(restyle_io INTERFACE)
+# Files, model files, protobuf <-> core, ZeroMQ transport.
+add_library(restyle_io
+  src/errors.cpp
+)
 add_library(restyle::io ALIAS restyle_io)
-target_link_libraries(restyle_io INTERFACE restyle::core)
+target_include_directories(restyle_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(restyle_io PUBLIC restyle::core)
+restyle_target_defaults(restyle_io)
