@@ -30,6 +30,7 @@ struct PhiOptions {
 // z = (a - mean) / (std + 1e-6) on the chosen channels, v_t = sum |z_t - z_{t-1}|,
 // v_0 = v_1, then zero-phase low-pass at `smooth_hz` (scipy.signal.filtfilt
 // with its default odd padding). Clips too short to pad are left unsmoothed.
+// Clips of 0 or 1 frame give Φ = 0 (the scorer raises on both). Allocates Φ.
 Eigen::VectorXd net_velocity(const MotionMatrix& unwrapped, double fps,
                              const std::vector<char>& channels, const ChannelStats& stats,
                              const PhiOptions& options = {});
@@ -42,10 +43,17 @@ struct Biquad {
 };
 Biquad butter2_lowpass(double cutoff_hz, double fps);
 // scipy.signal.filtfilt(b, a, x) with padtype 'odd', padlen 9, lfilter_zi.
+// scipy raises for x.size() <= 9; here such a signal is returned unchanged
+// (no smoothing), so a short clip still segments (into nothing) without throwing.
 Eigen::VectorXd filtfilt(const Biquad& f, const Eigen::VectorXd& x);
 
 // Step period in frames: the first clear autocorrelation peak of Φ between
-// 0.2 s and 1.2 s (a later, often higher peak is the whole cycle).
+// 0.2 s and 1.2 s (a later, often higher peak is the whole cycle). Exactly
+// stylescore's step_period(): lags lo = int(0.2 fps) .. hi = min(n - 1,
+// int(1.2 fps)); a peak is ac[t] >= ac[t-1], ac[t] > ac[t+1], ac[t] > 0.2 ac[0]
+// for lo < t < hi - 1; without one, the first maximum of ac over [lo, hi).
+// When hi <= lo (a clip shorter than the window; the scorer raises) lo is
+// returned.
 int step_period_frames(const Eigen::VectorXd& phi, double fps);
 
 // Local minima of Φ at least `min_gap_frames` apart; of two minima closer
@@ -59,8 +67,11 @@ struct ParityReference {
   Eigen::VectorXd dir;
   std::vector<char> channels;
 };
-// From the boundaries of a reference clip (at least 4); the even-indexed
-// boundaries define parity 0.
+// From the boundaries of a reference clip (at least 4, else throws
+// std::runtime_error("too few steps for a reference")); the even-indexed
+// boundaries define parity 0. Each parity's mean pose is circular (its first
+// pose plus the mean wrapped deviation from it); mid = m1 + wrap(m0 - m1) / 2,
+// dir = wrap(m0 - m1).
 ParityReference make_parity_reference(const MotionMatrix& unwrapped,
                                       const std::vector<int>& boundaries,
                                       const std::vector<char>& channels);
@@ -81,12 +92,16 @@ struct Cycle {
   std::vector<int> bounds;
 };
 // Every run of K + 1 consecutive labelled boundaries starting at parity 0
-// (K = 1: every pair of neighbours).
+// (K = 1: every pair of neighbours, parity ignored). For K = 2 this is
+// stylescore's (bb[i], bb[i+1], bb[i+2]) for lab[i] == 0. Throws
+// std::invalid_argument for K < 1.
 std::vector<Cycle> cycles_of(const LabelledBoundaries& b, int steps_per_cycle);
 
 // One clip cut into cycles the way the scorer does it: Φ with the clip's own
 // statistics, minima at least 0.6 step apart (the step from `step_period_s`,
-// or the clip's own when <= 0), parity from `ref`.
+// or the clip's own when <= 0), parity from `ref`. Without a reference
+// (ref == nullptr) the minima are kept as they are and parities alternate
+// from 0, e.g. to find a reference clip's own boundaries.
 struct Segmentation {
   Eigen::VectorXd phi;
   std::vector<int> minima;
