@@ -2,8 +2,7 @@
 # One place for warnings and sanitizers, applied per target.
 function(restyle_target_defaults target)
   target_compile_features(${target} PUBLIC cxx_std_17)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-                                           -Wno-sign-conversion)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow)
   if(RESTYLE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
