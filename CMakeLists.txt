@@ -21,10 +21,13 @@ message(STATUS "  RESTYLE_SANITIZE=${RESTYLE_SANITIZE} RESTYLE_WERROR=${RESTYLE_
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Protobuf REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(cppzmq REQUIRED)
+find_package(spdlog REQUIRED)
 
 add_subdirectory(proto)
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(daemon)
 add_subdirectory(tools)
 
 if(RESTYLE_BUILD_TESTS)

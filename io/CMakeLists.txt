@@ -2,8 +2,11 @@
 # Files, model files, protobuf <-> core, ZeroMQ transport.
 add_library(restyle_io
   src/errors.cpp
+  src/model_file.cpp
+  src/bvh.cpp
+  src/stream.cpp
 )
 add_library(restyle::io ALIAS restyle_io)
 target_include_directories(restyle_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(restyle_io PUBLIC restyle::core)
+target_link_libraries(restyle_io PUBLIC restyle::core restyle::proto cppzmq)
 restyle_target_defaults(restyle_io)

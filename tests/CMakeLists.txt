@@ -22,3 +22,11 @@ restyle_add_test(core_test
   core/angles_test.cpp
   core/kinematics_test.cpp
 )
+
+restyle_add_test(io_bvh_test io/bvh_test.cpp)
+restyle_add_test(daemon_test daemon/daemon_test.cpp)
+target_link_libraries(daemon_test PRIVATE restyle_daemon)
+restyle_add_test(core_segmentation_test core/segmentation_test.cpp core/score_test.cpp)
+
+restyle_add_test(io_model_file_test io/model_file_test.cpp)
+restyle_add_test(core_synth_test core/synth_test.cpp)

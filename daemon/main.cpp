@@ -1,0 +1,90 @@
+// SPDX-License-Identifier: MIT
+// restyled: the live style filter service (docs/PROTOCOL.md).
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <cstdio>
+#include <exception>
+
+#include "restyle/daemon/daemon.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+volatile std::sig_atomic_t g_reload = 0;
+
+extern "C" void on_stop(int) { g_stop = 1; }
+extern "C" void on_hup(int) { g_reload = g_reload + 1; }
+
+void install(int sig, void (*handler)(int)) {
+  struct sigaction sa {};
+  sa.sa_handler = handler;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: a blocking call returns EINTR and the loop looks at the flag
+  sigaction(sig, &sa, nullptr);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  restyle::daemon::DaemonConfig config;
+  std::string log_level = "info";
+  CLI::App app{
+      "restyled: the live motion-capture style filter.\n\n"
+      "Subscribes to capture streams (ZeroMQ SUB, multipart [topic, protobuf]: topics\n"
+      "frame/<subject>, skeleton/<subject>, eos/<subject>), restyles every subject's frames\n"
+      "with the style model, and republishes them on the same topics (XPUB). Every frame in\n"
+      "gives one frame out; frames it cannot restyle pass through unchanged and are counted.\n"
+      "A REP control socket (loopback by default) sets style, weight and bypass per subject,\n"
+      "lists styles and subjects, reloads the model and reports stats. See docs/PROTOCOL.md.\n\n"
+      "Signals: SIGINT/SIGTERM finish the frames in hand and exit 0; SIGHUP reloads the model\n"
+      "(a bad file keeps the old model).",
+      "restyled"};
+  app.add_option("--model", config.model_path, "Style library file (.rslib) to serve")->required();
+  app.add_option("--sub", config.sub_endpoints,
+                 "Capture stream to connect to, e.g. tcp://127.0.0.1:5560 (repeatable)")
+      ->required();
+  app.add_option("--pub", config.pub_endpoint, "Endpoint to bind for the restyled stream")
+      ->capture_default_str();
+  app.add_option("--control", config.control_endpoint,
+                 "Endpoint to bind for control requests (loopback or ipc:// only)")
+      ->capture_default_str();
+  app.add_flag("--allow-remote-control", config.allow_remote_control,
+               "Allow a non-loopback control endpoint (it has no authentication yet)");
+  app.add_option("--style", config.style, "Initial style of every subject (default: none)");
+  app.add_option("--weight", config.weight, "Initial style weight, 0..1")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0f, 1.0f));
+  app.add_option("--subject-timeout", config.subject_timeout_s,
+                 "Seconds of silence after which a subject is forgotten")
+      ->capture_default_str();
+  app.add_option("--max-subjects", config.max_subjects,
+                 "Subjects tracked at once; a new one evicts the longest idle")
+      ->capture_default_str();
+  app.add_option("--max-message-bytes", config.max_message_bytes,
+                 "Receive size limit (ZMQ_MAXMSGSIZE) of the inputs")
+      ->capture_default_str();
+  app.add_option("--sub-hwm", config.sub_hwm, "Receive high-water mark, messages")
+      ->capture_default_str();
+  app.add_option("--pub-hwm", config.pub_hwm, "Send high-water mark per subscriber, messages")
+      ->capture_default_str();
+  app.set_config("--config", "", "Read options from a TOML/INI file (keys as the long options)");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical or off")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  CLI11_PARSE(app, argc, argv);
+
+  spdlog::set_level(spdlog::level::from_str(log_level));
+  install(SIGINT, on_stop);
+  install(SIGTERM, on_stop);
+  install(SIGHUP, on_hup);
+  try {
+    restyle::daemon::Daemon daemon(config);
+    daemon.run(g_stop, &g_reload);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "restyled: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,896 @@
+// SPDX-License-Identifier: MIT
+#include "restyle/daemon/daemon.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <zmq.hpp>
+
+#include "restyle/core/live_filter.hpp"
+#include "restyle/io/model_file.hpp"
+#include "restyle/io/stream.hpp"
+
+namespace restyle::daemon {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr auto kPollTimeout = std::chrono::milliseconds(100);
+
+std::int64_t wall_us() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// Log-linear latency histogram in microseconds: exact below 64 us, then 32
+// buckets per octave (each within ~3 %). Recording is a few integer
+// operations and never allocates; percentiles are computed on request.
+class Histogram {
+ public:
+  void record(std::uint64_t us) noexcept {
+    ++counts_[index(us)];
+    ++count_;
+    max_ = std::max(max_, us);
+  }
+  void fill(v1::LatencyStats* out) const {
+    out->set_count(count_);
+    out->set_p50_us(percentile(0.5));
+    out->set_p99_us(percentile(0.99));
+    out->set_p999_us(percentile(0.999));
+    out->set_max_us(static_cast<double>(max_));
+  }
+
+ private:
+  static constexpr int kLinear = 64;
+  static constexpr int kSub = 32;
+  static constexpr int kOctaves = 40;
+  static std::size_t index(std::uint64_t v) noexcept {
+    if (v < kLinear) return static_cast<std::size_t>(v);
+    int e = 63;
+    while (!(v >> e)) --e;  // e >= 6
+    if (e - 6 >= kOctaves) return kLinear + kOctaves * kSub - 1;
+    const std::uint64_t sub = (v >> (e - 5)) & (kSub - 1);
+    return static_cast<std::size_t>(kLinear + (e - 6) * kSub) + static_cast<std::size_t>(sub);
+  }
+  static double middle(std::size_t i) {
+    if (i < kLinear) return static_cast<double>(i);
+    const std::size_t k = i - kLinear;
+    const int e = static_cast<int>(k / kSub) + 6;
+    const double width = std::ldexp(1.0, e - 5);
+    return std::ldexp(1.0, e) + static_cast<double>(k % kSub) * width + width / 2;
+  }
+  double percentile(double q) const {
+    if (count_ == 0) return 0;
+    const auto rank = static_cast<std::uint64_t>(std::ceil(q * static_cast<double>(count_)));
+    std::uint64_t seen = 0;
+    for (std::size_t i = 0; i < counts_.size(); ++i) {
+      seen += counts_[i];
+      if (seen >= std::max<std::uint64_t>(rank, 1))
+        return std::min(middle(i), static_cast<double>(max_));
+    }
+    return static_cast<double>(max_);
+  }
+  std::array<std::uint64_t, kLinear + kOctaves * kSub> counts_{};
+  std::uint64_t count_ = 0;
+  std::uint64_t max_ = 0;
+};
+
+// Why an input message was dropped (not republished).
+enum class Drop : std::uint8_t {
+  kUndecodableFrame,
+  kUndecodableSkeleton,
+  kUndecodableEos,
+  kBadEnvelope,  // not two parts, or an invalid subject name in the topic
+  kOversized,    // libzmq dropped an input connection (ZMQ_MAXMSGSIZE exceeded)
+  kCount
+};
+constexpr std::array<const char*, static_cast<std::size_t>(Drop::kCount)> kDropNames = {
+    "undecodable_frame", "undecodable_skeleton", "undecodable_eos", "bad_envelope", "oversized"};
+
+// Every pass-through reason, the filter's and the daemon's, in the order of
+// the wire enum v1::PassReason.
+constexpr int kPassReasons = v1::PassReason_ARRAYSIZE;
+
+const char* pass_name(int wire_reason) {
+  switch (wire_reason) {
+    case v1::PASS_REASON_NONE:
+      return "none";
+    case v1::PASS_REASON_BYPASS:
+      return "bypass";
+    case v1::PASS_REASON_NOT_CONFIDENT:
+      return "not_confident";
+    case v1::PASS_REASON_BAD_VALUES:
+      return "bad_values";
+    case v1::PASS_REASON_TIME_BACKWARDS:
+      return "time_backwards";
+    case v1::PASS_REASON_NO_STYLE:
+      return "no_style";
+    case v1::PASS_REASON_UNKNOWN_SKELETON:
+      return "unknown_skeleton";
+    case v1::PASS_REASON_SKELETON_MISMATCH:
+      return "skeleton_mismatch";
+    case v1::PASS_REASON_CHANNEL_COUNT:
+      return "channel_count";
+    case v1::PASS_REASON_FRAME_NUMBER:
+      return "frame_number";
+    default:
+      return "?";
+  }
+}
+
+v1::PassReason to_wire(PassReason r) {
+  switch (r) {
+    case PassReason::kNone:
+      return v1::PASS_REASON_NONE;
+    case PassReason::kBypass:
+      return v1::PASS_REASON_BYPASS;
+    case PassReason::kNotConfident:
+      return v1::PASS_REASON_NOT_CONFIDENT;
+    case PassReason::kBadValues:
+      return v1::PASS_REASON_BAD_VALUES;
+    case PassReason::kTimeBackwards:
+      return v1::PASS_REASON_TIME_BACKWARDS;
+    case PassReason::kNoStyle:
+      return v1::PASS_REASON_NO_STYLE;
+  }
+  return v1::PASS_REASON_NONE;
+}
+
+// At most one line per `period` per kind, with the number suppressed since.
+class RateLimit {
+ public:
+  bool allow(Clock::time_point now, std::uint64_t* suppressed) {
+    if (last_ != Clock::time_point{} && now - last_ < std::chrono::seconds(5)) {
+      ++suppressed_;
+      return false;
+    }
+    last_ = now;
+    *suppressed = suppressed_;
+    suppressed_ = 0;
+    return true;
+  }
+
+ private:
+  Clock::time_point last_{};
+  std::uint64_t suppressed_ = 0;
+};
+
+struct Model {
+  std::string path;
+  StyleLibrary library;
+  LiveModel live;
+  std::vector<std::string> styles;
+};
+
+std::unique_ptr<Model> load_model(const std::string& path) {
+  auto m = std::make_unique<Model>();
+  m->path = path;
+  m->library = io::load_library(path);
+  m->live = LiveModel::compile(m->library);
+  m->styles = m->live.style_names();
+  return m;
+}
+
+struct Subject {
+  std::string name;
+  std::string frame_topic, skeleton_topic, eos_topic;
+  // The announced skeleton.
+  bool has_skeleton = false;
+  Skeleton skeleton;
+  std::string skeleton_bytes;  // the announced v1::Skeleton, to detect changes
+  std::uint64_t skeleton_id = 0;
+  int channels = 0;
+  bool matches = false;
+  std::string mismatch;
+  std::string announce;  // the SkeletonUpdate we republish
+  // The filter.
+  SubjectState state;
+  FrameResult last;
+  // Input order checks.
+  bool has_frame = false;
+  std::uint64_t last_frame_number = 0;
+  bool has_time = false;
+  std::int64_t last_capture_time_us = 0;
+  Clock::time_point last_heard;
+  std::uint64_t frames_in = 0;
+  std::uint64_t frames_restyled = 0;
+};
+
+bool all_finite(const float* v, int n) noexcept {
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(v[i])) return false;
+  return true;
+}
+
+std::string host_of(std::string_view endpoint) {
+  std::string_view rest = endpoint.substr(6);  // after "tcp://"
+  if (!rest.empty() && rest.front() == '[') {
+    const std::size_t close = rest.find(']');
+    return std::string(rest.substr(1, close == std::string_view::npos ? rest.size() : close - 1));
+  }
+  const std::size_t colon = rest.rfind(':');
+  std::string host(rest.substr(0, colon));
+  // A "source;destination" form names the interface after the ';'.
+  const std::size_t semi = host.find(';');
+  if (semi != std::string::npos) host = host.substr(semi + 1);
+  return host;
+}
+
+}  // namespace
+
+bool is_loopback_endpoint(std::string_view endpoint) {
+  if (endpoint.substr(0, 6) == "ipc://" || endpoint.substr(0, 9) == "inproc://") return true;
+  if (endpoint.substr(0, 6) != "tcp://") return false;
+  const std::string host = host_of(endpoint);
+  if (host == "localhost" || host == "::1") return true;
+  return host.rfind("127.", 0) == 0 && host.find_first_not_of("0123456789.") == std::string::npos;
+}
+
+struct Daemon::Impl {
+  explicit Impl(DaemonConfig c);
+  void run(const volatile std::sig_atomic_t& stop, const volatile std::sig_atomic_t* reload_gen);
+
+  // Input.
+  void on_input();
+  void on_frame(std::string_view subject, const zmq::message_t& payload, Clock::time_point t0);
+  v1::PassReason check_frame(Subject& s) noexcept;
+  void on_skeleton(std::string_view subject, const zmq::message_t& payload);
+  void on_eos(std::string_view subject, const zmq::message_t& payload);
+  void on_monitor();
+  void drop(Drop why, std::string_view subject);
+  Subject* find(std::string_view name);
+  Subject& subject(std::string_view name, Clock::time_point now);
+  // Output.
+  void on_subscription();
+  void publish(const std::string& topic, const std::string& payload);
+  void announce_all();
+  // Control.
+  void on_control();
+  void handle(const v1::ControlRequest& req, v1::ControlReply* reply);
+  std::string reload(const std::string& path);
+  void fill_subject(const Subject& s, v1::SubjectStatus* status) const;
+  // Housekeeping.
+  void forget_idle(Clock::time_point now);
+
+  DaemonConfig config;
+  std::unique_ptr<Model> model;
+  zmq::context_t context{1};
+  zmq::socket_t sub{context, zmq::socket_type::sub};
+  zmq::socket_t pub{context, zmq::socket_type::xpub};
+  zmq::socket_t control{context, zmq::socket_type::rep};
+  zmq::socket_t monitor{context, zmq::socket_type::pair};
+  std::string pub_endpoint, control_endpoint;
+
+  std::vector<std::unique_ptr<Subject>> subjects;
+  std::string default_style;
+  float default_weight = 1.0f;
+  bool default_bypass = false;
+
+  // Reused per message: the realtime path allocates nothing once warm.
+  zmq::message_t topic_msg, payload_msg;
+  v1::Frame in, out;
+  v1::SkeletonUpdate skeleton_msg;
+  v1::EndOfStream eos_msg;
+  std::string out_buffer;
+
+  // Counters (read by the control `stats` request on the same thread).
+  Clock::time_point started = Clock::now();
+  Clock::time_point last_announce{};
+  std::uint64_t frames_in = 0, frames_out = 0, frames_restyled = 0, frames_passed = 0;
+  std::array<std::uint64_t, kPassReasons> passed_by{};
+  std::array<std::uint64_t, static_cast<std::size_t>(Drop::kCount)> dropped_by{};
+  std::array<RateLimit, kPassReasons> pass_log{};
+  std::array<RateLimit, static_cast<std::size_t>(Drop::kCount)> drop_log{};
+  Histogram capture_to_publish, processing;
+  std::uint64_t skeletons_in = 0, skeletons_rejected = 0, eos_in = 0;
+  std::uint64_t subjects_forgotten = 0, subjects_evicted = 0;
+  std::uint64_t control_requests = 0, control_errors = 0, reloads = 0, reload_failures = 0;
+};
+
+Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
+  if (config.model_path.empty()) throw ConfigError("no model file given (--model)");
+  if (config.sub_endpoints.empty()) throw ConfigError("no input endpoint given (--sub)");
+  if (!(config.weight >= 0.0f && config.weight <= 1.0f))
+    throw ConfigError("weight " + std::to_string(config.weight) + " is outside 0..1");
+  if (!(config.subject_timeout_s > 0)) throw ConfigError("subject timeout must be > 0 s");
+  if (config.max_subjects < 1) throw ConfigError("max subjects must be at least 1");
+  if (config.max_message_bytes < 1024)
+    throw ConfigError("receive size limit must be at least 1024 bytes");
+  if (config.sub_hwm < 1 || config.pub_hwm < 1) throw ConfigError("HWMs must be at least 1");
+  if (!(config.skeleton_repeat_s > 0)) throw ConfigError("skeleton repeat must be > 0 s");
+  if (!config.allow_remote_control && !is_loopback_endpoint(config.control_endpoint))
+    throw ConfigError("control endpoint " + config.control_endpoint +
+                      " is not a loopback or ipc:// address; the control socket has no "
+                      "authentication yet (pass --allow-remote-control to bind it anyway)");
+
+  model = load_model(config.model_path);  // io::FileError names the file and the problem
+  default_weight = config.weight;
+  if (!config.style.empty() &&
+      std::find(model->styles.begin(), model->styles.end(), config.style) == model->styles.end())
+    throw ConfigError("style '" + config.style + "' is not in " + config.model_path);
+  default_style = config.style;
+
+  const auto attempt = [](const char* what, const std::string& ep, auto&& f) {
+    try {
+      f();
+    } catch (const zmq::error_t& e) {
+      throw ConfigError(std::string("cannot ") + what + " " + ep + ": " + e.what());
+    }
+  };
+  sub.set(zmq::sockopt::linger, 0);
+  sub.set(zmq::sockopt::rcvhwm, config.sub_hwm);
+  sub.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(config.max_message_bytes));
+  for (std::string_view prefix : {io::kFrameTopic, io::kSkeletonTopic, io::kEosTopic})
+    sub.set(zmq::sockopt::subscribe, prefix);
+  // libzmq does not reconnect after a protocol error (an oversized message),
+  // so the monitor tells us, and on_monitor() reconnects.
+  const std::string monitor_ep =
+      "inproc://restyled-monitor-" + std::to_string(reinterpret_cast<std::uintptr_t>(this));
+  if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(), ZMQ_EVENT_DISCONNECTED) != 0)
+    throw ConfigError("cannot monitor the input socket: " + std::string(zmq_strerror(errno)));
+  monitor.connect(monitor_ep);
+  for (const std::string& ep : config.sub_endpoints)
+    attempt("connect to input", ep, [&] { sub.connect(ep); });
+
+  pub.set(zmq::sockopt::linger, 0);
+  pub.set(zmq::sockopt::sndhwm, config.pub_hwm);
+  pub.set(zmq::sockopt::xpub_verbose, 1);  // see every subscription, to answer it
+  attempt("bind output", config.pub_endpoint, [&] { pub.bind(config.pub_endpoint); });
+  pub_endpoint = pub.get(zmq::sockopt::last_endpoint);
+
+  control.set(zmq::sockopt::linger, 0);
+  control.set(zmq::sockopt::rcvhwm, 16);
+  control.set(zmq::sockopt::sndhwm, 16);
+  control.set(zmq::sockopt::maxmsgsize, std::int64_t{64 * 1024});
+  attempt("bind control", config.control_endpoint, [&] { control.bind(config.control_endpoint); });
+  control_endpoint = control.get(zmq::sockopt::last_endpoint);
+
+  subjects.reserve(static_cast<std::size_t>(config.max_subjects));
+  out_buffer.reserve(64 * 1024);
+  spdlog::info("restyled: model {} ({} actions, {} styles), output {}, control {}", model->path,
+               model->live.actions.size(), model->styles.size(), pub_endpoint, control_endpoint);
+}
+
+Subject* Daemon::Impl::find(std::string_view name) {
+  for (auto& s : subjects)
+    if (s->name == name) return s.get();
+  return nullptr;
+}
+
+Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
+  if (Subject* s = find(name)) return *s;
+  if (subjects.size() >= static_cast<std::size_t>(config.max_subjects)) {
+    auto oldest = std::min_element(subjects.begin(), subjects.end(),
+                                   [](auto& a, auto& b) { return a->last_heard < b->last_heard; });
+    spdlog::warn("subject limit ({}) reached: evicting '{}', the longest idle, for '{}'",
+                 config.max_subjects, (*oldest)->name, name);
+    subjects.erase(oldest);
+    ++subjects_evicted;
+  }
+  auto s = std::make_unique<Subject>();
+  s->name = std::string(name);
+  s->frame_topic = io::frame_topic(name);
+  s->skeleton_topic = io::skeleton_topic(name);
+  s->eos_topic = io::eos_topic(name);
+  s->state = make_subject_state(model->live);
+  set_style(model->live, s->state, default_style, default_weight, 0.0f);
+  s->state.bypass = default_bypass;
+  s->last_heard = now;
+  spdlog::info("subject '{}' appeared", name);
+  subjects.push_back(std::move(s));
+  return *subjects.back();
+}
+
+void Daemon::Impl::drop(Drop why, std::string_view subject) {
+  const auto i = static_cast<std::size_t>(why);
+  ++dropped_by[i];
+  std::uint64_t suppressed = 0;
+  if (drop_log[i].allow(Clock::now(), &suppressed))
+    spdlog::warn("dropped an input message ({}) for subject '{}' ({} more since the last report)",
+                 kDropNames[i], subject, suppressed);
+}
+
+void Daemon::Impl::on_input() {
+  // Bounded: at most this many messages before the control socket and the
+  // housekeeping get a turn.
+  for (int n = 0; n < 256; ++n) {
+    const int parts = io::recv_envelope(sub, topic_msg, payload_msg);
+    if (parts == 0) return;
+    const Clock::time_point t0 = Clock::now();
+    const io::Topic topic = io::parse_topic(topic_msg.to_string_view());
+    if (parts != 2 || topic.kind == io::TopicKind::kUnknown) {
+      drop(Drop::kBadEnvelope, topic.subject);
+      continue;
+    }
+    switch (topic.kind) {
+      case io::TopicKind::kFrame:
+        on_frame(topic.subject, payload_msg, t0);
+        break;
+      case io::TopicKind::kSkeleton:
+        on_skeleton(topic.subject, payload_msg);
+        break;
+      case io::TopicKind::kEos:
+        on_eos(topic.subject, payload_msg);
+        break;
+      case io::TopicKind::kUnknown:
+        break;
+    }
+  }
+}
+
+// Decides whether the filter may see this frame; runs the filter when it may.
+// `out` already holds a copy of `in`.
+v1::PassReason Daemon::Impl::check_frame(Subject& s) noexcept {
+  const auto n = static_cast<int>(in.channels_size());
+  if (!s.has_skeleton || (in.skeleton_id() != 0 && in.skeleton_id() != s.skeleton_id))
+    return v1::PASS_REASON_UNKNOWN_SKELETON;
+  if (n != s.channels) return v1::PASS_REASON_CHANNEL_COUNT;
+  if (s.has_frame && in.frame_number() <= s.last_frame_number) return v1::PASS_REASON_FRAME_NUMBER;
+  s.has_frame = true;
+  s.last_frame_number = in.frame_number();
+  if (!s.matches) return v1::PASS_REASON_SKELETON_MISMATCH;
+  // The filter guards both of these too; checking here keeps the daemon's
+  // counts exact whatever filter is linked.
+  if (!all_finite(in.channels().data(), n)) return v1::PASS_REASON_BAD_VALUES;
+  if (s.has_time && in.capture_time_us() <= s.last_capture_time_us)
+    return v1::PASS_REASON_TIME_BACKWARDS;
+  s.has_time = true;
+  s.last_capture_time_us = in.capture_time_us();
+  s.last = process(model->live, s.state, in.capture_time_us(), in.channels().data(),
+                   out.mutable_channels()->mutable_data());
+  if (s.last.status == FrameStatus::kRestyled) return v1::PASS_REASON_NONE;
+  return to_wire(s.last.reason);
+}
+
+void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload,
+                            Clock::time_point t0) {
+  ++frames_in;
+  if (!in.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+    drop(Drop::kUndecodableFrame, name);
+    return;
+  }
+  Subject& s = subject(name, t0);
+  s.last_heard = t0;
+  ++s.frames_in;
+  out.CopyFrom(in);  // reuses out's buffers: no allocation once warm
+  out.set_version(io::kStreamProtocolVersion);
+  out.set_subject(name.data(), name.size());
+
+  const v1::PassReason reason = check_frame(s);
+  const bool restyled = reason == v1::PASS_REASON_NONE;
+  out.set_status(restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH);
+  out.set_pass_reason(reason);
+  out.set_style(s.state.style);
+  const bool ran = restyled || reason <= v1::PASS_REASON_NO_STYLE;
+  out.set_weight(ran && restyled ? s.last.weight : 0.0f);
+  const int action = ran ? s.last.action : -1;
+  if (action >= 0 && action < static_cast<int>(model->live.actions.size()))
+    out.set_action(model->live.actions[static_cast<std::size_t>(action)].name);
+  else
+    out.clear_action();
+  out.set_phase(ran ? s.last.phase : 0.0f);
+  if (restyled) {
+    ++frames_restyled;
+    ++s.frames_restyled;
+  } else {
+    ++frames_passed;
+    ++passed_by[static_cast<std::size_t>(reason)];
+    // The filter's own reasons are the normal course of things; the daemon's
+    // mean bad input and are worth a (rate-limited) line.
+    std::uint64_t suppressed = 0;
+    if (reason > v1::PASS_REASON_NO_STYLE || reason == v1::PASS_REASON_BAD_VALUES ||
+        reason == v1::PASS_REASON_TIME_BACKWARDS)
+      if (pass_log[static_cast<std::size_t>(reason)].allow(t0, &suppressed))
+        spdlog::warn("subject '{}' frame {} passed through unchanged: {} ({} more since)", name,
+                     in.frame_number(), pass_name(reason), suppressed);
+  }
+  const auto processing_us =
+      std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count();
+  out.set_processing_latency_us(static_cast<std::uint32_t>(processing_us));
+  if (!io::serialize_into(out, out_buffer)) {
+    // Cannot happen for a message that parsed; counted rather than assumed.
+    --frames_in;
+    drop(Drop::kUndecodableFrame, name);
+    return;
+  }
+  publish(s.frame_topic, out_buffer);
+  ++frames_out;
+  processing.record(static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count()));
+  const std::int64_t age_us = wall_us() - in.capture_time_us();
+  if (age_us >= 0 && age_us < std::int64_t{3600} * 1000000)
+    capture_to_publish.record(static_cast<std::uint64_t>(age_us));
+}
+
+void Daemon::Impl::on_skeleton(std::string_view name, const zmq::message_t& payload) {
+  ++skeletons_in;
+  if (!skeleton_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+    drop(Drop::kUndecodableSkeleton, name);
+    return;
+  }
+  const Clock::time_point now = Clock::now();
+  Subject& s = subject(name, now);
+  s.last_heard = now;
+  std::string bytes = skeleton_msg.skeleton().SerializeAsString();
+  if (s.has_skeleton && bytes == s.skeleton_bytes) return;  // a repeat: nothing new
+  Skeleton sk;
+  try {
+    sk = io::skeleton_from_proto(skeleton_msg.skeleton());
+  } catch (const io::StreamError& e) {
+    ++skeletons_rejected;
+    if (s.mismatch != e.what())
+      spdlog::error("subject '{}': invalid skeleton, its frames pass through unchanged: {}", name,
+                    e.what());
+    s.has_skeleton = false;
+    s.matches = false;
+    s.mismatch = e.what();
+    s.skeleton_bytes.clear();
+    return;
+  }
+  s.has_skeleton = true;
+  s.skeleton = std::move(sk);
+  s.skeleton_bytes = std::move(bytes);
+  s.skeleton_id = s.skeleton.layout_id();
+  s.channels = s.skeleton.channel_count();
+  std::string mismatch;
+  try {
+    io::check_skeleton_matches(model->library, s.skeleton, "subject " + std::string(name));
+  } catch (const std::runtime_error& e) {
+    mismatch = e.what();
+  }
+  if (!mismatch.empty() && mismatch != s.mismatch)
+    spdlog::error(
+        "subject '{}': skeleton does not fit the model, frames pass through unchanged: {}", name,
+        mismatch);
+  s.matches = mismatch.empty();
+  s.mismatch = std::move(mismatch);
+  reset_motion(s.state);
+  s.has_frame = false;
+  s.has_time = false;
+  spdlog::info("subject '{}': skeleton {:016x}, {} joints, {} channels{}", name, s.skeleton_id,
+               s.skeleton.joints.size(), s.channels, s.matches ? "" : " (mismatch)");
+
+  v1::SkeletonUpdate announce;
+  announce.set_version(io::kStreamProtocolVersion);
+  announce.set_subject(std::string(name));
+  io::skeleton_to_proto(s.skeleton, announce.mutable_skeleton());
+  announce.set_nominal_frame_rate_hz(skeleton_msg.nominal_frame_rate_hz());
+  s.announce = announce.SerializeAsString();
+  publish(s.skeleton_topic, s.announce);
+}
+
+void Daemon::Impl::on_eos(std::string_view name, const zmq::message_t& payload) {
+  if (!eos_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+    drop(Drop::kUndecodableEos, name);
+    return;
+  }
+  ++eos_in;
+  eos_msg.set_version(io::kStreamProtocolVersion);
+  eos_msg.set_subject(name.data(), name.size());
+  if (Subject* s = find(name)) {
+    // The next frames start a new take: forget the motion, keep the settings.
+    reset_motion(s->state);
+    s->has_frame = false;
+    s->has_time = false;
+    s->last_heard = Clock::now();
+  }
+  spdlog::info("subject '{}': end of stream after frame {}", name, eos_msg.last_frame_number());
+  std::string bytes = eos_msg.SerializeAsString();
+  publish(io::eos_topic(name), bytes);
+}
+
+void Daemon::Impl::on_monitor() {
+  zmq::message_t event, address;
+  while (monitor.recv(event, zmq::recv_flags::dontwait)) {
+    if (!event.more()) continue;
+    (void)monitor.recv(address, zmq::recv_flags::none);
+    std::uint16_t id = 0;
+    if (event.size() >= 2) std::memcpy(&id, event.data(), 2);
+    if (id != ZMQ_EVENT_DISCONNECTED) continue;
+    const std::string ep = address.to_string();
+    ++dropped_by[static_cast<std::size_t>(Drop::kOversized)];
+    spdlog::warn(
+        "input {} disconnected (a message over the {}-byte limit, or the source went "
+        "away); reconnecting",
+        ep, config.max_message_bytes);
+    if (std::find(config.sub_endpoints.begin(), config.sub_endpoints.end(), ep) ==
+        config.sub_endpoints.end())
+      continue;
+    try {
+      sub.disconnect(ep);
+    } catch (const zmq::error_t&) {
+      // Already gone: libzmq terminated the session after the protocol error.
+    }
+    sub.connect(ep);
+  }
+}
+
+void Daemon::Impl::publish(const std::string& topic, const std::string& payload) {
+  // XPUB never blocks: past the HWM of a slow subscriber libzmq drops for it.
+  (void)io::send_envelope(pub, topic, payload);
+}
+
+void Daemon::Impl::announce_all() {
+  for (auto& s : subjects)
+    if (s->has_skeleton) publish(s->skeleton_topic, s->announce);
+}
+
+void Daemon::Impl::on_subscription() {
+  zmq::message_t msg;
+  while (pub.recv(msg, zmq::recv_flags::dontwait)) {
+    const std::string_view m = msg.to_string_view();
+    if (m.empty() || m[0] != 1) continue;  // 1 = subscribe, 0 = unsubscribe
+    const std::string_view prefix = m.substr(1);
+    // The last-value answer: every skeleton the new subscription covers.
+    for (auto& s : subjects)
+      if (s->has_skeleton && s->skeleton_topic.compare(0, prefix.size(), prefix) == 0)
+        publish(s->skeleton_topic, s->announce);
+  }
+}
+
+void Daemon::Impl::fill_subject(const Subject& s, v1::SubjectStatus* status) const {
+  status->set_subject(s.name);
+  status->set_skeleton_id(s.has_skeleton ? s.skeleton_id : 0);
+  status->set_skeleton_matches(s.has_skeleton && s.matches);
+  status->set_mismatch(s.mismatch);
+  status->set_style(s.state.style);
+  status->set_target_weight(s.state.target_weight);
+  status->set_weight(s.last.status == FrameStatus::kRestyled ? s.last.weight : 0.0f);
+  status->set_bypass(s.state.bypass);
+  if (s.last.action >= 0 && s.last.action < static_cast<int>(model->live.actions.size()))
+    status->set_action(model->live.actions[static_cast<std::size_t>(s.last.action)].name);
+  status->set_phase(s.last.phase);
+  status->set_frames_in(s.frames_in);
+  status->set_frames_restyled(s.frames_restyled);
+  status->set_last_frame_number(s.last_frame_number);
+  status->set_last_capture_time_us(s.last_capture_time_us);
+}
+
+std::string Daemon::Impl::reload(const std::string& path) {
+  std::unique_ptr<Model> fresh;
+  try {
+    fresh = load_model(path);
+  } catch (const std::exception& e) {
+    ++reload_failures;
+    spdlog::error("reload failed, still serving {}: {}", model->path, e.what());
+    return std::string("reload failed, still serving ") + model->path + ": " + e.what();
+  }
+  ++reloads;
+  for (auto& s : subjects) {
+    SubjectState next = make_subject_state(fresh->live);
+    if (!set_style(fresh->live, next, s->state.style, s->state.target_weight, 0.0f)) {
+      spdlog::warn("subject '{}': style '{}' is not in the new model; no style selected", s->name,
+                   s->state.style);
+      set_style(fresh->live, next, "", s->state.target_weight, 0.0f);
+    }
+    next.bypass = s->state.bypass;
+    s->state = std::move(next);
+    s->last = FrameResult{};
+    s->has_time = false;
+    if (s->has_skeleton) {
+      s->mismatch.clear();
+      try {
+        io::check_skeleton_matches(fresh->library, s->skeleton, "subject " + s->name);
+      } catch (const std::runtime_error& e) {
+        s->mismatch = e.what();
+        spdlog::error("subject '{}': skeleton does not fit the new model: {}", s->name,
+                      s->mismatch);
+      }
+      s->matches = s->mismatch.empty();
+    }
+  }
+  if (std::find(fresh->styles.begin(), fresh->styles.end(), default_style) == fresh->styles.end())
+    default_style.clear();
+  model = std::move(fresh);
+  spdlog::info("reloaded {}: {} actions, {} styles", model->path, model->live.actions.size(),
+               model->styles.size());
+  return "";
+}
+
+void Daemon::Impl::handle(const v1::ControlRequest& req, v1::ControlReply* reply) {
+  reply->set_version(io::kStreamProtocolVersion);
+  reply->set_model_path(model->path);
+  const auto fail = [&](const std::string& why) {
+    reply->set_ok(false);
+    reply->set_error(why);
+  };
+  const auto subject_list = [&] {
+    std::string names;
+    for (auto& s : subjects) names += (names.empty() ? "" : ", ") + s->name;
+    return names.empty() ? std::string("none") : names;
+  };
+  if (req.version() > io::kStreamProtocolVersion)
+    return fail("protocol version " + std::to_string(req.version()) +
+                " is newer than this daemon's " + std::to_string(io::kStreamProtocolVersion));
+  reply->set_ok(true);
+  switch (req.request_case()) {
+    case v1::ControlRequest::kSetStyle: {
+      const v1::SetStyle& r = req.set_style();
+      const float weight = r.has_weight() ? r.weight() : 1.0f;
+      if (!(weight >= 0.0f && weight <= 1.0f))
+        return fail("weight " + std::to_string(weight) + " is outside 0..1");
+      if (!(r.ramp_s() >= 0.0f && std::isfinite(r.ramp_s())))
+        return fail("ramp_s must be a finite number >= 0");
+      if (!r.style().empty() &&
+          std::find(model->styles.begin(), model->styles.end(), r.style()) == model->styles.end()) {
+        std::string offered;
+        for (const auto& st : model->styles) offered += (offered.empty() ? "" : ", ") + st;
+        return fail("unknown style '" + r.style() + "' (the model offers: " + offered + ")");
+      }
+      if (r.all_subjects()) {
+        default_style = r.style();
+        default_weight = weight;
+        for (auto& s : subjects) set_style(model->live, s->state, r.style(), weight, r.ramp_s());
+        return;
+      }
+      Subject* s = find(r.subject());
+      if (!s)
+        return fail("unknown subject '" + r.subject() + "' (tracked: " + subject_list() + ")");
+      if (!set_style(model->live, s->state, r.style(), weight, r.ramp_s()))
+        return fail("unknown style '" + r.style() + "'");
+      return;
+    }
+    case v1::ControlRequest::kSetBypass: {
+      const v1::SetBypass& r = req.set_bypass();
+      if (!(r.ramp_s() >= 0.0f && std::isfinite(r.ramp_s())))
+        return fail("ramp_s must be a finite number >= 0");
+      const auto apply = [&](Subject& s) {
+        s.state.ramp_s = r.ramp_s();
+        s.state.bypass = r.on();
+      };
+      if (r.all_subjects()) {
+        default_bypass = r.on();
+        for (auto& s : subjects) apply(*s);
+        return;
+      }
+      Subject* s = find(r.subject());
+      if (!s)
+        return fail("unknown subject '" + r.subject() + "' (tracked: " + subject_list() + ")");
+      apply(*s);
+      return;
+    }
+    case v1::ControlRequest::kList:
+      for (const auto& st : model->styles) reply->add_styles(st);
+      for (const auto& a : model->live.actions) reply->add_actions(a.name);
+      for (auto& s : subjects) fill_subject(*s, reply->add_subjects());
+      return;
+    case v1::ControlRequest::kReload: {
+      const std::string path = req.reload().path().empty() ? model->path : req.reload().path();
+      const std::string error = reload(path);
+      if (!error.empty()) return fail(error);
+      reply->set_model_path(model->path);
+      return;
+    }
+    case v1::ControlRequest::kStats: {
+      v1::Stats* st = reply->mutable_stats();
+      st->set_frames_in(frames_in);
+      st->set_frames_out(frames_out);
+      st->set_frames_restyled(frames_restyled);
+      st->set_frames_passed_through(frames_passed);
+      st->set_frames_dropped(dropped_by[static_cast<std::size_t>(Drop::kUndecodableFrame)]);
+      for (int r = 1; r < kPassReasons; ++r) {
+        if (!passed_by[static_cast<std::size_t>(r)]) continue;
+        v1::ReasonCount* rc = st->add_passed_through();
+        rc->set_reason(pass_name(r));
+        rc->set_count(passed_by[static_cast<std::size_t>(r)]);
+      }
+      for (std::size_t d = 0; d < dropped_by.size(); ++d) {
+        if (!dropped_by[d]) continue;
+        v1::ReasonCount* rc = st->add_dropped();
+        rc->set_reason(kDropNames[d]);
+        rc->set_count(dropped_by[d]);
+      }
+      capture_to_publish.fill(st->mutable_capture_to_publish());
+      processing.fill(st->mutable_processing());
+      st->set_skeletons_in(skeletons_in);
+      st->set_skeletons_rejected(skeletons_rejected);
+      st->set_eos_in(eos_in);
+      st->set_subjects_forgotten(subjects_forgotten);
+      st->set_subjects_evicted(subjects_evicted);
+      st->set_control_requests(control_requests);
+      st->set_control_errors(control_errors);
+      st->set_reloads(reloads);
+      st->set_reload_failures(reload_failures);
+      st->set_uptime_s(std::chrono::duration<double>(Clock::now() - started).count());
+      for (auto& s : subjects) fill_subject(*s, reply->add_subjects());
+      return;
+    }
+    case v1::ControlRequest::REQUEST_NOT_SET:
+      return fail("empty request: set one of set_style, set_bypass, list, reload, stats");
+  }
+}
+
+void Daemon::Impl::on_control() {
+  zmq::message_t msg;
+  if (!control.recv(msg, zmq::recv_flags::dontwait)) return;
+  // REP delivers whole messages; extra parts of a multipart request are
+  // read so that the reply goes out in step.
+  while (msg.more()) (void)control.recv(msg, zmq::recv_flags::none);
+  ++control_requests;
+  v1::ControlRequest req;
+  v1::ControlReply reply;
+  if (!req.ParseFromArray(msg.data(), static_cast<int>(msg.size()))) {
+    reply.set_version(io::kStreamProtocolVersion);
+    reply.set_ok(false);
+    reply.set_error("not a restyle.v1.ControlRequest message");
+  } else {
+    handle(req, &reply);
+  }
+  if (!reply.ok()) {
+    ++control_errors;
+    spdlog::warn("control request refused: {}", reply.error());
+  }
+  const std::string bytes = reply.SerializeAsString();
+  (void)control.send(zmq::buffer(bytes), zmq::send_flags::dontwait);
+}
+
+void Daemon::Impl::forget_idle(Clock::time_point now) {
+  const auto timeout = std::chrono::duration<double>(config.subject_timeout_s);
+  for (auto it = subjects.begin(); it != subjects.end();) {
+    if (now - (*it)->last_heard > timeout) {
+      spdlog::info("subject '{}' forgotten after {} s without a message", (*it)->name,
+                   config.subject_timeout_s);
+      it = subjects.erase(it);
+      ++subjects_forgotten;
+    } else {
+      ++it;
+    }
+  }
+}
+
+void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
+                       const volatile std::sig_atomic_t* reload_gen) {
+  std::sig_atomic_t seen_gen = reload_gen ? *reload_gen : 0;
+  std::array<zmq::pollitem_t, 4> items = {{{sub.handle(), 0, ZMQ_POLLIN, 0},
+                                           {pub.handle(), 0, ZMQ_POLLIN, 0},
+                                           {control.handle(), 0, ZMQ_POLLIN, 0},
+                                           {monitor.handle(), 0, ZMQ_POLLIN, 0}}};
+  while (!stop) {
+    try {
+      zmq::poll(items.data(), items.size(), kPollTimeout);
+      if (items[0].revents & ZMQ_POLLIN) on_input();
+      if (items[1].revents & ZMQ_POLLIN) on_subscription();
+      if (items[2].revents & ZMQ_POLLIN) on_control();
+      if (items[3].revents & ZMQ_POLLIN) on_monitor();
+    } catch (const zmq::error_t& e) {
+      if (e.num() == EINTR) continue;  // a signal: the loop re-checks `stop`
+      if (e.num() == ETERM) return;
+      spdlog::error("socket error: {}", e.what());
+    }
+    const Clock::time_point now = Clock::now();
+    if (now - last_announce >= std::chrono::duration<double>(config.skeleton_repeat_s)) {
+      announce_all();
+      last_announce = now;
+    }
+    forget_idle(now);
+    if (reload_gen && *reload_gen != seen_gen) {
+      seen_gen = *reload_gen;
+      spdlog::info("SIGHUP: reloading {}", model->path);
+      reload(model->path);
+    }
+  }
+  // Finish the frames already in hand (bounded), then leave.
+  try {
+    const auto deadline = Clock::now() + std::chrono::milliseconds(200);
+    while (Clock::now() < deadline && sub.get(zmq::sockopt::events) & ZMQ_POLLIN) on_input();
+  } catch (const zmq::error_t& e) {
+    spdlog::warn("while draining the inputs: {}", e.what());
+  }
+  spdlog::info("restyled: stopping after {} frames in, {} out", frames_in, frames_out);
+}
+
+Daemon::Daemon(DaemonConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
+Daemon::~Daemon() = default;
+void Daemon::run(const volatile std::sig_atomic_t& stop,
+                 const volatile std::sig_atomic_t* reload_generation) {
+  impl_->run(stop, reload_generation);
+}
+const std::string& Daemon::pub_endpoint() const { return impl_->pub_endpoint; }
+const std::string& Daemon::control_endpoint() const { return impl_->control_endpoint; }
+
+}  // namespace restyle::daemon

@@ -1,0 +1,766 @@
+// SPDX-License-Identifier: MIT
+// The stream protocol helpers and the daemon over real sockets on loopback.
+// Every wait is a zmq::poll with a timeout; nothing sleeps.
+#include "restyle/daemon/daemon.hpp"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <optional>
+#include <thread>
+#include <zmq.hpp>
+
+#include "restyle/io/errors.hpp"
+#include "restyle/io/model_file.hpp"
+#include "restyle/io/stream.hpp"
+#include "support/test_support.hpp"
+
+namespace restyle {
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+
+// ---------------------------------------------------------------------------
+// A small library built in code: three joints, one action "walk" with one
+// offset "elderly".
+
+Joint joint(const std::string& name, int parent, std::vector<Channel> channels, int first) {
+  Joint j;
+  j.name = name;
+  j.parent = parent;
+  j.offset = {0, parent < 0 ? 90.0 : 10.0, 0};
+  j.channels = std::move(channels);
+  j.first_channel = first;
+  return j;
+}
+
+Skeleton test_skeleton() {
+  Skeleton s;
+  s.joints = {joint("Hips", -1,
+                    {Channel::kXposition, Channel::kYposition, Channel::kZposition,
+                     Channel::kZrotation, Channel::kXrotation, Channel::kYrotation},
+                    0),
+              joint("Spine", 0, {Channel::kZrotation, Channel::kXrotation, Channel::kYrotation}, 6),
+              joint("Head", 1, {Channel::kXrotation, Channel::kYrotation, Channel::kZrotation}, 9)};
+  s.joints[2].has_end_site = true;
+  s.joints[2].end_site = {0, 5, 0};
+  return s;
+}
+
+StyleLibrary test_library() {
+  StyleLibrary lib;
+  lib.skeleton = test_skeleton();
+  const int channels = lib.skeleton.channel_count();
+  ActionModel a;
+  a.name = "walk";
+  a.base_style = "normal";
+  a.steps_per_cycle = 2;
+  a.samples_per_step = 4;
+  const int rows = a.cycle_samples();
+  a.reference_cycle = MotionMatrix::Zero(rows, channels);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 3; c < channels; ++c) a.reference_cycle(r, c) = 20 * std::sin(0.7 * r + c);
+  a.boundary_poses = a.reference_cycle.topRows(a.steps_per_cycle);
+  a.channel_mean = Eigen::VectorXd::Zero(channels);
+  a.channel_std = Eigen::VectorXd::Ones(channels);
+  a.phi_channels.assign(static_cast<std::size_t>(channels), 0);
+  for (int c = 3; c < channels; ++c) a.phi_channels[static_cast<std::size_t>(c)] = 1;
+  a.step_period_s = 0.5;
+  a.step_mean_s = 0.5;
+  a.step_std_s = 0.05;
+  StyleOffset o;
+  o.from_style = "normal";
+  o.to_style = "elderly";
+  o.mask.assign(static_cast<std::size_t>(channels), 0);
+  o.gamma = MotionMatrix::Zero(rows, channels);
+  for (int c = 6; c < channels; ++c) {
+    o.mask[static_cast<std::size_t>(c)] = 1;
+    for (int r = 0; r < rows; ++r) o.gamma(r, c) = 5 * std::cos(0.3 * r);
+  }
+  o.cutoff_harmonics = 4;
+  o.base_cycles = 3;
+  o.target_cycles = 3;
+  o.target_step_s = 0.6;
+  a.offsets.push_back(o);
+  lib.actions.push_back(a);
+  return lib;
+}
+
+std::string write_library(const std::string& tag) {
+  const std::string path = test::temp_dir(tag) + "/lib.rslib";
+  io::save_library(path, test_library());
+  return path;
+}
+
+void write_bytes(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+std::string hex(std::string_view bytes) {
+  std::string out;
+  char b[4];
+  for (std::size_t i = 0; i < bytes.size(); ++i) {
+    std::snprintf(b, sizeof b, "%02x", static_cast<unsigned char>(bytes[i]));
+    out += b;
+    if (i + 1 < bytes.size()) out += (i % 16 == 15) ? '\n' : ' ';
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------
+// Stream helpers.
+
+TEST(StreamSkeleton, RoundTripsThroughProto) {
+  const Skeleton s = test_skeleton();
+  v1::Skeleton p;
+  io::skeleton_to_proto(s, &p);
+  EXPECT_EQ(p.layout_id(), s.layout_id());
+  const Skeleton back = io::skeleton_from_proto(p);
+  ASSERT_EQ(back.joints.size(), s.joints.size());
+  for (std::size_t i = 0; i < s.joints.size(); ++i) {
+    EXPECT_EQ(back.joints[i].name, s.joints[i].name);
+    EXPECT_EQ(back.joints[i].parent, s.joints[i].parent);
+    EXPECT_EQ(back.joints[i].channels, s.joints[i].channels);
+    EXPECT_EQ(back.joints[i].first_channel, s.joints[i].first_channel);
+    EXPECT_EQ(back.joints[i].offset, s.joints[i].offset);
+  }
+  EXPECT_EQ(back.layout_id(), s.layout_id());
+}
+
+void expect_rejected(const v1::Skeleton& p, const std::string& fragment) {
+  try {
+    io::skeleton_from_proto(p);
+    ADD_FAILURE() << "accepted; expected an error containing: " << fragment;
+  } catch (const io::StreamError& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+  }
+}
+
+TEST(StreamSkeleton, RejectsBadParentsAndChannelLayouts) {
+  v1::Skeleton good;
+  io::skeleton_to_proto(test_skeleton(), &good);
+  good.set_layout_id(0);  // the checks below change the layout
+  {
+    v1::Skeleton p = good;
+    p.mutable_joints(2)->set_parent(2);
+    expect_rejected(p, "joint 2 (Head): parent 2 is not an earlier joint");
+  }
+  {
+    v1::Skeleton p = good;
+    p.mutable_joints(0)->set_parent(1);
+    expect_rejected(p, "must be a root");
+  }
+  {
+    v1::Skeleton p = good;
+    p.mutable_joints(1)->set_channels(1, static_cast<v1::Channel>(42));
+    expect_rejected(p, "channel code 42");
+  }
+  {
+    v1::Skeleton p = good;
+    p.mutable_joints(1)->set_channels(1, v1::CHANNEL_Z_ROTATION);
+    expect_rejected(p, "Zrotation is listed twice");
+  }
+  {
+    v1::Skeleton p = good;
+    p.mutable_joints(2)->set_name("Spine");
+    expect_rejected(p, "used twice");
+  }
+  {
+    v1::Skeleton p = good;
+    p.set_layout_id(12345);
+    expect_rejected(p, "does not match its joints");
+  }
+  expect_rejected(v1::Skeleton{}, "no joints");
+}
+
+TEST(StreamTopic, ParsesEnvelopes) {
+  EXPECT_EQ(io::frame_topic("alice"), "frame/alice");
+  const io::Topic f = io::parse_topic("frame/alice");
+  EXPECT_EQ(f.kind, io::TopicKind::kFrame);
+  EXPECT_EQ(f.subject, "alice");
+  EXPECT_EQ(io::parse_topic("skeleton/bob").kind, io::TopicKind::kSkeleton);
+  EXPECT_EQ(io::parse_topic("eos/bob").kind, io::TopicKind::kEos);
+  EXPECT_EQ(io::parse_topic("frame/").kind, io::TopicKind::kUnknown);
+  EXPECT_EQ(io::parse_topic("frame/a/b").kind, io::TopicKind::kUnknown);
+  EXPECT_EQ(io::parse_topic("pose/alice").kind, io::TopicKind::kUnknown);
+  EXPECT_EQ(io::parse_topic("frame/" + std::string(65, 'x')).kind, io::TopicKind::kUnknown);
+}
+
+// The byte-level example in docs/PROTOCOL.md is this message; the test keeps
+// the document true.
+TEST(StreamProtocol, ExampleFrameBytes) {
+  v1::Frame f;
+  f.set_version(io::kStreamProtocolVersion);
+  f.set_subject("alice");
+  f.set_skeleton_id(0x0123456789abcdefull);
+  f.set_frame_number(42);
+  f.set_capture_time_us(1700000000000000);
+  f.add_channels(1.5f);
+  f.add_channels(-90.0f);
+  f.add_channels(0.25f);
+  std::string payload;
+  ASSERT_TRUE(io::serialize_into(f, payload));
+  const std::string topic = io::frame_topic("alice");
+  std::printf("part 1 (topic, %zu bytes):\n%s\npart 2 (payload, %zu bytes):\n%s\n", topic.size(),
+              hex(topic).c_str(), payload.size(), hex(payload).c_str());
+  EXPECT_EQ(hex(topic), "66 72 61 6d 65 2f 61 6c 69 63 65");
+  EXPECT_EQ(hex(payload),
+            "08 01 12 05 61 6c 69 63 65 19 ef cd ab 89 67 45\n"
+            "23 01 20 2a 28 80 80 f9 c0 c1 c4 82 03 3a 0c 00\n"
+            "00 c0 3f 00 00 b4 c2 00 00 80 3e");
+}
+
+// ---------------------------------------------------------------------------
+// The daemon on loopback.
+
+struct Message {
+  std::string topic;
+  std::string payload;
+};
+
+std::optional<Message> receive(zmq::socket_t& s, std::chrono::milliseconds timeout) {
+  zmq::pollitem_t item{s.handle(), 0, ZMQ_POLLIN, 0};
+  if (zmq::poll(&item, 1, timeout) <= 0) return std::nullopt;
+  zmq::message_t t, p;
+  if (io::recv_envelope(s, t, p) < 1) return std::nullopt;
+  return Message{t.to_string(), p.to_string()};
+}
+
+class DaemonTest : public ::testing::Test {
+ protected:
+  void start(const std::function<void(daemon::DaemonConfig&)>& tweak = {}) {
+    model_path_ = write_library("daemon");
+    source_.set(zmq::sockopt::linger, 0);
+    source_.bind("tcp://127.0.0.1:*");
+    daemon::DaemonConfig c;
+    c.model_path = model_path_;
+    c.sub_endpoints = {source_.get(zmq::sockopt::last_endpoint)};
+    c.pub_endpoint = "tcp://127.0.0.1:*";
+    c.control_endpoint = "tcp://127.0.0.1:*";
+    if (tweak) tweak(c);
+    daemon_ = std::make_unique<daemon::Daemon>(c);
+    thread_ = std::thread([this] { daemon_->run(stop_); });
+    sink_.set(zmq::sockopt::linger, 0);
+    sink_.set(zmq::sockopt::subscribe, "");
+    sink_.connect(daemon_->pub_endpoint());
+    control_.set(zmq::sockopt::linger, 0);
+    control_.connect(daemon_->control_endpoint());
+  }
+
+  void TearDown() override {
+    if (!thread_.joinable()) return;
+    const auto t0 = Clock::now();
+    stop_ = 1;
+    thread_.join();
+    EXPECT_LT(Clock::now() - t0, 1s) << "run() must return within a second of the stop flag";
+  }
+
+  v1::SkeletonUpdate skeleton_update(const std::string& subject, const Skeleton& s) {
+    v1::SkeletonUpdate u;
+    u.set_version(io::kStreamProtocolVersion);
+    u.set_subject(subject);
+    io::skeleton_to_proto(s, u.mutable_skeleton());
+    u.set_nominal_frame_rate_hz(30);
+    return u;
+  }
+
+  void send(const std::string& topic, const std::string& payload) {
+    ASSERT_TRUE(io::send_envelope(source_, topic, payload));
+  }
+
+  // Announces `subject` until its skeleton comes back out of the daemon: both
+  // connections are then up (the slow-joiner handshake).
+  void announce(const std::string& subject, const Skeleton& s = test_skeleton()) {
+    const std::string payload = skeleton_update(subject, s).SerializeAsString();
+    const auto deadline = Clock::now() + 5s;
+    while (Clock::now() < deadline) {
+      send(io::skeleton_topic(subject), payload);
+      const auto until = Clock::now() + 100ms;
+      while (Clock::now() < until) {
+        auto m = receive(sink_, 20ms);
+        if (m && m->topic == io::skeleton_topic(subject)) return;
+      }
+    }
+    FAIL() << "the skeleton of " << subject << " never came back";
+  }
+
+  v1::Frame frame(const std::string& subject, std::uint64_t number, std::int64_t time_us,
+                  std::vector<float> values = {}) {
+    v1::Frame f;
+    f.set_version(io::kStreamProtocolVersion);
+    f.set_subject(subject);
+    f.set_skeleton_id(test_skeleton().layout_id());
+    f.set_frame_number(number);
+    f.set_capture_time_us(time_us);
+    if (values.empty()) {
+      for (int c = 0; c < test_skeleton().channel_count(); ++c)
+        values.push_back(static_cast<float>(number % 17) + 0.5f * static_cast<float>(c));
+    }
+    for (float v : values) f.add_channels(v);
+    return f;
+  }
+
+  void send_frame(const v1::Frame& f) { send(io::frame_topic(f.subject()), f.SerializeAsString()); }
+
+  // The next frame of `subject` out of the daemon (skipping other messages).
+  v1::Frame next_frame(const std::string& subject, std::chrono::milliseconds timeout = 3s) {
+    const auto deadline = Clock::now() + timeout;
+    while (Clock::now() < deadline) {
+      auto m = receive(sink_, 50ms);
+      if (!m || m->topic != io::frame_topic(subject)) continue;
+      v1::Frame f;
+      EXPECT_TRUE(f.ParseFromString(m->payload));
+      return f;
+    }
+    ADD_FAILURE() << "no frame of " << subject << " came out";
+    return v1::Frame{};
+  }
+
+  v1::ControlReply request(const v1::ControlRequest& req) {
+    control_.send(zmq::buffer(req.SerializeAsString()), zmq::send_flags::none);
+    zmq::pollitem_t item{control_.handle(), 0, ZMQ_POLLIN, 0};
+    v1::ControlReply reply;
+    if (zmq::poll(&item, 1, 3s) <= 0) {
+      ADD_FAILURE() << "no control reply";
+      return reply;
+    }
+    zmq::message_t m;
+    (void)control_.recv(m);
+    EXPECT_TRUE(reply.ParseFromArray(m.data(), static_cast<int>(m.size())));
+    return reply;
+  }
+
+  v1::Stats stats() {
+    v1::ControlRequest req;
+    req.mutable_stats();
+    return request(req).stats();
+  }
+
+  static std::uint64_t count(const google::protobuf::RepeatedPtrField<v1::ReasonCount>& list,
+                             const std::string& reason) {
+    for (const auto& rc : list)
+      if (rc.reason() == reason) return rc.count();
+    return 0;
+  }
+
+  // A good frame of alice that must come out: proves the daemon is up and
+  // everything sent before it has been handled.
+  void expect_alive(std::uint64_t number) {
+    send_frame(frame("alice", number, 1000000 + static_cast<std::int64_t>(number) * 33333));
+    const v1::Frame out = next_frame("alice");
+    EXPECT_EQ(out.frame_number(), number);
+    EXPECT_NE(out.pass_reason(), v1::PASS_REASON_UNKNOWN_SKELETON);
+  }
+
+  zmq::context_t context_{1};
+  zmq::socket_t source_{context_, zmq::socket_type::pub};
+  zmq::socket_t sink_{context_, zmq::socket_type::sub};
+  zmq::socket_t control_{context_, zmq::socket_type::req};
+  std::string model_path_;
+  std::unique_ptr<daemon::Daemon> daemon_;
+  volatile std::sig_atomic_t stop_ = 0;
+  std::thread thread_;
+};
+
+TEST_F(DaemonTest, TwoSubjectsEachFrameInGivesOneOut) {
+  start();
+  announce("alice");
+  announce("bob");
+  const int n = 60;
+  for (int i = 0; i < n; ++i) {
+    send_frame(frame("alice", 100 + static_cast<std::uint64_t>(i), 1000000 + i * 33333));
+    send_frame(frame("bob", 7 + static_cast<std::uint64_t>(i), 5000000 + i * 33333));
+  }
+  std::vector<std::uint64_t> alice, bob;
+  const auto deadline = Clock::now() + 5s;
+  while ((alice.size() < n || bob.size() < n) && Clock::now() < deadline) {
+    auto m = receive(sink_, 50ms);
+    if (!m || m->topic.rfind("frame/", 0) != 0) continue;
+    v1::Frame f;
+    ASSERT_TRUE(f.ParseFromString(m->payload));
+    EXPECT_EQ(f.channels_size(), test_skeleton().channel_count());
+    EXPECT_NE(f.status(), v1::FRAME_STATUS_UNSPECIFIED);
+    (m->topic == "frame/alice" ? alice : bob).push_back(f.frame_number());
+    EXPECT_EQ(f.subject(), m->topic.substr(6));
+  }
+  ASSERT_EQ(alice.size(), static_cast<std::size_t>(n));
+  ASSERT_EQ(bob.size(), static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    EXPECT_EQ(alice[static_cast<std::size_t>(i)], 100u + static_cast<unsigned>(i));
+    EXPECT_EQ(bob[static_cast<std::size_t>(i)], 7u + static_cast<unsigned>(i));
+  }
+  const v1::Stats st = stats();
+  EXPECT_EQ(st.frames_in(), 2u * n);
+  EXPECT_EQ(st.frames_out(), 2u * n);
+  EXPECT_EQ(st.frames_dropped(), 0u);
+  EXPECT_EQ(st.processing().count(), 2u * n);
+  EXPECT_LE(st.processing().p50_us(), st.processing().p999_us());
+}
+
+TEST_F(DaemonTest, LateSubscriberGetsTheSkeleton) {
+  start();
+  announce("alice");
+  zmq::socket_t late(context_, zmq::socket_type::sub);
+  late.set(zmq::sockopt::linger, 0);
+  late.set(zmq::sockopt::subscribe, "skeleton/alice");
+  late.connect(daemon_->pub_endpoint());
+  auto m = receive(late, 3s);
+  ASSERT_TRUE(m.has_value());
+  EXPECT_EQ(m->topic, "skeleton/alice");
+  v1::SkeletonUpdate u;
+  ASSERT_TRUE(u.ParseFromString(m->payload));
+  EXPECT_EQ(u.subject(), "alice");
+  EXPECT_EQ(u.version(), io::kStreamProtocolVersion);
+  EXPECT_EQ(u.skeleton().layout_id(), test_skeleton().layout_id());
+  EXPECT_EQ(u.nominal_frame_rate_hz(), 30);
+}
+
+TEST_F(DaemonTest, EndOfStreamIsPassedOn) {
+  start();
+  announce("alice");
+  v1::EndOfStream e;
+  e.set_subject("alice");
+  e.set_last_frame_number(99);
+  send(io::eos_topic("alice"), e.SerializeAsString());
+  const auto deadline = Clock::now() + 3s;
+  while (Clock::now() < deadline) {
+    auto m = receive(sink_, 50ms);
+    if (!m || m->topic != "eos/alice") continue;
+    v1::EndOfStream back;
+    ASSERT_TRUE(back.ParseFromString(m->payload));
+    EXPECT_EQ(back.last_frame_number(), 99u);
+    EXPECT_EQ(back.version(), io::kStreamProtocolVersion);
+    return;
+  }
+  FAIL() << "eos/alice was not passed on";
+}
+
+TEST_F(DaemonTest, FramesOfAnUnannouncedSkeletonPassThroughUnchanged) {
+  start();
+  announce("alice");
+  const v1::Frame in = frame("carol", 5, 1000000);
+  send_frame(in);
+  const v1::Frame out = next_frame("carol");
+  EXPECT_EQ(out.frame_number(), 5u);
+  EXPECT_EQ(out.status(), v1::FRAME_STATUS_PASS_THROUGH);
+  EXPECT_EQ(out.pass_reason(), v1::PASS_REASON_UNKNOWN_SKELETON);
+  ASSERT_EQ(out.channels_size(), in.channels_size());
+  for (int c = 0; c < in.channels_size(); ++c) EXPECT_EQ(out.channels(c), in.channels(c));
+  expect_alive(1);
+  EXPECT_EQ(count(stats().passed_through(), "unknown_skeleton"), 1u);
+}
+
+TEST_F(DaemonTest, UndecodablePayloadIsDroppedAndCounted) {
+  start();
+  announce("alice");
+  send(io::frame_topic("alice"), std::string("\xff\xff\xff\xff\xff", 5));
+  expect_alive(1);
+  const v1::Stats st = stats();
+  EXPECT_EQ(count(st.dropped(), "undecodable_frame"), 1u);
+  EXPECT_EQ(st.frames_dropped(), 1u);
+  EXPECT_EQ(st.frames_in(), st.frames_out() + st.frames_dropped());
+}
+
+TEST_F(DaemonTest, ChannelCountDisagreeingWithTheSkeletonPassesThrough) {
+  start();
+  announce("alice");
+  send_frame(frame("alice", 1, 1000000, {1, 2, 3, 4, 5}));
+  const v1::Frame out = next_frame("alice");
+  EXPECT_EQ(out.pass_reason(), v1::PASS_REASON_CHANNEL_COUNT);
+  ASSERT_EQ(out.channels_size(), 5);
+  EXPECT_EQ(out.channels(4), 5.0f);
+  expect_alive(2);
+  EXPECT_EQ(count(stats().passed_through(), "channel_count"), 1u);
+}
+
+TEST_F(DaemonTest, NonFiniteValuesPassThroughAndDoNotPoisonTheFilter) {
+  start();
+  announce("alice");
+  expect_alive(1);
+  v1::Frame bad = frame("alice", 2, 2000000);
+  bad.set_channels(7, std::numeric_limits<float>::quiet_NaN());
+  bad.set_channels(8, std::numeric_limits<float>::infinity());
+  send_frame(bad);
+  const v1::Frame out = next_frame("alice");
+  EXPECT_EQ(out.pass_reason(), v1::PASS_REASON_BAD_VALUES);
+  EXPECT_TRUE(std::isnan(out.channels(7)));
+  EXPECT_TRUE(std::isinf(out.channels(8)));
+  send_frame(frame("alice", 3, 3000000));
+  const v1::Frame next = next_frame("alice");
+  EXPECT_NE(next.pass_reason(), v1::PASS_REASON_BAD_VALUES);
+  for (float v : next.channels()) EXPECT_TRUE(std::isfinite(v));
+  EXPECT_EQ(count(stats().passed_through(), "bad_values"), 1u);
+}
+
+TEST_F(DaemonTest, FrameNumbersBackwardsOrRepeatedPassThrough) {
+  start();
+  announce("alice");
+  send_frame(frame("alice", 10, 1000000));
+  send_frame(frame("alice", 11, 1033333));
+  send_frame(frame("alice", 11, 1066666));
+  send_frame(frame("alice", 9, 1099999));
+  EXPECT_NE(next_frame("alice").pass_reason(), v1::PASS_REASON_FRAME_NUMBER);
+  EXPECT_NE(next_frame("alice").pass_reason(), v1::PASS_REASON_FRAME_NUMBER);
+  const v1::Frame repeated = next_frame("alice");
+  EXPECT_EQ(repeated.frame_number(), 11u);
+  EXPECT_EQ(repeated.pass_reason(), v1::PASS_REASON_FRAME_NUMBER);
+  const v1::Frame backwards = next_frame("alice");
+  EXPECT_EQ(backwards.frame_number(), 9u);
+  EXPECT_EQ(backwards.pass_reason(), v1::PASS_REASON_FRAME_NUMBER);
+  expect_alive(12);
+  EXPECT_EQ(count(stats().passed_through(), "frame_number"), 2u);
+}
+
+TEST_F(DaemonTest, TimestampsBackwardsPassThrough) {
+  start();
+  announce("alice");
+  send_frame(frame("alice", 1, 2000000));
+  send_frame(frame("alice", 2, 1000000));
+  send_frame(frame("alice", 3, 2000000));
+  EXPECT_NE(next_frame("alice").pass_reason(), v1::PASS_REASON_TIME_BACKWARDS);
+  EXPECT_EQ(next_frame("alice").pass_reason(), v1::PASS_REASON_TIME_BACKWARDS);
+  EXPECT_EQ(next_frame("alice").pass_reason(), v1::PASS_REASON_TIME_BACKWARDS);
+  send_frame(frame("alice", 4, 2100000));
+  EXPECT_NE(next_frame("alice").pass_reason(), v1::PASS_REASON_TIME_BACKWARDS);
+  EXPECT_EQ(count(stats().passed_through(), "time_backwards"), 2u);
+}
+
+TEST_F(DaemonTest, OversizedMessageIsCountedAndTheInputReconnects) {
+  start([](daemon::DaemonConfig& c) { c.max_message_bytes = 4096; });
+  announce("alice");
+  send_frame(frame("alice", 1, 1000000, std::vector<float>(4000, 1.0f)));
+  // libzmq drops the connection; the daemon reconnects. Keep sending good
+  // frames until one comes out again.
+  bool back = false;
+  for (std::uint64_t n = 2; n < 200 && !back; ++n) {
+    send_frame(frame("alice", n, 1000000 + static_cast<std::int64_t>(n) * 33333));
+    const auto until = Clock::now() + 50ms;
+    while (Clock::now() < until && !back) {
+      auto m = receive(sink_, 10ms);
+      back = m && m->topic == "frame/alice";
+    }
+  }
+  ASSERT_TRUE(back) << "the input never came back after the oversized message";
+  EXPECT_GE(count(stats().dropped(), "oversized"), 1u);
+}
+
+TEST_F(DaemonTest, SkeletonThatDoesNotFitTheModelPassesThroughAndIsReported) {
+  start();
+  announce("alice");
+  Skeleton other = test_skeleton();
+  other.joints.push_back(joint("Tail", 0, {Channel::kXrotation}, 12));
+  announce("dave", other);
+  v1::Frame in = frame("dave", 1, 1000000, std::vector<float>(13, 2.0f));
+  in.set_skeleton_id(other.layout_id());
+  send_frame(in);
+  const v1::Frame out = next_frame("dave");
+  EXPECT_EQ(out.pass_reason(), v1::PASS_REASON_SKELETON_MISMATCH);
+  EXPECT_EQ(out.channels(12), 2.0f);
+  expect_alive(1);
+  v1::ControlRequest req;
+  req.mutable_list();
+  const v1::ControlReply reply = request(req);
+  bool seen = false;
+  for (const auto& s : reply.subjects()) {
+    if (s.subject() != "dave") continue;
+    seen = true;
+    EXPECT_FALSE(s.skeleton_matches());
+    EXPECT_NE(s.mismatch().find("subject dave"), std::string::npos) << s.mismatch();
+  }
+  EXPECT_TRUE(seen);
+}
+
+TEST_F(DaemonTest, InvalidSkeletonIsRejectedAndItsFramesPassThrough) {
+  start();
+  announce("alice");
+  v1::SkeletonUpdate u = skeleton_update("erin", test_skeleton());
+  u.mutable_skeleton()->mutable_joints(2)->set_parent(7);
+  u.mutable_skeleton()->set_layout_id(0);
+  send(io::skeleton_topic("erin"), u.SerializeAsString());
+  send_frame(frame("erin", 1, 1000000));
+  EXPECT_EQ(next_frame("erin").pass_reason(), v1::PASS_REASON_UNKNOWN_SKELETON);
+  EXPECT_EQ(stats().skeletons_rejected(), 1u);
+}
+
+TEST_F(DaemonTest, ControlSetStyleListAndStats) {
+  start();
+  announce("alice");
+  expect_alive(1);
+  v1::ControlRequest req;
+  req.mutable_set_style()->set_subject("alice");
+  req.mutable_set_style()->set_style("sprightly");
+  v1::ControlReply reply = request(req);
+  EXPECT_FALSE(reply.ok());
+  EXPECT_NE(reply.error().find("unknown style 'sprightly'"), std::string::npos) << reply.error();
+  EXPECT_NE(reply.error().find("elderly"), std::string::npos) << reply.error();
+
+  req.mutable_set_style()->set_subject("zed");
+  req.mutable_set_style()->set_style("elderly");
+  reply = request(req);
+  EXPECT_FALSE(reply.ok());
+  EXPECT_NE(reply.error().find("unknown subject 'zed'"), std::string::npos) << reply.error();
+
+  req.mutable_set_style()->set_subject("alice");
+  req.mutable_set_style()->set_weight(0.5f);
+  req.mutable_set_style()->set_ramp_s(0.2f);
+  reply = request(req);
+  EXPECT_TRUE(reply.ok()) << reply.error();
+
+  v1::ControlRequest list;
+  list.mutable_list();
+  reply = request(list);
+  ASSERT_TRUE(reply.ok());
+  ASSERT_EQ(reply.styles_size(), 1);
+  EXPECT_EQ(reply.styles(0), "elderly");
+  ASSERT_EQ(reply.actions_size(), 1);
+  EXPECT_EQ(reply.actions(0), "walk");
+  ASSERT_EQ(reply.subjects_size(), 1);
+  EXPECT_EQ(reply.subjects(0).subject(), "alice");
+  EXPECT_EQ(reply.subjects(0).style(), "elderly");
+  EXPECT_FLOAT_EQ(reply.subjects(0).target_weight(), 0.5f);
+  EXPECT_TRUE(reply.subjects(0).skeleton_matches());
+
+  send_frame(frame("alice", 2, 2000000));
+  EXPECT_EQ(next_frame("alice").style(), "elderly");
+
+  v1::ControlRequest bypass;
+  bypass.mutable_set_bypass()->set_all_subjects(true);
+  bypass.mutable_set_bypass()->set_on(true);
+  EXPECT_TRUE(request(bypass).ok());
+
+  const v1::Stats st = stats();
+  EXPECT_EQ(st.frames_in(), 2u);
+  EXPECT_EQ(st.frames_out(), 2u);
+  EXPECT_EQ(st.frames_restyled() + st.frames_passed_through(), 2u);
+  EXPECT_GE(st.skeletons_in(), 1u);
+  EXPECT_EQ(st.control_errors(), 2u);
+  EXPECT_EQ(st.control_requests(), 6u);  // 3 set_style, list, set_bypass, this one
+
+  v1::ControlRequest empty;
+  EXPECT_FALSE(request(empty).ok());
+  zmq::message_t junk(std::string("\xff\xff", 2));
+  control_.send(junk, zmq::send_flags::none);
+  zmq::pollitem_t item{control_.handle(), 0, ZMQ_POLLIN, 0};
+  ASSERT_EQ(zmq::poll(&item, 1, 3s), 1);
+  zmq::message_t m;
+  (void)control_.recv(m);
+  v1::ControlReply junk_reply;
+  ASSERT_TRUE(junk_reply.ParseFromArray(m.data(), static_cast<int>(m.size())));
+  EXPECT_FALSE(junk_reply.ok());
+}
+
+TEST_F(DaemonTest, ReloadOfACorruptFileKeepsServing) {
+  start();
+  announce("alice");
+  const std::string dir = test::temp_dir("daemon-reload");
+  const std::string corrupt = dir + "/corrupt.rslib";
+  std::string bytes = io::encode_library(test_library(), corrupt);
+  write_bytes(corrupt, bytes.substr(0, bytes.size() / 2));  // truncated
+  v1::ControlRequest req;
+  req.mutable_reload()->set_path(corrupt);
+  v1::ControlReply reply = request(req);
+  EXPECT_FALSE(reply.ok());
+  EXPECT_NE(reply.error().find("still serving " + model_path_), std::string::npos) << reply.error();
+  EXPECT_NE(reply.error().find(corrupt), std::string::npos) << reply.error();
+  EXPECT_EQ(reply.model_path(), model_path_);
+  expect_alive(1);
+
+  req.mutable_reload()->set_path(dir + "/missing.rslib");
+  EXPECT_FALSE(request(req).ok());
+
+  const std::string good = dir + "/good.rslib";
+  io::save_library(good, test_library());
+  req.mutable_reload()->set_path(good);
+  reply = request(req);
+  EXPECT_TRUE(reply.ok()) << reply.error();
+  EXPECT_EQ(reply.model_path(), good);
+  expect_alive(2);
+  const v1::Stats st = stats();
+  EXPECT_EQ(st.reloads(), 1u);
+  EXPECT_EQ(st.reload_failures(), 2u);
+}
+
+TEST_F(DaemonTest, IdleSubjectsAreForgotten) {
+  start([](daemon::DaemonConfig& c) { c.subject_timeout_s = 0.3; });
+  announce("alice");
+  const auto deadline = Clock::now() + 5s;
+  std::uint64_t forgotten = 0;
+  while (forgotten == 0 && Clock::now() < deadline) {
+    (void)receive(sink_, 100ms);  // the pause between looks
+    forgotten = stats().subjects_forgotten();
+  }
+  EXPECT_EQ(forgotten, 1u);
+  v1::ControlRequest list;
+  list.mutable_list();
+  EXPECT_EQ(request(list).subjects_size(), 0);
+}
+
+TEST_F(DaemonTest, SubjectLimitEvictsTheLongestIdle) {
+  start([](daemon::DaemonConfig& c) { c.max_subjects = 2; });
+  announce("alice");
+  for (const char* s : {"bob", "carol"}) {
+    send_frame(frame(s, 1, 1000000));
+    next_frame(s);
+  }
+  const v1::Stats st = stats();
+  EXPECT_EQ(st.subjects_evicted(), 1u);
+  v1::ControlRequest list;
+  list.mutable_list();
+  const v1::ControlReply reply = request(list);
+  ASSERT_EQ(reply.subjects_size(), 2);
+  for (const auto& s : reply.subjects()) EXPECT_NE(s.subject(), "alice");
+}
+
+TEST(DaemonStartup, RefusesABadModelFileClearly) {
+  const std::string dir = test::temp_dir("daemon-startup");
+  daemon::DaemonConfig c;
+  c.sub_endpoints = {"tcp://127.0.0.1:1"};
+  c.pub_endpoint = "tcp://127.0.0.1:*";
+  c.control_endpoint = "tcp://127.0.0.1:*";
+  c.model_path = dir + "/missing.rslib";
+  EXPECT_THROW(daemon::Daemon{c}, io::FileError);
+  c.model_path = dir + "/truncated.rslib";
+  const std::string bytes = io::encode_library(test_library(), c.model_path);
+  write_bytes(c.model_path, bytes.substr(0, 30));
+  EXPECT_THROW(daemon::Daemon{c}, io::FileError);
+  c.model_path = dir + "/newer.rslib";
+  std::string newer = bytes;
+  newer[8] = 99;  // the version field follows the 8-byte magic
+  write_bytes(c.model_path, newer);
+  try {
+    daemon::Daemon d{c};
+    ADD_FAILURE() << "a newer format version was accepted";
+  } catch (const io::FileError& e) {
+    EXPECT_NE(std::string(e.what()).find(c.model_path), std::string::npos) << e.what();
+  }
+}
+
+TEST(DaemonStartup, RefusesANonLoopbackControlEndpoint) {
+  EXPECT_TRUE(daemon::is_loopback_endpoint("tcp://127.0.0.1:5571"));
+  EXPECT_TRUE(daemon::is_loopback_endpoint("tcp://localhost:5571"));
+  EXPECT_TRUE(daemon::is_loopback_endpoint("tcp://[::1]:5571"));
+  EXPECT_TRUE(daemon::is_loopback_endpoint("ipc:///tmp/restyled"));
+  EXPECT_FALSE(daemon::is_loopback_endpoint("tcp://*:5571"));
+  EXPECT_FALSE(daemon::is_loopback_endpoint("tcp://0.0.0.0:5571"));
+  EXPECT_FALSE(daemon::is_loopback_endpoint("tcp://192.168.1.4:5571"));
+  EXPECT_FALSE(daemon::is_loopback_endpoint("tcp://127.example.com:5571"));
+  daemon::DaemonConfig c;
+  c.model_path = write_library("daemon-remote");
+  c.sub_endpoints = {"tcp://127.0.0.1:1"};
+  c.pub_endpoint = "tcp://127.0.0.1:*";
+  c.control_endpoint = "tcp://*:0";
+  EXPECT_THROW(daemon::Daemon{c}, daemon::ConfigError);
+  c.control_endpoint = "tcp://127.0.0.1:*";
+  c.style = "sprightly";
+  EXPECT_THROW(daemon::Daemon{c}, daemon::ConfigError);
+}
+
+}  // namespace
+}  // namespace restyle
