@@ -30,3 +30,9 @@ restyle_add_test(core_segmentation_test core/segmentation_test.cpp core/score_te
 
 restyle_add_test(io_model_file_test io/model_file_test.cpp)
 restyle_add_test(core_synth_test core/synth_test.cpp)
+restyle_add_test(core_train_test core/train_test.cpp)
+restyle_add_test(core_live_filter_test core/live_filter_test.cpp support/alloc_counter.cpp)
+# Eigen checks its own heap use inside set_is_malloc_allowed(false) scopes.
+target_compile_definitions(core_live_filter_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+restyle_add_test(tools_eval_test tools/eval_test.cpp)
+target_link_libraries(tools_eval_test PRIVATE restyle::tools)

@@ -55,12 +55,18 @@ void add_cycle(const float* cycle, int rows, int cols, double phase, float w, fl
 
 const char* pass_reason_name(PassReason r) {
   switch (r) {
-    case PassReason::kNone: return "none";
-    case PassReason::kBypass: return "bypass";
-    case PassReason::kNotConfident: return "not_confident";
-    case PassReason::kBadValues: return "bad_values";
-    case PassReason::kTimeBackwards: return "time_backwards";
-    case PassReason::kNoStyle: return "no_style";
+    case PassReason::kNone:
+      return "none";
+    case PassReason::kBypass:
+      return "bypass";
+    case PassReason::kNotConfident:
+      return "not_confident";
+    case PassReason::kBadValues:
+      return "bad_values";
+    case PassReason::kTimeBackwards:
+      return "time_backwards";
+    case PassReason::kNoStyle:
+      return "no_style";
   }
   return "?";
 }
@@ -157,6 +163,7 @@ void reset_motion(SubjectState& s) noexcept {
   s.still_s = 0;
   s.since_boundary_s = 1e9;
   s.last_parity = -1;
+  s.boundaries = 0;
   for (ActionTrack& t : s.tracks) t = ActionTrack{};
   std::fill(s.offset.begin(), s.offset.end(), 0.0f);
   std::fill(s.lp_state.begin(), s.lp_state.end(), 0.0f);
@@ -287,7 +294,8 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     if (m.phi_channels[i]) phi_raw += std::fabs(d) * m.inv_std[i];
   }
   std::memcpy(s.prev_in.data(), in, sizeof(float) * static_cast<size_t>(C));
-  std::memmove(s.pose_ring.data() + C, s.pose_ring.data(), sizeof(float) * 3 * static_cast<size_t>(C));
+  std::memmove(s.pose_ring.data() + C, s.pose_ring.data(),
+               sizeof(float) * 3 * static_cast<size_t>(C));
   std::memcpy(s.pose_ring.data(), s.unwrapped.data(), sizeof(float) * static_cast<size_t>(C));
 
   double phi_s = 0;
@@ -318,8 +326,8 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     if (t.rate <= 0) t.rate = nominal_rate;
     const double predicted = wrap_phase(t.phase + t.rate * dt, rows);
     double dist = 0;
-    const double measured =
-        match_phase(m, a, s.unwrapped.data(), predicted, t.locked ? a.samples_per_step / 3 : 0, dist);
+    const double measured = match_phase(m, a, s.unwrapped.data(), predicted,
+                                        t.locked ? a.samples_per_step / 3 : 0, dist);
     if (!t.locked || first) {
       t.phase = measured;
       t.locked = true;
@@ -367,8 +375,10 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       const double at_boundary = t.phase - t.rate * delay;
       const double e = phase_diff(parity * a.samples_per_step, at_boundary, rows);
       // Only small corrections are trusted: a large one means a spurious
-      // minimum (extra shallow minima inside elderly steps).
+      // minimum (extra shallow minima inside elderly steps). Trusting large
+      // ones during the first boundaries was measured and made runs worse.
       if (std::fabs(e) < 0.35 * a.samples_per_step) t.pending += 0.5 * e;
+      ++s.boundaries;
       s.since_boundary_s = delay;
       s.last_parity = parity;
     }
@@ -394,21 +404,25 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   bool cycling = s.action >= 0 && best_match < o.match_limit;
   if (s.action >= 0) {
     const LiveAction& a = m.actions[static_cast<size_t>(s.action)];
-    if (dt > 0 && phi_s < o.still_fraction * a.phi_mean) s.still_s += dt;
-    else if (dt > 0) s.still_s = 0;
+    if (dt > 0 && phi_s < o.still_fraction * a.phi_mean)
+      s.still_s += dt;
+    else if (dt > 0)
+      s.still_s = 0;
     if (s.still_s > o.still_after_s) cycling = false;
   }
   const double fade_rate = dt / std::max(1e-3f, o.fade_s);
   const float conf_target = cycling ? 1.0f : 0.0f;
   if (conf_target > s.confidence)
-    s.confidence = std::min(1.0f, s.confidence + static_cast<float>(dt / std::max(1e-3f, o.fade_in_s)));
+    s.confidence =
+        std::min(1.0f, s.confidence + static_cast<float>(dt / std::max(1e-3f, o.fade_in_s)));
   else
     s.confidence = std::max(0.0f, s.confidence - static_cast<float>(fade_rate));
   if (first && cycling) s.confidence = static_cast<float>(std::min(1.0, 1.0 / 3));
 
   // Ramps of the user weight and the style crossfade.
   if (s.weight_ramp_t < 1) {
-    s.weight_ramp_t = s.ramp_s > 0 ? std::min(1.0f, s.weight_ramp_t + static_cast<float>(dt / s.ramp_s)) : 1.0f;
+    s.weight_ramp_t =
+        s.ramp_s > 0 ? std::min(1.0f, s.weight_ramp_t + static_cast<float>(dt / s.ramp_s)) : 1.0f;
     const float u = 0.5f - 0.5f * std::cos(static_cast<float>(kPi) * s.weight_ramp_t);
     s.weight = s.weight_from + (s.target_weight - s.weight_from) * u;
   } else {
@@ -419,7 +433,8 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   for (size_t ai = 0; ai < m.actions.size(); ++ai) {
     ActionTrack& t = s.tracks[ai];
     const float goal = static_cast<int>(ai) == s.action ? 1.0f : 0.0f;
-    t.blend += std::clamp(goal - t.blend, static_cast<float>(-fade_rate), static_cast<float>(fade_rate));
+    t.blend +=
+        std::clamp(goal - t.blend, static_cast<float>(-fade_rate), static_cast<float>(fade_rate));
     if (first) t.blend = goal;
   }
   // The bypass fades like every other change.
@@ -439,9 +454,12 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     const double ph = t.phase + t.rate * lp_delay;
     const float g = t.blend * s.confidence * s.weight * bypass_gain;
     const int now = s.style_of_action[ai], before = s.prev_style_of_action[ai];
-    if (now >= 0) add_cycle(a.gamma[static_cast<size_t>(now)].data(), rows, C, ph, g * s.style_blend, s.target.data());
+    if (now >= 0)
+      add_cycle(a.gamma[static_cast<size_t>(now)].data(), rows, C, ph, g * s.style_blend,
+                s.target.data());
     if (before >= 0 && s.style_blend < 1)
-      add_cycle(a.gamma[static_cast<size_t>(before)].data(), rows, C, ph, g * (1 - s.style_blend), s.target.data());
+      add_cycle(a.gamma[static_cast<size_t>(before)].data(), rows, C, ph, g * (1 - s.style_blend),
+                s.target.data());
     if (static_cast<int>(ai) == s.action) {
       applied = g;
       r.phase = static_cast<float>(t.phase / rows);

@@ -81,8 +81,7 @@ Motion restyle_offline(const ActionModel& model, const Motion& clip,
   for (size_t i = 0; i < offsets.size(); ++i) {
     const StyleOffset& o = *offsets[i];
     const double w = styles[i].weight;
-    const MotionMatrix cycle =
-        options.method == Method::kGamma ? o.gamma : target_cycle(model, o);
+    const MotionMatrix cycle = options.method == Method::kGamma ? o.gamma : target_cycle(model, o);
     for (int t = 0; t < frames; ++t) {
       const double e = env[static_cast<size_t>(t)];
       if (e == 0.0) continue;
@@ -90,8 +89,9 @@ Motion restyle_offline(const ActionModel& model, const Motion& clip,
       for (Eigen::Index c = 0; c < channels; ++c) {
         if (!o.mask[static_cast<size_t>(c)]) continue;
         const double in = clip.values(t, c);
-        const double d = options.method == Method::kGamma ? g[static_cast<size_t>(c)]
-                                                           : wrap_deg(g[static_cast<size_t>(c)] - in);
+        const double d = options.method == Method::kGamma
+                             ? g[static_cast<size_t>(c)]
+                             : wrap_deg(g[static_cast<size_t>(c)] - in);
         out.values(t, c) += w * e * d;
         max_offset = std::max(max_offset, std::fabs(w * e * d));
       }
@@ -113,7 +113,8 @@ std::string recognise_action(const StyleLibrary& library, const Motion& clip) {
     const PreparedClip p = prepare_clip(m, clip, "input");
     if (p.seg.cycles.empty()) continue;
     std::vector<MotionMatrix> cycles;
-    for (const Cycle& c : p.seg.cycles) cycles.push_back(warp_cycle(p.unwrapped, c, m.samples_per_step));
+    for (const Cycle& c : p.seg.cycles)
+      cycles.push_back(warp_cycle(p.unwrapped, c, m.samples_per_step));
     std::vector<char> is_angle(static_cast<size_t>(clip.channel_count()), 1);
     const MotionMatrix mean = mean_of_cycles(cycles, is_angle);
     double s = 0;

@@ -5,12 +5,18 @@ namespace restyle {
 
 const char* channel_name(Channel c) {
   switch (c) {
-    case Channel::kXposition: return "Xposition";
-    case Channel::kYposition: return "Yposition";
-    case Channel::kZposition: return "Zposition";
-    case Channel::kXrotation: return "Xrotation";
-    case Channel::kYrotation: return "Yrotation";
-    case Channel::kZrotation: return "Zrotation";
+    case Channel::kXposition:
+      return "Xposition";
+    case Channel::kYposition:
+      return "Yposition";
+    case Channel::kZposition:
+      return "Zposition";
+    case Channel::kXrotation:
+      return "Xrotation";
+    case Channel::kYrotation:
+      return "Yrotation";
+    case Channel::kZrotation:
+      return "Zrotation";
   }
   return "?";
 }

@@ -70,10 +70,10 @@ void step_stats(const std::vector<PreparedClip>& clips, double& mean_s, double& 
 }  // namespace
 
 std::vector<char> default_mask(const Skeleton& s, bool with_head) {
-  static const char* kWords[] = {"spine", "chest", "neck",  "torso", "shoulder", "arm",
-                                 "hand",  "elbow", "wrist", "clavicle", "collar", "leg",
-                                 "thigh", "knee",  "shin",  "foot",  "ankle",    "toe",
-                                 "hipjoint", "head"};
+  static const char* kWords[] = {"spine",  "chest", "neck",  "torso",    "shoulder",
+                                 "arm",    "hand",  "elbow", "wrist",    "clavicle",
+                                 "collar", "leg",   "thigh", "knee",     "shin",
+                                 "foot",   "ankle", "toe",   "hipjoint", "head"};
   std::vector<char> out(static_cast<size_t>(s.channel_count()), 0);
   for (size_t j = 0; j < s.joints.size(); ++j) {
     if (carries_heading(s, j)) continue;
@@ -93,7 +93,8 @@ std::vector<char> mask_from_joints(const Skeleton& s, const std::vector<std::str
   std::vector<char> out(static_cast<size_t>(s.channel_count()), 0);
   for (const std::string& name : joints) {
     const int j = s.find_joint(name);
-    if (j < 0) throw std::invalid_argument("mask names joint '" + name + "', which the skeleton lacks");
+    if (j < 0)
+      throw std::invalid_argument("mask names joint '" + name + "', which the skeleton lacks");
     if (carries_heading(s, static_cast<size_t>(j)))
       throw std::invalid_argument("mask names joint '" + name +
                                   "', which carries the global position and heading; it is "
@@ -112,9 +113,9 @@ PreparedClip prepare_clip(const ActionModel& model, const Motion& clip, const st
   p.fps = clip.fps();
   p.unwrapped = unwrap_rotations(clip);
   const ParityReference ref = parity_from_poses(model);
-  p.seg = segment(p.unwrapped, p.fps, model.phi_channels,
-                  model.steps_per_cycle == 2 ? &ref : nullptr, model.step_period_s,
-                  model.steps_per_cycle, phi);
+  p.seg =
+      segment(p.unwrapped, p.fps, model.phi_channels, model.steps_per_cycle == 2 ? &ref : nullptr,
+              model.step_period_s, model.steps_per_cycle, phi);
   return p;
 }
 
@@ -157,7 +158,8 @@ ActionModel build_action_model(const std::string& action, const std::string& bas
     clips.push_back(prepare_clip(m, *base[i], "base clip " + std::to_string(i + 1), o.phi));
     if (clips.back().seg.cycles.empty())
       throw std::runtime_error("base clip " + std::to_string(i + 1) + " holds no complete cycle");
-    for (MotionMatrix& w : warped_cycles(clips.back(), m.samples_per_step)) cycles.push_back(std::move(w));
+    for (MotionMatrix& w : warped_cycles(clips.back(), m.samples_per_step))
+      cycles.push_back(std::move(w));
   }
   if (m.steps_per_cycle == 1) {
     // Without parity the single boundary pose is the mean start of a cycle.
@@ -212,7 +214,8 @@ MotionMatrix periodic_lowpass(const MotionMatrix& cycle, double cutoff) {
 StyleOffset train_offset(const ActionModel& model, const std::vector<const Motion*>& base,
                          const std::vector<const Motion*>& target, const std::string& to_style,
                          const TrainOptions& o) {
-  if (base.empty() || target.empty()) throw std::invalid_argument("training needs base and target clips");
+  if (base.empty() || target.empty())
+    throw std::invalid_argument("training needs base and target clips");
   const Skeleton& skel = base.front()->skeleton;
   const std::vector<char> is_angle = angle_columns(skel);
   auto mean_over = [&](const std::vector<const Motion*>& clips, const char* side, int& count,

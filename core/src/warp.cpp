@@ -56,10 +56,13 @@ void phase_of_frames(const LabelledBoundaries& b, int frames, int k_steps, int n
   };
   if (b.frames.empty()) return;
   // Phase at boundary i: its parity's step start (parity 0 for K = 1).
-  auto start_of = [&](size_t i) { return k_steps == 1 ? 0.0 : static_cast<double>(b.parity[i] * n); };
+  auto start_of = [&](size_t i) {
+    return k_steps == 1 ? 0.0 : static_cast<double>(b.parity[i] * n);
+  };
   const int first = b.frames.front(), last = b.frames.back();
   const double rate = n / std::max(1.0, step_frames);  // samples per frame outside
-  for (int t = 0; t < std::min(first, frames); ++t) phase[t] = wrap_phase(start_of(0) - rate * (first - t));
+  for (int t = 0; t < std::min(first, frames); ++t)
+    phase[t] = wrap_phase(start_of(0) - rate * (first - t));
   for (size_t i = 0; i + 1 < b.frames.size(); ++i) {
     const int s = b.frames[i], e = b.frames[i + 1];
     const double p0 = start_of(i);
@@ -68,7 +71,8 @@ void phase_of_frames(const LabelledBoundaries& b, int frames, int k_steps, int n
       inside[t] = 1;
     }
   }
-  for (int t = last; t < frames; ++t) phase[t] = wrap_phase(start_of(b.frames.size() - 1) + rate * (t - last));
+  for (int t = last; t < frames; ++t)
+    phase[t] = wrap_phase(start_of(b.frames.size() - 1) + rate * (t - last));
   if (last < frames) inside[last] = b.frames.size() > 1 ? 1 : 0;
 }
 

@@ -494,7 +494,6 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
   out.set_processing_latency_us(static_cast<std::uint32_t>(processing_us));
   if (!io::serialize_into(out, out_buffer)) {
     // Cannot happen for a message that parsed; counted rather than assumed.
-    --frames_in;
     drop(Drop::kUndecodableFrame, name);
     return;
   }

@@ -5,13 +5,16 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <new>
 #include <optional>
 #include <thread>
 #include <zmq.hpp>
@@ -20,6 +23,23 @@
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
 #include "support/test_support.hpp"
+
+// Counts the C++ allocations of threads that opt in (the daemon's), to prove
+// that the frame path allocates nothing once a subject is warm.
+namespace {
+thread_local bool t_count_allocations = false;
+std::atomic<std::uint64_t> g_allocations{0};
+}  // namespace
+
+// Out of line, so that GCC does not pair an inlined malloc/free with new/delete
+// at the call sites and warn (-Wmismatched-new-delete).
+[[gnu::noinline]] void* operator new(std::size_t size) {
+  if (t_count_allocations) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size ? size : 1)) return p;
+  throw std::bad_alloc();
+}
+[[gnu::noinline]] void operator delete(void* p) noexcept { std::free(p); }
+[[gnu::noinline]] void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace restyle {
 namespace {
@@ -246,7 +266,10 @@ class DaemonTest : public ::testing::Test {
     c.control_endpoint = "tcp://127.0.0.1:*";
     if (tweak) tweak(c);
     daemon_ = std::make_unique<daemon::Daemon>(c);
-    thread_ = std::thread([this] { daemon_->run(stop_); });
+    thread_ = std::thread([this] {
+      t_count_allocations = true;
+      daemon_->run(stop_);
+    });
     sink_.set(zmq::sockopt::linger, 0);
     sink_.set(zmq::sockopt::subscribe, "");
     sink_.connect(daemon_->pub_endpoint());
@@ -375,7 +398,10 @@ TEST_F(DaemonTest, TwoSubjectsEachFrameInGivesOneOut) {
   announce("bob");
   const int n = 60;
   for (int i = 0; i < n; ++i) {
-    send_frame(frame("alice", 100 + static_cast<std::uint64_t>(i), 1000000 + i * 33333));
+    v1::Frame a = frame("alice", 100 + static_cast<std::uint64_t>(i), 1000000 + i * 33333);
+    a.set_timecode("10:02:13:07");
+    a.set_timecode_rate(30);
+    send_frame(a);
     send_frame(frame("bob", 7 + static_cast<std::uint64_t>(i), 5000000 + i * 33333));
   }
   std::vector<std::uint64_t> alice, bob;
@@ -388,6 +414,10 @@ TEST_F(DaemonTest, TwoSubjectsEachFrameInGivesOneOut) {
     EXPECT_EQ(f.channels_size(), test_skeleton().channel_count());
     EXPECT_NE(f.status(), v1::FRAME_STATUS_UNSPECIFIED);
     (m->topic == "frame/alice" ? alice : bob).push_back(f.frame_number());
+    if (m->topic == "frame/alice") {
+      EXPECT_EQ(f.timecode(), "10:02:13:07");
+      EXPECT_EQ(f.timecode_rate(), 30u);
+    }
     EXPECT_EQ(f.subject(), m->topic.substr(6));
   }
   ASSERT_EQ(alice.size(), static_cast<std::size_t>(n));
@@ -402,6 +432,29 @@ TEST_F(DaemonTest, TwoSubjectsEachFrameInGivesOneOut) {
   EXPECT_EQ(st.frames_dropped(), 0u);
   EXPECT_EQ(st.processing().count(), 2u * n);
   EXPECT_LE(st.processing().p50_us(), st.processing().p999_us());
+}
+
+TEST_F(DaemonTest, FramePathAllocatesNothingOnceWarm) {
+  start();
+  announce("alice");
+  std::vector<std::string> payloads;
+  for (std::uint64_t i = 0; i < 1200; ++i) {
+    v1::Frame f = frame("alice", i, 1000000 + static_cast<std::int64_t>(i) * 33333);
+    f.set_timecode("10:02:13:07");
+    payloads.push_back(f.SerializeAsString());
+  }
+  const auto pump = [&](std::size_t from, std::size_t to) {
+    for (std::size_t i = from; i < to; ++i) {
+      send(io::frame_topic("alice"), payloads[i]);
+      ASSERT_EQ(next_frame("alice").frame_number(), i);
+    }
+  };
+  pump(0, 200);  // warm-up: buffers grow to their final size
+  const std::uint64_t before = g_allocations.load();
+  ASSERT_GT(before, 0u) << "the counter must have seen the warm-up allocate";
+  pump(200, payloads.size());
+  EXPECT_EQ(g_allocations.load() - before, 0u)
+      << "C++ allocations on the daemon thread over 1000 frames";
 }
 
 TEST_F(DaemonTest, LateSubscriberGetsTheSkeleton) {

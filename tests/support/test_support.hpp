@@ -14,7 +14,9 @@ std::string temp_dir(const std::string& tag);
 
 }  // namespace restyle::test
 
-#define RESTYLE_REQUIRE_DATA(var, rel)                                        \
-  const std::string var = ::restyle::test::shared_data(rel);                  \
-  if (var.empty()) GTEST_SKIP() << "../shared/data/" << (rel) << " is absent; " \
-                                   "real-data test skipped"
+#define RESTYLE_REQUIRE_DATA(var, rel)                       \
+  const std::string var = ::restyle::test::shared_data(rel); \
+  if (var.empty())                                           \
+  GTEST_SKIP() << "../shared/data/" << (rel)                 \
+               << " is absent; "                             \
+                  "real-data test skipped"

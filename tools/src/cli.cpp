@@ -36,11 +36,12 @@ std::vector<StyleWeight> parse_mix(const std::string& text, double weight) {
       try {
         w.weight = std::stod(part.substr(colon + 1));
       } catch (const std::exception&) {
-        throw CLI::ValidationError("--style", "weight '" + part.substr(colon + 1) +
-                                                  "' is not a number");
+        throw CLI::ValidationError("--style",
+                                   "weight '" + part.substr(colon + 1) + "' is not a number");
       }
     }
-    if (w.style.empty()) throw CLI::ValidationError("--style", "empty style name in '" + text + "'");
+    if (w.style.empty())
+      throw CLI::ValidationError("--style", "empty style name in '" + text + "'");
     out.push_back(w);
   }
   return out;
@@ -210,8 +211,8 @@ int do_synth(const SynthArgs& a) {
 
 struct EvalArgs {
   EvalConfig config;
-  std::string train_takes = "1,3,5", test_takes = "2,4,6", actions = "walk,run", styles, mode = "offline",
-              method = "gamma";
+  std::string train_takes = "1,3,5", test_takes = "2,4,6", actions = "walk,run", styles,
+              mode = "offline", method = "gamma";
   double cutoff_harmonics = TrainOptions{}.cutoff_harmonics;
   std::vector<std::string> mask;
   // One clip, as eval/stylescore.py takes it.
@@ -222,7 +223,8 @@ std::vector<std::string> split(const std::string& s) {
   std::vector<std::string> out;
   std::stringstream ss(s);
   std::string p;
-  while (std::getline(ss, p, ',')) if (!p.empty()) out.push_back(p);
+  while (std::getline(ss, p, ','))
+    if (!p.empty()) out.push_back(p);
   return out;
 }
 
@@ -237,8 +239,10 @@ int do_eval(EvalArgs& a) {
                 s.output_dist);
     if (s.has_floor) {
       std::printf("floor_dist               %.4f\n", s.floor_dist);
-      if (s.gap_defined) std::printf("gap_closed               %.4f\n", s.gap_closed);
-      else std::printf("gap_closed               undefined\n");
+      if (s.gap_defined)
+        std::printf("gap_closed               %.4f\n", s.gap_closed);
+      else
+        std::printf("gap_closed               undefined\n");
     }
     std::printf("jerk_ratio               %.4f\n", s.jerk_ratio);
     if (s.has_foot_skate) std::printf("foot_skate_ratio         %.4f\n", s.foot_skate_ratio);
@@ -256,7 +260,9 @@ int do_eval(EvalArgs& a) {
   c.train.mask_joints = a.mask;
   const bool tty = isatty(STDERR_FILENO);
   const auto cases = run_eval(c, [tty](const EvalCase& e, int done, int total) {
-    if (tty) std::fprintf(stderr, "\r[%d/%d] %s %s %03d   ", done, total, e.action.c_str(), e.style.c_str(), e.test_take);
+    if (tty)
+      std::fprintf(stderr, "\r[%d/%d] %s %s %03d   ", done, total, e.action.c_str(),
+                   e.style.c_str(), e.test_take);
     if (tty && done == total) std::fprintf(stderr, "\n");
   });
   std::fputs(format_eval_table(cases).c_str(), stdout);
@@ -268,75 +274,132 @@ int do_eval(EvalArgs& a) {
 }  // namespace
 
 int run_cli(int argc, char** argv) {
-  CLI::App app{"restyle: train style models from motion capture, restyle BVH clips, score them.\n"
-               "The method: Etemad & Arya, with the robustness of DESIGN.md (angle unwrap, heading,\n"
-               "cycles at minima of joint speed)."};
+  CLI::App app{
+      "restyle: train style models from motion capture, restyle BVH clips, score them.\n"
+      "The method: Etemad & Arya, with the robustness of DESIGN.md (angle unwrap, heading,\n"
+      "cycles at minima of joint speed)."};
   app.require_subcommand(1);
   app.set_version_flag("--version", "restyle 0.1.0");
 
   TrainArgs ta;
-  CLI::App* train = app.add_subcommand("train", "learn the style offset Γ for (action, from, to); LIB is created or extended");
-  train->add_option("--action", ta.action, "action name (walk, run, jump, ...)")->capture_default_str();
+  CLI::App* train = app.add_subcommand(
+      "train", "learn the style offset Γ for (action, from, to); LIB is created or extended");
+  train->add_option("--action", ta.action, "action name (walk, run, jump, ...)")
+      ->capture_default_str();
   train->add_option("--from", ta.from, "base style of the --base clips")->capture_default_str();
   train->add_option("--to", ta.to, "target style of the --target clips")->required();
-  train->add_option("--base", ta.base, "base-style BVH clips")->required()->check(CLI::ExistingFile);
-  train->add_option("--target", ta.target, "target-style BVH clips")->required()->check(CLI::ExistingFile);
-  train->add_option("-o,--output", ta.out, "style library file (created, or extended; an existing (action, from, to) is replaced)")->required();
-  train->add_option("--cutoff", ta.cutoff_harmonics, "Γ low-pass cutoff in harmonics of the cycle")->capture_default_str();
-  train->add_option("--cutoff-hz", ta.cutoff_hz, "Γ low-pass cutoff in Hz of the base style's mean cycle (overrides --cutoff)");
-  train->add_option("--steps", ta.steps, "steps per cycle K (2 for walk and run, 1 for a jump)")->capture_default_str()->check(CLI::Range(1, 8));
-  train->add_option("--samples", ta.samples, "canonical samples per step N")->capture_default_str()->check(CLI::Range(4, 1024));
-  train->add_option("--mask", ta.mask, "joints to offset, comma separated; `default` (spine, arms, legs, head) or `paper` (without the head)")->delimiter(',');
+  train->add_option("--base", ta.base, "base-style BVH clips")
+      ->required()
+      ->check(CLI::ExistingFile);
+  train->add_option("--target", ta.target, "target-style BVH clips")
+      ->required()
+      ->check(CLI::ExistingFile);
+  train
+      ->add_option(
+          "-o,--output", ta.out,
+          "style library file (created, or extended; an existing (action, from, to) is replaced)")
+      ->required();
+  train->add_option("--cutoff", ta.cutoff_harmonics, "Γ low-pass cutoff in harmonics of the cycle")
+      ->capture_default_str();
+  train->add_option("--cutoff-hz", ta.cutoff_hz,
+                    "Γ low-pass cutoff in Hz of the base style's mean cycle (overrides --cutoff)");
+  train->add_option("--steps", ta.steps, "steps per cycle K (2 for walk and run, 1 for a jump)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 8));
+  train->add_option("--samples", ta.samples, "canonical samples per step N")
+      ->capture_default_str()
+      ->check(CLI::Range(4, 1024));
+  train
+      ->add_option("--mask", ta.mask,
+                   "joints to offset, comma separated; `default` (spine, arms, legs, head) or "
+                   "`paper` (without the head)")
+      ->delimiter(',');
 
   ApplyArgs aa;
   CLI::App* apply = app.add_subcommand("apply", "restyle a BVH clip with a trained library");
   apply->add_option("--model", aa.model, "style library file")->required();
-  apply->add_option("--style", aa.style, "target style, or a mix: elderly:0.5+feminine:0.5")->required();
-  apply->add_option("--weight", aa.weight, "weight w of the offset (negative and above 1 allowed)")->capture_default_str();
+  apply->add_option("--style", aa.style, "target style, or a mix: elderly:0.5+feminine:0.5")
+      ->required();
+  apply->add_option("--weight", aa.weight, "weight w of the offset (negative and above 1 allowed)")
+      ->capture_default_str();
   apply->add_option("--action", aa.action, "action (default: recognised from the clip)");
-  apply->add_option("--mode", aa.mode, "offline (whole clip) or live (frame by frame, as the daemon)")->check(CLI::IsMember({"offline", "live"}))->capture_default_str();
-  apply->add_option("--method", aa.method, "gamma (eq. 13) or interpolate (eq. 14-15, the baseline)")->check(CLI::IsMember({"gamma", "interpolate"}))->capture_default_str();
-  apply->add_option("--offset-cutoff", aa.live.offset_cutoff_hz, "live: causal low-pass cutoff on the offset, Hz")->capture_default_str();
+  apply
+      ->add_option("--mode", aa.mode,
+                   "offline (whole clip) or live (frame by frame, as the daemon)")
+      ->check(CLI::IsMember({"offline", "live"}))
+      ->capture_default_str();
+  apply
+      ->add_option("--method", aa.method, "gamma (eq. 13) or interpolate (eq. 14-15, the baseline)")
+      ->check(CLI::IsMember({"gamma", "interpolate"}))
+      ->capture_default_str();
+  apply
+      ->add_option("--offset-cutoff", aa.live.offset_cutoff_hz,
+                   "live: causal low-pass cutoff on the offset, Hz")
+      ->capture_default_str();
   apply->add_option("input", aa.in, "input BVH")->required();
-  apply->add_option("-o,--output", aa.out, "output BVH (input's hierarchy, frame count and time)")->required();
+  apply->add_option("-o,--output", aa.out, "output BVH (input's hierarchy, frame count and time)")
+      ->required();
 
   SynthArgs sa;
-  CLI::App* synth = app.add_subcommand("synth", "write a synthetic walker or runner (the test oracle and the demo's data)");
-  synth->add_option("--action", sa.action, "walk or run")->check(CLI::IsMember({"walk", "run"}))->capture_default_str();
+  CLI::App* synth = app.add_subcommand(
+      "synth", "write a synthetic walker or runner (the test oracle and the demo's data)");
+  synth->add_option("--action", sa.action, "walk or run")
+      ->check(CLI::IsMember({"walk", "run"}))
+      ->capture_default_str();
   synth->add_option("--style", sa.style, "style preset")->capture_default_str();
-  synth->add_option("--heading", sa.heading, "heading in degrees about the up axis")->capture_default_str();
+  synth->add_option("--heading", sa.heading, "heading in degrees about the up axis")
+      ->capture_default_str();
   synth->add_option("--tempo", sa.tempo, "step-rate multiplier")->capture_default_str();
   synth->add_option("--duration", sa.duration, "seconds")->capture_default_str();
   synth->add_option("--fps", sa.fps, "frames per second")->capture_default_str();
-  synth->add_option("--phase", sa.phase, "gait phase of the first frame, in cycles")->capture_default_str();
+  synth->add_option("--phase", sa.phase, "gait phase of the first frame, in cycles")
+      ->capture_default_str();
   synth->add_option("--noise", sa.noise, "smooth noise, degrees")->capture_default_str();
   synth->add_option("--seed", sa.seed, "noise seed")->capture_default_str();
   synth->add_option("-o,--output", sa.out, "output BVH");
-  synth->add_option("--dataset", sa.dataset, "write a Bandai-like data set (every preset, walk and run) into DIR");
-  synth->add_option("--takes", sa.takes, "takes per action and style with --dataset")->capture_default_str();
+  synth->add_option("--dataset", sa.dataset,
+                    "write a Bandai-like data set (every preset, walk and run) into DIR");
+  synth->add_option("--takes", sa.takes, "takes per action and style with --dataset")
+      ->capture_default_str();
 
   EvalArgs ea;
-  CLI::App* eval = app.add_subcommand("eval", "score restyles as eval/stylescore.py does: a whole protocol (--data) or one clip (--input ...)");
+  CLI::App* eval = app.add_subcommand("eval",
+                                      "score restyles as eval/stylescore.py does: a whole protocol "
+                                      "(--data) or one clip (--input ...)");
   eval->add_option("--data", ea.config.data_dir, "folder of clips named by --pattern");
-  eval->add_option("--pattern", ea.config.pattern, "file names; {action} {style} {take}")->capture_default_str();
+  eval->add_option("--pattern", ea.config.pattern, "file names; {action} {style} {take}")
+      ->capture_default_str();
   eval->add_option("--base-style", ea.config.base_style, "base style")->capture_default_str();
   eval->add_option("--actions", ea.actions, "actions, comma separated")->capture_default_str();
   eval->add_option("--styles", ea.styles, "styles, comma separated (default: all found)");
-  eval->add_option("--train-takes", ea.train_takes, "takes trained on together")->capture_default_str();
-  eval->add_option("--test-takes", ea.test_takes, "base takes restyled and scored")->capture_default_str();
-  eval->add_option("--other-take", ea.config.other_take, "the other real take of the target style")->capture_default_str();
-  eval->add_option("--ref-take", ea.config.ref_take, "the base take the scorer uses as reference")->capture_default_str();
-  eval->add_option("--mode", ea.mode, "offline or live")->check(CLI::IsMember({"offline", "live"}))->capture_default_str();
-  eval->add_option("--method", ea.method, "gamma or interpolate")->check(CLI::IsMember({"gamma", "interpolate"}))->capture_default_str();
-  eval->add_option("--cutoff", ea.cutoff_harmonics, "Γ cutoff, harmonics of the cycle")->capture_default_str();
-  eval->add_option("--offset-cutoff", ea.config.live_options.offset_cutoff_hz, "live: causal low-pass cutoff on the offset, Hz")->capture_default_str();
-  eval->add_option("--mask", ea.mask, "joints to offset: default, paper, or joint names")->delimiter(',');
+  eval->add_option("--train-takes", ea.train_takes, "takes trained on together")
+      ->capture_default_str();
+  eval->add_option("--test-takes", ea.test_takes, "base takes restyled and scored")
+      ->capture_default_str();
+  eval->add_option("--other-take", ea.config.other_take, "the other real take of the target style")
+      ->capture_default_str();
+  eval->add_option("--ref-take", ea.config.ref_take, "the base take the scorer uses as reference")
+      ->capture_default_str();
+  eval->add_option("--mode", ea.mode, "offline or live")
+      ->check(CLI::IsMember({"offline", "live"}))
+      ->capture_default_str();
+  eval->add_option("--method", ea.method, "gamma or interpolate")
+      ->check(CLI::IsMember({"gamma", "interpolate"}))
+      ->capture_default_str();
+  eval->add_option("--cutoff", ea.cutoff_harmonics, "Γ cutoff, harmonics of the cycle")
+      ->capture_default_str();
+  eval->add_option("--offset-cutoff", ea.config.live_options.offset_cutoff_hz,
+                   "live: causal low-pass cutoff on the offset, Hz")
+      ->capture_default_str();
+  eval->add_option("--mask", ea.mask, "joints to offset: default, paper, or joint names")
+      ->delimiter(',');
   eval->add_option("--out-dir", ea.config.out_dir, "write every restyled clip here");
   eval->add_option("--base-ref", ea.base_ref, "one clip: base reference");
   eval->add_option("--input", ea.input, "one clip: the untouched input");
   eval->add_option("--output", ea.output, "one clip: the restyled output");
   eval->add_option("--truth", ea.truth, "one clip: a real take of the target style");
-  eval->add_option("--truth-other", ea.truth_other, "one clip: another real take of the target style");
+  eval->add_option("--truth-other", ea.truth_other,
+                   "one clip: another real take of the target style");
 
   std::string inspect_path;
   CLI::App* inspect = app.add_subcommand("inspect", "describe a style library");

@@ -34,9 +34,12 @@ std::vector<std::string> styles_in(const EvalConfig& c, const std::string& actio
   const std::string take = take3(1);
   std::string rx;
   for (char ch : p) {
-    if (ch == '\x01') rx += "(.+)";
-    else if (std::string("\\^$.|?*+()[]{}").find(ch) != std::string::npos) rx += std::string("\\") + ch;
-    else rx += ch;
+    if (ch == '\x01')
+      rx += "(.+)";
+    else if (std::string("\\^$.|?*+()[]{}").find(ch) != std::string::npos)
+      rx += std::string("\\") + ch;
+    else
+      rx += ch;
   }
   std::set<std::string> out;
   std::regex re(rx);
@@ -119,8 +122,8 @@ std::vector<EvalCase> run_eval(const EvalConfig& c,
                                .string();
           io::write_bvh(ec.output_path, out);
         }
-        ec.score = score_restyle(load(ec.ref_path), in, out, load(ec.truth_path),
-                                 &load(ec.other_path));
+        ec.score =
+            score_restyle(load(ec.ref_path), in, out, load(ec.truth_path), &load(ec.other_path));
         ec.ok = true;
       } catch (const std::exception& e) {
         ec.error = e.what();
@@ -146,12 +149,14 @@ std::string format_eval_table(const std::vector<EvalCase>& cases) {
     }
     const StyleScore& s = c.score;
     char gap[32];
-    if (s.gap_defined) std::snprintf(gap, sizeof gap, "%10.3f", s.gap_closed);
-    else std::snprintf(gap, sizeof gap, "%10s", "undefined");
-    std::snprintf(line, sizeof line, "%-6s  %-10s  %4s  %10.3f  %11.3f  %10.3f  %s  %10.3f  %10.3f\n",
-                  c.action.c_str(), c.style.c_str(), take3(c.test_take).c_str(), s.input_dist,
-                  s.output_dist, s.floor_dist, gap, s.jerk_ratio,
-                  s.has_foot_skate ? s.foot_skate_ratio : 0.0 / 0.0);
+    if (s.gap_defined)
+      std::snprintf(gap, sizeof gap, "%10.3f", s.gap_closed);
+    else
+      std::snprintf(gap, sizeof gap, "%10s", "undefined");
+    std::snprintf(
+        line, sizeof line, "%-6s  %-10s  %4s  %10.3f  %11.3f  %10.3f  %s  %10.3f  %10.3f\n",
+        c.action.c_str(), c.style.c_str(), take3(c.test_take).c_str(), s.input_dist, s.output_dist,
+        s.floor_dist, gap, s.jerk_ratio, s.has_foot_skate ? s.foot_skate_ratio : 0.0 / 0.0);
     o << line;
     if (!s.gap_defined) undefined.push_back(c.action + " " + c.style + " " + take3(c.test_take));
   }

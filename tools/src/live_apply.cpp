@@ -28,14 +28,16 @@ Motion restyle_live(const StyleLibrary& library, const Motion& clip,
   const int channels = clip.channel_count();
   std::vector<float> in_f(static_cast<size_t>(channels)), out_f(static_cast<size_t>(channels));
   for (int t = 0; t < clip.frame_count(); ++t) {
-    for (int c = 0; c < channels; ++c) in_f[static_cast<size_t>(c)] = static_cast<float>(clip.values(t, c));
+    for (int c = 0; c < channels; ++c)
+      in_f[static_cast<size_t>(c)] = static_cast<float>(clip.values(t, c));
     const auto time_us = static_cast<std::int64_t>(std::llround(t * clip.frame_time_s * 1e6));
     process(model, state, time_us, in_f.data(), out_f.data());
     // Only what the filter changed is replaced, so untouched channels keep
     // their full double precision.
     for (int c = 0; c < channels; ++c)
       if (out_f[static_cast<size_t>(c)] != in_f[static_cast<size_t>(c)])
-        out.values(t, c) = clip.values(t, c) + (out_f[static_cast<size_t>(c)] - in_f[static_cast<size_t>(c)]);
+        out.values(t, c) =
+            clip.values(t, c) + (out_f[static_cast<size_t>(c)] - in_f[static_cast<size_t>(c)]);
   }
   return out;
 }

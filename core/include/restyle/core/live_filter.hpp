@@ -38,17 +38,17 @@ struct LiveAction {
   int samples_per_step = 32;
   float step_mean_s = 0.5f;
   float step_period_s = 0.5f;
-  float phi_mean = 1;            // mean Φ of the reference cycle, per second
-  std::vector<float> reference;  // cycle_samples x channels, row major
+  float phi_mean = 1;             // mean Φ of the reference cycle, per second
+  std::vector<float> reference;   // cycle_samples x channels, row major
   std::vector<float> parity_mid;  // K = 2: boundary parity reference
   std::vector<float> parity_dir;
-  std::vector<float> boundary;   // steps_per_cycle x channels
+  std::vector<float> boundary;  // steps_per_cycle x channels
   std::vector<std::string> styles;
   std::vector<std::vector<float>> gamma;  // per style: cycle_samples x channels
 };
 
 struct LiveOptions {
-  float offset_cutoff_hz = 8.0f;  // causal low-pass on the applied offset
+  float offset_cutoff_hz = 6.0f;  // causal low-pass on the applied offset (docs/QUALITY.md)
   float fade_s = 0.3f;            // crossfade time of every change
   float phi_smooth_hz = 6.0f;     // causal smoothing of the net velocity Φ
   float fade_in_s = 0.15f;        // how fast the offset comes in once a cycle is recognised
@@ -62,7 +62,7 @@ struct LiveModel {
   int channels = 0;
   std::vector<char> phi_channels;  // counted in Φ and in pose matching
   std::vector<char> angle_channels;
-  std::vector<float> inv_std;      // 1 / std of each channel (Φ normalisation)
+  std::vector<float> inv_std;  // 1 / std of each channel (Φ normalisation)
   std::vector<LiveAction> actions;
   LiveOptions options;
 
@@ -76,18 +76,18 @@ struct LiveModel {
 struct FrameResult {
   FrameStatus status = FrameStatus::kPassThrough;
   PassReason reason = PassReason::kNotConfident;
-  int action = -1;        // index into LiveModel::actions, -1 when unknown
-  float phase = 0;        // cycle phase in [0, 1)
-  float weight = 0;       // the weight actually applied (after ramps and fades)
+  int action = -1;   // index into LiveModel::actions, -1 when unknown
+  float phase = 0;   // cycle phase in [0, 1)
+  float weight = 0;  // the weight actually applied (after ramps and fades)
 };
 
 // Phase tracking of one action for one subject (internal to the filter).
 struct ActionTrack {
-  double phase = 0;       // canonical samples, [0, cycle_samples)
-  double rate = 0;        // samples per second
-  double match = 1e9;     // smoothed rms z-distance of the pose to the reference
-  double pending = 0;     // phase correction still to be spread over frames
-  float blend = 0;        // share of this action in the applied offset, 0..1
+  double phase = 0;    // canonical samples, [0, cycle_samples)
+  double rate = 0;     // samples per second
+  double match = 1e9;  // smoothed rms z-distance of the pose to the reference
+  double pending = 0;  // phase correction still to be spread over frames
+  float blend = 0;     // share of this action in the applied offset, 0..1
   bool locked = false;
 };
 
@@ -100,31 +100,32 @@ struct SubjectState {
   bool bypass = false;
 
   // Filter internals; opaque to callers.
-  std::vector<float> prev_in;     // last good input frame
-  std::vector<float> unwrapped;   // online-unwrapped angles of the last frame
-  std::vector<float> offset;      // offset applied to the last frame
-  std::vector<float> lp_state;    // offset low-pass state, 2 per channel
-  std::vector<float> target;      // scratch: offset before the low-pass
-  std::vector<float> pose_ring;   // the last 4 unwrapped poses, for boundary parity
-  std::vector<ActionTrack> tracks;          // one per action
-  std::vector<int> style_of_action;         // selected style's index per action, -1 none
-  std::vector<int> prev_style_of_action;    // the style being crossfaded out
-  float style_blend = 1;                    // 0 -> 1 while a style change crossfades
+  std::vector<float> prev_in;             // last good input frame
+  std::vector<float> unwrapped;           // online-unwrapped angles of the last frame
+  std::vector<float> offset;              // offset applied to the last frame
+  std::vector<float> lp_state;            // offset low-pass state, 2 per channel
+  std::vector<float> target;              // scratch: offset before the low-pass
+  std::vector<float> pose_ring;           // the last 4 unwrapped poses, for boundary parity
+  std::vector<ActionTrack> tracks;        // one per action
+  std::vector<int> style_of_action;       // selected style's index per action, -1 none
+  std::vector<int> prev_style_of_action;  // the style being crossfaded out
+  float style_blend = 1;                  // 0 -> 1 while a style change crossfades
   std::int64_t last_time_us = 0;
   std::int64_t frames = 0;
   bool has_prev = false;
-  int action = -1;           // recognised action, -1 none
-  float weight = 0;          // current ramped user weight
-  float weight_from = 0;     // start of the running weight ramp
-  float weight_ramp_t = 1;   // 0 -> 1 over the ramp
-  float confidence = 0;      // 0..1 fade of the whole offset
-  float phi_x[2] = {0, 0};   // Φ low-pass input history
-  float phi_y[2] = {0, 0};   // Φ low-pass output history
+  int action = -1;             // recognised action, -1 none
+  float weight = 0;            // current ramped user weight
+  float weight_from = 0;       // start of the running weight ramp
+  float weight_ramp_t = 1;     // 0 -> 1 over the ramp
+  float confidence = 0;        // 0..1 fade of the whole offset
+  float phi_x[2] = {0, 0};     // Φ low-pass input history
+  float phi_y[2] = {0, 0};     // Φ low-pass output history
   float phi_hist[2] = {0, 0};  // smoothed Φ at t-2, t-1
-  double still_s = 0;        // how long Φ has stayed low
+  double still_s = 0;          // how long Φ has stayed low
   double since_boundary_s = 1e9;
   double last_boundary_phi = 0;
   int last_parity = -1;
+  int boundaries = 0;  // boundaries confirmed since the last reset
 };
 
 SubjectState make_subject_state(const LiveModel& model);
@@ -133,8 +134,8 @@ void reset_motion(SubjectState& state) noexcept;
 // Selects a style for the subject, ramped over `ramp_s`; false (and nothing
 // changed) when no action of the model offers the style. Allocation-free
 // for style names of up to 63 characters.
-bool set_style(const LiveModel& model, SubjectState& state, const std::string& style,
-               float weight, float ramp_s);
+bool set_style(const LiveModel& model, SubjectState& state, const std::string& style, float weight,
+               float ramp_s);
 
 // Restyles one frame. `in` and `out` hold model.channels values (may alias).
 // Never throws, never allocates, never writes NaN.

@@ -29,10 +29,10 @@ inline int channel_axis(Channel c) { return static_cast<int>(c) % 3; }
 // R = R(first) * R(second) * R(third)), and it may differ between joints.
 struct Joint {
   std::string name;
-  int parent = -1;                                  // index into Skeleton::joints, -1 for a root
+  int parent = -1;                                   // index into Skeleton::joints, -1 for a root
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();  // from the parent, in length units
   std::vector<Channel> channels;
-  int first_channel = 0;     // index of channels[0] in a frame's channel vector
+  int first_channel = 0;      // index of channels[0] in a frame's channel vector
   bool has_end_site = false;  // an `End Site` hangs below this joint
   Eigen::Vector3d end_site = Eigen::Vector3d::Zero();
   // Index of the nth End Site child when a joint has more than one; kept so

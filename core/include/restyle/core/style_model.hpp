@@ -22,7 +22,7 @@ struct StyleOffset {
   double cutoff_harmonics = 0;  // low-pass cutoff, harmonics of the cycle (see docs)
   int base_cycles = 0;          // cycles averaged on each side
   int target_cycles = 0;
-  double target_step_s = 0;     // mean step duration of the target style, seconds
+  double target_step_s = 0;  // mean step duration of the target style, seconds
 };
 
 // What the library knows of one action performed in its base style.
