@@ -41,6 +41,7 @@ void butter2(double cutoff_hz, double dt, double b[3], double a[3]) {
 // Row `phase` of a periodic cycle (rows x cols, row major), linear between
 // neighbouring samples, added with weight `w` into `out` for masked columns.
 void add_cycle(const float* cycle, int rows, int cols, double phase, float w, float* out) {
+  if (!std::isfinite(phase) || !std::isfinite(w)) return;
   const double p = wrap_phase(phase, rows);
   int i0 = static_cast<int>(p);
   if (i0 >= rows) i0 = rows - 1;
@@ -74,6 +75,14 @@ const char* pass_reason_name(PassReason r) {
 LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options) {
   LiveModel m;
   m.options = options;
+  // Options that would make the filter divide by zero fall back to defaults.
+  const LiveOptions d;
+  LiveOptions& o = m.options;
+  if (!(o.offset_cutoff_hz > 0)) o.offset_cutoff_hz = d.offset_cutoff_hz;
+  if (!(o.phi_smooth_hz > 0)) o.phi_smooth_hz = d.phi_smooth_hz;
+  if (!(o.fade_s > 0)) o.fade_s = d.fade_s;
+  if (!(o.fade_in_s > 0)) o.fade_in_s = d.fade_in_s;
+  if (!(o.max_gap_s > 0)) o.max_gap_s = d.max_gap_s;
   m.channels = lib.skeleton.channel_count();
   m.angle_channels.assign(static_cast<size_t>(m.channels), 0);
   for (int c : rotation_columns(lib.skeleton)) m.angle_channels[static_cast<size_t>(c)] = 1;
@@ -165,6 +174,10 @@ void reset_motion(SubjectState& s) noexcept {
   s.last_parity = -1;
   s.boundaries = 0;
   for (ActionTrack& t : s.tracks) t = ActionTrack{};
+  // The offset comes back the way it does for a new subject: crossfaded in
+  // from nothing.
+  std::fill(s.prev_style_of_action.begin(), s.prev_style_of_action.end(), -1);
+  s.style_blend = 0;
   std::fill(s.offset.begin(), s.offset.end(), 0.0f);
   std::fill(s.lp_state.begin(), s.lp_state.end(), 0.0f);
 }
@@ -417,7 +430,10 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
         std::min(1.0f, s.confidence + static_cast<float>(dt / std::max(1e-3f, o.fade_in_s)));
   else
     s.confidence = std::max(0.0f, s.confidence - static_cast<float>(fade_rate));
-  if (first && cycling) s.confidence = static_cast<float>(std::min(1.0, 1.0 / 3));
+  // The very first frame of a subject starts a third of the way in, so short
+  // clips are styled from their first step; after a reset (a gap) the
+  // offset fades in from zero like every other change.
+  if (first && cycling && s.frames == 1) s.confidence = 1.0f / 3;
 
   // Ramps of the user weight and the style crossfade.
   if (s.weight_ramp_t < 1) {
@@ -428,8 +444,14 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   } else {
     s.weight = s.target_weight;
   }
-  s.style_blend = std::min(1.0f, s.style_blend + static_cast<float>(fade_rate));
-  const float bypass_gain = s.bypass ? 0.0f : 1.0f;
+  // A style change crossfades over the requested ramp (over the fade time
+  // when no ramp was asked for: a change is never a step); bypass fades too.
+  const double style_rate = s.ramp_s > 0 ? dt / s.ramp_s : fade_rate;
+  s.style_blend = std::min(1.0f, s.style_blend + static_cast<float>(style_rate));
+  const float bypass_goal = s.bypass ? 0.0f : 1.0f;
+  s.bypass_gain += std::clamp(bypass_goal - s.bypass_gain, static_cast<float>(-fade_rate),
+                              static_cast<float>(fade_rate));
+  const float bypass_gain = s.bypass_gain;
   for (size_t ai = 0; ai < m.actions.size(); ++ai) {
     ActionTrack& t = s.tracks[ai];
     const float goal = static_cast<int>(ai) == s.action ? 1.0f : 0.0f;
@@ -437,8 +459,6 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
         std::clamp(goal - t.blend, static_cast<float>(-fade_rate), static_cast<float>(fade_rate));
     if (first) t.blend = goal;
   }
-  // The bypass fades like every other change.
-  static_assert(sizeof(float) == 4, "");
 
   // Γ at the tracked phase, led by the offset low-pass's group delay so the
   // filtered offset is not late; weighted by action blend, style crossfade,
@@ -489,6 +509,17 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       z[1] = static_cast<float>((b[2] - a[2]) * x);
       z[0] = static_cast<float>((b[1] - a[1]) * x + z[1]);
     }
+  }
+  // Once nothing is asked for, the low-pass tail is cut below a thousandth
+  // of a degree, so the output is the input again and says so.
+  float target_peak = 0, offset_peak = 0;
+  for (int c = 0; c < C; ++c) {
+    target_peak = std::max(target_peak, std::fabs(s.target[static_cast<size_t>(c)]));
+    offset_peak = std::max(offset_peak, std::fabs(s.offset[static_cast<size_t>(c)]));
+  }
+  if (target_peak == 0 && offset_peak < 1e-3f) {
+    std::fill(s.offset.begin(), s.offset.end(), 0.0f);
+    std::fill(s.lp_state.begin(), s.lp_state.end(), 0.0f);
   }
   bool finite = true;
   float peak = 0;

@@ -501,10 +501,6 @@ TEST_F(LiveFilter, StyleChangeTakesTheRampTime) {
               done / kFps, ramp_s, half);
   ASSERT_GE(done, 0) << "the new style never took over";
   EXPECT_LT(done / kFps, ramp_s + 0.2);
-  if (done / kFps < 0.8 * ramp_s)
-    GTEST_SKIP() << "known bug: set_style() crossfades the style over options.fade_s ("
-                 << model().options.fade_s << " s) whatever ramp_s says (ramp_s only ramps the "
-                 << "weight); 95 % after " << done / kFps << " s with ramp_s = " << ramp_s;
   EXPECT_GE(done / kFps, 0.8 * ramp_s);
 }
 
@@ -558,7 +554,7 @@ TEST_F(LiveFilter, BypassFades) {
         "frames are reported kRestyled/kNone, not kPassThrough/kBypass, for " +
         std::to_string(pass < 0 ? off - on : pass - on) +
         " frames although the output equals the input from frame +30 on. ";
-  if (!bugs.empty()) GTEST_SKIP() << "known bug: " << bugs;
+  EXPECT_TRUE(bugs.empty()) << bugs;
   EXPECT_LT(at_on, 3 * typical);
   EXPECT_LT(at_off, 3 * typical);
   EXPECT_GE(decay, static_cast<int>(0.5 * fade_s * kFps));
@@ -592,11 +588,6 @@ TEST_F(LiveFilter, WeightZeroGivesInputAfterTheFade) {
       during, typical, exact - change, pass < 0 ? -1 : pass - change);
   for (int i = change + 45; i < s.frames(); ++i)
     ASSERT_EQ(0, std::memcmp(r.out.frame(i), s.frame(i), sizeof(float) * s.channels)) << i;
-  if (pass < 0 || pass > change + 45)
-    GTEST_SKIP() << "known bug: with weight 0 the offset low-pass tail is never snapped to 0 (it "
-                    "decays geometrically through 1e-30 deg), so frames whose output equals the "
-                    "input are reported kRestyled/kNone instead of kPassThrough for "
-                 << (pass < 0 ? s.frames() - change : pass - change) << " frames";
   for (int i = change + 45; i < s.frames(); ++i)
     EXPECT_EQ(r.result[i].status, FrameStatus::kPassThrough) << i;
 }
@@ -649,12 +640,6 @@ TEST_F(LiveFilter, GapRestartsTrackingAndFadesBackIn) {
   EXPECT_LT(first_after, 0.6f * steady) << "the offset must fade back in";
   EXPECT_LT(diff_later, 0.1f) << "tracking after the gap must match a fresh start";
   EXPECT_LT(jump_after, 0.5f * steady);
-  if (first_after > first_fresh * 1.05f + 0.05f || jump_after > jump_fresh * 1.1f + 0.05f)
-    GTEST_SKIP() << "known bug: on the first frame after a reset (gap > max_gap_s) process() sets "
-                    "confidence = 1/3 at once, and the style crossfade (style_blend) is already 1, "
-                    "so a third of the full offset appears in one frame: "
-                 << first_after << " deg, where a fresh start applies " << first_fresh
-                 << " deg and fades in with steps of at most " << jump_fresh << " deg";
   EXPECT_LE(first_after, first_fresh * 1.05f + 0.05f);
   EXPECT_LE(jump_after, jump_fresh * 1.1f + 0.05f);
 }

@@ -191,7 +191,7 @@ int do_synth(const SynthArgs& a) {
     std::printf("wrote %d synthetic clips to %s\n", n, a.dataset.c_str());
     return 0;
   }
-  if (a.out.empty()) throw CLI::ValidationError("-o", "give -o FILE (or --dataset DIR)");
+  if (a.out.empty()) throw std::invalid_argument("synth: give -o FILE (or --dataset DIR)");
   SynthOptions o;
   o.action = a.action;
   o.style = style_preset(a.style);
@@ -230,6 +230,8 @@ std::vector<std::string> split(const std::string& s) {
 
 int do_eval(EvalArgs& a) {
   if (!a.input.empty()) {
+    if (a.base_ref.empty() || a.output.empty() || a.truth.empty())
+      throw std::invalid_argument("eval --input needs --base-ref, --output and --truth too");
     const Motion ref = io::read_bvh(a.base_ref), in = io::read_bvh(a.input),
                  out = io::read_bvh(a.output), tru = io::read_bvh(a.truth);
     Motion other;
@@ -249,7 +251,9 @@ int do_eval(EvalArgs& a) {
     return 0;
   }
   EvalConfig& c = a.config;
-  if (c.data_dir.empty()) throw CLI::ValidationError("--data", "give --data DIR or --input ...");
+  if (c.data_dir.empty()) throw std::invalid_argument("eval: give --data DIR or --input ...");
+  if (!std::filesystem::is_directory(c.data_dir))
+    throw std::invalid_argument("eval: " + c.data_dir + " is not a folder");
   c.train_takes = parse_takes(a.train_takes);
   c.test_takes = parse_takes(a.test_takes);
   c.actions = split(a.actions);

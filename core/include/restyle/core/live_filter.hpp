@@ -110,6 +110,7 @@ struct SubjectState {
   std::vector<int> style_of_action;       // selected style's index per action, -1 none
   std::vector<int> prev_style_of_action;  // the style being crossfaded out
   float style_blend = 1;                  // 0 -> 1 while a style change crossfades
+  float bypass_gain = 1;                  // 1 -> 0 while a bypass fades in
   std::int64_t last_time_us = 0;
   std::int64_t frames = 0;
   bool has_prev = false;
