@@ -36,3 +36,5 @@ restyle_add_test(core_live_filter_test core/live_filter_test.cpp support/alloc_c
 target_compile_definitions(core_live_filter_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
 restyle_add_test(tools_eval_test tools/eval_test.cpp)
 target_link_libraries(tools_eval_test PRIVATE restyle::tools)
+restyle_add_test(tools_cli_test tools/cli_test.cpp)
+target_link_libraries(tools_cli_test PRIVATE restyle::tools)

@@ -1,0 +1,87 @@
+// SPDX-License-Identifier: MIT
+// The restyle CLI end to end on synthetic clips: train, apply, inspect, and
+// bad files that must give one error and leave no output behind.
+#include "restyle/tools/cli.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <vector>
+
+#include "restyle/io/bvh.hpp"
+#include "support/test_support.hpp"
+
+namespace restyle::tools {
+namespace {
+
+int cli(std::vector<std::string> args) {
+  args.insert(args.begin(), "restyle");
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  return run_cli(static_cast<int>(argv.size()), argv.data());
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = test::temp_dir("cli");
+    ASSERT_EQ(cli({"synth", "--style", "normal", "--heading", "0", "-o", path("b1.bvh")}), 0);
+    ASSERT_EQ(cli({"synth", "--style", "normal", "--heading", "180", "--phase", "0.4", "-o",
+                   path("b2.bvh")}),
+              0);
+    ASSERT_EQ(cli({"synth", "--style", "elderly", "--phase", "0.2", "-o", path("t1.bvh")}), 0);
+    ASSERT_EQ(
+        cli({"train", "--action", "walk", "--from", "normal", "--to", "elderly", "--base",
+             path("b1.bvh"), path("b2.bvh"), "--target", path("t1.bvh"), "-o", path("lib.rslib")}),
+        0);
+  }
+  std::string path(const std::string& name) const { return dir_ + "/" + name; }
+  std::string dir_;
+};
+
+TEST_F(Cli, ApplyKeepsHierarchyFramesAndRoot) {
+  ASSERT_EQ(cli({"synth", "--style", "normal", "--tempo", "1.2", "--heading", "180", "-o",
+                 path("in.bvh")}),
+            0);
+  for (const char* mode : {"offline", "live"}) {
+    const std::string out = path(std::string("out-") + mode + ".bvh");
+    ASSERT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--mode", mode,
+                   path("in.bvh"), "-o", out}),
+              0);
+    const Motion in = io::read_bvh(path("in.bvh")), o = io::read_bvh(out);
+    EXPECT_EQ(io::format_bvh(o).substr(0, io::format_bvh(o).find("MOTION")),
+              io::format_bvh(in).substr(0, io::format_bvh(in).find("MOTION")));
+    ASSERT_EQ(o.frame_count(), in.frame_count());
+    EXPECT_EQ(o.frame_time_s, in.frame_time_s);
+    EXPECT_LT((o.values.leftCols(12) - in.values.leftCols(12)).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_GT((o.values - in.values).cwiseAbs().maxCoeff(), 1.0) << mode;
+  }
+  EXPECT_EQ(cli({"inspect", path("lib.rslib")}), 0);
+}
+
+TEST_F(Cli, BadInputsFailWithoutLeavingOutput) {
+  std::ofstream(path("bad.bvh")) << "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n";
+  std::ofstream(path("bad.rslib")) << "not a library";
+  const std::string out = path("never.bvh");
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", path("bad.bvh"), "-o",
+                 out}),
+            1);
+  EXPECT_EQ(
+      cli({"apply", "--model", path("bad.rslib"), "--style", "elderly", path("b1.bvh"), "-o", out}),
+      1);
+  EXPECT_EQ(
+      cli({"apply", "--model", path("lib.rslib"), "--style", "zombie", path("b1.bvh"), "-o", out}),
+      1);
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", path("b1.bvh"), "-o",
+                 path("no/such/folder/out.bvh")}),
+            1);
+  EXPECT_FALSE(std::filesystem::exists(out));
+  // Nothing half-written stays in the folder either.
+  for (const auto& e : std::filesystem::directory_iterator(dir_))
+    EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << e.path();
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib")}), 106);  // CLI11: a required option missing
+}
+
+}  // namespace
+}  // namespace restyle::tools
