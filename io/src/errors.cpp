@@ -39,10 +39,13 @@ void write_file_atomic(const std::string& path, std::string_view content) {
     left -= static_cast<size_t>(n);
   }
   // Files are made 0644 like any other output, not mkstemp's 0600.
-  if (::fchmod(fd, 0644) != 0 || ::fsync(fd) != 0 || ::close(fd) != 0) {
-    int e = errno;
+  const bool synced = ::fchmod(fd, 0644) == 0 && ::fsync(fd) == 0;
+  int err = errno;
+  const bool closed = ::close(fd) == 0;  // closed in every case: no descriptor leaks
+  if (!closed && synced) err = errno;
+  if (!synced || !closed) {
     ::unlink(tmp.c_str());
-    throw FileError(path, 0, std::string("cannot write: ") + std::strerror(e));
+    throw FileError(path, 0, std::string("cannot write: ") + std::strerror(err));
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     int e = errno;
