@@ -76,13 +76,13 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
   LiveModel m;
   m.options = options;
   // Options that would make the filter divide by zero fall back to defaults.
-  const LiveOptions d;
-  LiveOptions& o = m.options;
-  if (!(o.offset_cutoff_hz > 0)) o.offset_cutoff_hz = d.offset_cutoff_hz;
-  if (!(o.phi_smooth_hz > 0)) o.phi_smooth_hz = d.phi_smooth_hz;
-  if (!(o.fade_s > 0)) o.fade_s = d.fade_s;
-  if (!(o.fade_in_s > 0)) o.fade_in_s = d.fade_in_s;
-  if (!(o.max_gap_s > 0)) o.max_gap_s = d.max_gap_s;
+  const LiveOptions defaults;
+  LiveOptions& opt = m.options;
+  if (!(opt.offset_cutoff_hz > 0)) opt.offset_cutoff_hz = defaults.offset_cutoff_hz;
+  if (!(opt.phi_smooth_hz > 0)) opt.phi_smooth_hz = defaults.phi_smooth_hz;
+  if (!(opt.fade_s > 0)) opt.fade_s = defaults.fade_s;
+  if (!(opt.fade_in_s > 0)) opt.fade_in_s = defaults.fade_in_s;
+  if (!(opt.max_gap_s > 0)) opt.max_gap_s = defaults.max_gap_s;
   m.channels = lib.skeleton.channel_count();
   m.angle_channels.assign(static_cast<size_t>(m.channels), 0);
   for (int c : rotation_columns(lib.skeleton)) m.angle_channels[static_cast<size_t>(c)] = 1;
@@ -232,7 +232,6 @@ double match_phase(const LiveModel& m, const LiveAction& a, const float* pose, d
       const float e = wrap_deg(pose[c] - ref[c]) * m.inv_std[static_cast<size_t>(c)];
       d += static_cast<double>(e) * e;
     }
-    if (k == best_k + 1 && k - 1 >= lo) d_next = d;
     if (k >= lo && k <= hi && d < best) {
       best = d;
       best_k = k;
@@ -240,8 +239,7 @@ double match_phase(const LiveModel& m, const LiveAction& a, const float* pose, d
     }
     d_before = d;
   }
-  // The loop above records the neighbour after best_k only when it is
-  // visited right after; recompute it if the best moved later.
+  // The neighbour after the best sample, for the parabolic refinement.
   {
     const int r = static_cast<int>(wrap_phase(best_k + 1, rows));
     const float* ref = a.reference.data() + static_cast<size_t>(r) * static_cast<size_t>(cols);
