@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "restyle/core/angles.hpp"
+#include "restyle/core/segmentation.hpp"
 
 namespace restyle {
 namespace {
@@ -22,20 +23,6 @@ double phase_diff(double a, double b, double total) {
   if (d >= total / 2) d -= total;
   if (d < -total / 2) d += total;
   return d;
-}
-
-// Coefficients of a 2nd-order Butterworth low-pass for one step of `dt`
-// seconds (bilinear transform with prewarping), clipped below Nyquist.
-void butter2(double cutoff_hz, double dt, double b[3], double a[3]) {
-  const double wn = std::min(0.99, 2.0 * cutoff_hz * dt);
-  const double k = std::tan(kPi * wn / 2);
-  const double norm = 1 / (1 + std::sqrt(2.0) * k + k * k);
-  b[0] = k * k * norm;
-  b[1] = 2 * b[0];
-  b[2] = b[0];
-  a[0] = 1;
-  a[1] = 2 * (k * k - 1) * norm;
-  a[2] = (1 - std::sqrt(2.0) * k + k * k) * norm;
 }
 
 // Row `phase` of a periodic cycle (rows x cols, row major), linear between
@@ -208,13 +195,25 @@ bool set_style(const LiveModel& model, SubjectState& s, const std::string& style
 
 namespace {
 
+// Squared z-distance of `pose` to row `r` of an action's reference cycle,
+// on the Φ channels, with wrapped angle differences.
+double pose_distance(const LiveModel& m, const LiveAction& a, const float* pose, int r) {
+  const float* ref = a.reference.data() + static_cast<size_t>(r) * static_cast<size_t>(m.channels);
+  double d = 0;
+  for (int c = 0; c < m.channels; ++c) {
+    if (!m.phi_channels[static_cast<size_t>(c)]) continue;
+    const float e = wrap_deg(pose[c] - ref[c]) * m.inv_std[static_cast<size_t>(c)];
+    d += static_cast<double>(e) * e;
+  }
+  return d;
+}
+
 // Distance of `pose` to every sample of an action's reference cycle (rms of
 // wrapped differences in z units over the Φ channels); the best sample with
 // a parabolic refinement. Searches all samples, or +-window around `around`.
 double match_phase(const LiveModel& m, const LiveAction& a, const float* pose, double around,
                    int window, double& best_dist) {
   const int rows = a.steps_per_cycle * a.samples_per_step;
-  const int cols = m.channels;
   int lo = 0, hi = rows - 1;
   if (window > 0 && window * 2 + 1 < rows) {
     lo = static_cast<int>(std::lround(around)) - window;
@@ -224,14 +223,7 @@ double match_phase(const LiveModel& m, const LiveAction& a, const float* pose, d
   int best_k = 0;
   double d_before = 0;  // distance at the sample before the current one
   for (int k = lo - 1; k <= hi + 1; ++k) {
-    const int r = static_cast<int>(wrap_phase(k, rows));
-    const float* ref = a.reference.data() + static_cast<size_t>(r) * static_cast<size_t>(cols);
-    double d = 0;
-    for (int c = 0; c < cols; ++c) {
-      if (!m.phi_channels[static_cast<size_t>(c)]) continue;
-      const float e = wrap_deg(pose[c] - ref[c]) * m.inv_std[static_cast<size_t>(c)];
-      d += static_cast<double>(e) * e;
-    }
+    const double d = pose_distance(m, a, pose, static_cast<int>(wrap_phase(k, rows)));
     if (k >= lo && k <= hi && d < best) {
       best = d;
       best_k = k;
@@ -240,17 +232,7 @@ double match_phase(const LiveModel& m, const LiveAction& a, const float* pose, d
     d_before = d;
   }
   // The neighbour after the best sample, for the parabolic refinement.
-  {
-    const int r = static_cast<int>(wrap_phase(best_k + 1, rows));
-    const float* ref = a.reference.data() + static_cast<size_t>(r) * static_cast<size_t>(cols);
-    double d = 0;
-    for (int c = 0; c < cols; ++c) {
-      if (!m.phi_channels[static_cast<size_t>(c)]) continue;
-      const float e = wrap_deg(pose[c] - ref[c]) * m.inv_std[static_cast<size_t>(c)];
-      d += static_cast<double>(e) * e;
-    }
-    d_next = d;
-  }
+  d_next = pose_distance(m, a, pose, static_cast<int>(wrap_phase(best_k + 1, rows)));
   double frac = 0;
   const double den = d_prev - 2 * best + d_next;
   if (den > 1e-12) frac = std::clamp(0.5 * (d_prev - d_next) / den, -0.5, 0.5);
@@ -312,8 +294,9 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   double phi_s = 0;
   if (dt > 0) {
     phi_raw /= dt;
-    double b[3], a[3];
-    butter2(o.phi_smooth_hz, dt, b, a);
+    const Biquad f = butter2_lowpass(o.phi_smooth_hz, 1.0 / dt);
+    const double* b = f.b;
+    const double* a = f.a;
     phi_s = b[0] * phi_raw + b[1] * s.phi_x[0] + b[2] * s.phi_x[1] - a[1] * s.phi_y[0] -
             a[2] * s.phi_y[1];
     s.phi_x[1] = s.phi_x[0];
@@ -485,8 +468,9 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   }
   // Causal low-pass on the offset, not on the motion.
   if (dt > 0) {
-    double b[3], a[3];
-    butter2(o.offset_cutoff_hz, dt, b, a);
+    const Biquad f = butter2_lowpass(o.offset_cutoff_hz, 1.0 / dt);
+    const double* b = f.b;
+    const double* a = f.a;
     for (int c = 0; c < C; ++c) {
       float* z = s.lp_state.data() + 2 * static_cast<size_t>(c);
       const double x = s.target[static_cast<size_t>(c)];
@@ -501,8 +485,9 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       const float x = s.target[static_cast<size_t>(c)];
       s.offset[static_cast<size_t>(c)] = x;
       float* z = s.lp_state.data() + 2 * static_cast<size_t>(c);
-      double b[3], a[3];
-      butter2(o.offset_cutoff_hz, 1.0 / 30, b, a);
+      const Biquad f = butter2_lowpass(o.offset_cutoff_hz, 30.0);
+      const double* b = f.b;
+      const double* a = f.a;
       // Steady state of the transposed direct form for a constant input x.
       z[1] = static_cast<float>((b[2] - a[2]) * x);
       z[0] = static_cast<float>((b[1] - a[1]) * x + z[1]);
