@@ -11,32 +11,29 @@
 namespace restyle {
 namespace {
 
+constexpr int kStackChannels = 512;  // see make_subject_state
+
 constexpr double kPi = 3.14159265358979323846;
 
+// fmod(x, total) for total > 0, without the call within a turn or two: fmod
+// is exact, so it is x itself for |x| < total, and x -/+ total one turn
+// further out, where that subtraction is exact too (Sterbenz).
+inline double fmod_turn(double x, double total) {
+  if (x > -total && x < total) return x;
+  if (x >= total && x < 2 * total) return x - total;
+  if (x < -total && x > -2 * total) return x + total;
+  return std::fmod(x, total);  // far out, exactly -total (-0), or NaN
+}
 double wrap_phase(double p, double total) {
-  double r = std::fmod(p, total);
+  double r = fmod_turn(p, total);
   return r < 0 ? r + total : r;
 }
 // Signed difference a - b of two phases on a cycle of `total` samples.
 double phase_diff(double a, double b, double total) {
-  double d = std::fmod(a - b, total);
+  double d = fmod_turn(a - b, total);
   if (d >= total / 2) d -= total;
   if (d < -total / 2) d += total;
   return d;
-}
-
-// Row `phase` of a periodic cycle (rows x cols, row major), linear between
-// neighbouring samples, added with weight `w` into `out` for masked columns.
-void add_cycle(const float* cycle, int rows, int cols, double phase, float w, float* out) {
-  if (!std::isfinite(phase) || !std::isfinite(w)) return;
-  const double p = wrap_phase(phase, rows);
-  int i0 = static_cast<int>(p);
-  if (i0 >= rows) i0 = rows - 1;
-  const int i1 = (i0 + 1) % rows;
-  const float u = static_cast<float>(p - i0);
-  const float* r0 = cycle + static_cast<size_t>(i0) * static_cast<size_t>(cols);
-  const float* r1 = cycle + static_cast<size_t>(i1) * static_cast<size_t>(cols);
-  for (int c = 0; c < cols; ++c) out[c] += w * ((1 - u) * r0[c] + u * r1[c]);
 }
 
 }  // namespace
@@ -73,6 +70,9 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
   m.channels = lib.skeleton.channel_count();
   m.angle_channels.assign(static_cast<size_t>(m.channels), 0);
   for (int c : rotation_columns(lib.skeleton)) m.angle_channels[static_cast<size_t>(c)] = 1;
+  m.angle_lanes.assign(static_cast<size_t>(m.channels), 0);
+  for (int c = 0; c < m.channels; ++c)
+    m.angle_lanes[static_cast<size_t>(c)] = m.angle_channels[static_cast<size_t>(c)] ? -1 : 0;
   m.inv_std.assign(static_cast<size_t>(m.channels), 1.0f);
   for (const ActionModel& a : lib.actions) {
     if (m.phi_channels.empty()) {
@@ -119,6 +119,21 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
     m.actions.push_back(std::move(la));
   }
   if (m.phi_channels.empty()) m.phi_channels.assign(static_cast<size_t>(m.channels), 0);
+  for (int c = 0; c < m.channels && c < static_cast<int>(m.phi_channels.size()); ++c)
+    if (m.phi_channels[static_cast<size_t>(c)]) m.phi_index.push_back(c);
+  m.phi_lanes.assign(static_cast<size_t>(m.channels), 0);
+  for (int c : m.phi_index)
+    if (m.angle_channels[static_cast<size_t>(c)]) m.phi_lanes[static_cast<size_t>(c)] = -1;
+  for (LiveAction& la : m.actions) {
+    const int rows = la.steps_per_cycle * la.samples_per_step;
+    la.phi_stride = 2 * rows + 16;
+    la.phi_reference.assign(m.phi_index.size() * static_cast<size_t>(la.phi_stride), 0.0f);
+    for (size_t i = 0; i < m.phi_index.size(); ++i)
+      for (int j = 0; j < la.phi_stride && rows > 0; ++j)
+        la.phi_reference[i * static_cast<size_t>(la.phi_stride) + static_cast<size_t>(j)] =
+            la.reference[static_cast<size_t>(j % rows) * static_cast<size_t>(m.channels) +
+                         static_cast<size_t>(m.phi_index[i])];
+  }
   return m;
 }
 
@@ -142,9 +157,12 @@ SubjectState make_subject_state(const LiveModel& model) {
   s.style.reserve(64);
   s.prev_in.assign(c, 0.0f);
   s.unwrapped.assign(c, 0.0f);
-  s.offset.assign(c, 0.0f);
+  // Up to kStackChannels channels the per-frame scratch (target, offset) lives
+  // on process()'s stack: less of each subject's state to bring into the
+  // cache every frame when a daemon serves a thousand (docs/BENCHMARKS.md).
+  if (c > static_cast<size_t>(kStackChannels)) s.offset.assign(c, 0.0f);
   s.lp_state.assign(2 * c, 0.0f);
-  s.target.assign(c, 0.0f);
+  if (c > static_cast<size_t>(kStackChannels)) s.target.assign(c, 0.0f);
   s.pose_ring.assign(4 * c, 0.0f);
   s.tracks.assign(model.actions.size(), ActionTrack{});
   s.style_of_action.assign(model.actions.size(), -1);
@@ -195,17 +213,118 @@ bool set_style(const LiveModel& model, SubjectState& s, const std::string& style
 
 namespace {
 
-// Squared z-distance of `pose` to row `r` of an action's reference cycle,
-// on the Φ channels, with wrapped angle differences.
-double pose_distance(const LiveModel& m, const LiveAction& a, const float* pose, int r) {
-  const float* ref = a.reference.data() + static_cast<size_t>(r) * static_cast<size_t>(m.channels);
-  double d = 0;
-  for (int c = 0; c < m.channels; ++c) {
-    if (!m.phi_channels[static_cast<size_t>(c)]) continue;
-    const float e = wrap_deg(pose[c] - ref[c]) * m.inv_std[static_cast<size_t>(c)];
-    d += static_cast<double>(e) * e;
+int wrap_row(int k, int rows) {
+  const int r = k % rows;
+  return r < 0 ? r + rows : r;
+}
+
+typedef float F8 __attribute__((vector_size(32)));
+typedef float F4 __attribute__((vector_size(16)));
+typedef int I8 __attribute__((vector_size(32)));
+typedef double D4 __attribute__((vector_size(32)));
+
+// Unaligned loads and stores (by reference: no vector passed by value, no ABI question).
+#define RESTYLE_LOAD8(v, p) std::memcpy(&(v), (p), sizeof(v))
+#define RESTYLE_STORE8(p, v) std::memcpy((p), &(v), sizeof(v))
+
+// One term of a pose distance: the angle difference x wrapped to a half turn
+// (x - 360 round(x / 360), the rounding by the 1.5 * 2^23 trick, exact to the
+// last bit for |x| up to thousands of degrees), in z units, squared. The same
+// float operations in the lanes below and in the scalar remainder, so a row
+// gets the same value whichever computes it.
+constexpr float kRound = 12582912.0f;  // 1.5 * 2^23
+constexpr float kInvTurn = 1.0f / 360.0f;
+inline float wrapped_sq(float x, float sc) {
+  const float k = (x * kInvTurn + kRound) - kRound;
+  const float e = (x - k * 360.0f) * sc;
+  return e * e;
+}
+
+// Squared z-distances of `pose` to 8 * B consecutive rows of the channel-major
+// reference from row `start` on, over the Φ channels, summed in float, lane j
+// of block b being row start + 8 b + j. Compiled for AVX2 too, picked at run time.
+#define RESTYLE_POSE_TERM(acc, row)                      \
+  do {                                                   \
+    F8 r_;                                               \
+    RESTYLE_LOAD8(r_, row);                              \
+    const F8 x_ = p - r_;                                \
+    const F8 k_ = (x_ * kInvTurn + kRound) - kRound;     \
+    const F8 e_ = (x_ - k_ * 360.0f) * sc;               \
+    acc += e_ * e_;                                      \
+  } while (0)
+
+__attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances24(const LiveModel& m,
+                                                                        const LiveAction& a,
+                                                                        const float* pose,
+                                                                        int start, float* out) {
+  const int* idx = m.phi_index.data();
+  const int n = static_cast<int>(m.phi_index.size());
+  const float* w = m.inv_std.data();
+  const float* ref = a.phi_reference.data() + start;
+  const size_t stride = static_cast<size_t>(a.phi_stride);
+  F8 acc0 = {}, acc1 = {}, acc2 = {};
+  for (int i = 0; i < n; ++i) {
+    const float p = pose[idx[i]], sc = w[idx[i]];
+    const float* row = ref + static_cast<size_t>(i) * stride;
+    RESTYLE_POSE_TERM(acc0, row);
+    RESTYLE_POSE_TERM(acc1, row + 8);
+    RESTYLE_POSE_TERM(acc2, row + 16);
   }
-  return d;
+  RESTYLE_STORE8(out, acc0);
+  RESTYLE_STORE8(out + 8, acc1);
+  RESTYLE_STORE8(out + 16, acc2);
+}
+__attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances8(const LiveModel& m,
+                                                                       const LiveAction& a,
+                                                                       const float* pose, int start,
+                                                                       float* out) {
+  const int* idx = m.phi_index.data();
+  const int n = static_cast<int>(m.phi_index.size());
+  const float* w = m.inv_std.data();
+  const float* ref = a.phi_reference.data() + start;
+  const size_t stride = static_cast<size_t>(a.phi_stride);
+  F8 acc0 = {};
+  for (int i = 0; i < n; ++i) {
+    const float p = pose[idx[i]], sc = w[idx[i]];
+    RESTYLE_POSE_TERM(acc0, ref + static_cast<size_t>(i) * stride);
+  }
+  RESTYLE_STORE8(out, acc0);
+}
+
+// Squared z-distances of `pose` to `count` consecutive rows of an action's
+// reference cycle from row `first` on (wrapped around the cycle), on the Φ
+// channels, with wrapped angle differences: 24 or 8 rows at a time from the
+// channel-major copy while the window stays inside it (it always does:
+// start < rows, count <= rows + 2), the rest row by row. `out` has room for
+// count + 23 values (the blocks write whole).
+void pose_distances(const LiveModel& m, const LiveAction& a, const float* pose, int first,
+                    int count, int rows, float* out) {
+  const size_t C = static_cast<size_t>(m.channels);
+  const int* idx = m.phi_index.data();
+  const int n = static_cast<int>(m.phi_index.size());
+  const float* w = m.inv_std.data();
+  int k = 0;
+  if (a.phi_stride >= 2 * rows + 16) {
+    const int start = wrap_row(first, rows);
+    while (k < count) {
+      if (count - k > 8 && start + k + 24 <= a.phi_stride) {
+        pose_distances24(m, a, pose, start + k, out + k);
+        k += 24;
+      } else if (start + k + 8 <= a.phi_stride) {
+        pose_distances8(m, a, pose, start + k, out + k);
+        k += 8;
+      } else {
+        break;
+      }
+    }
+    if (k > count) k = count;
+  }
+  for (; k < count; ++k) {
+    const float* r0 = a.reference.data() + static_cast<size_t>(wrap_row(first + k, rows)) * C;
+    float d = 0;
+    for (int i = 0; i < n; ++i) d += wrapped_sq(pose[idx[i]] - r0[idx[i]], w[idx[i]]);
+    out[k] = d;
+  }
 }
 
 // Distance of `pose` to every sample of an action's reference cycle (rms of
@@ -219,42 +338,253 @@ double match_phase(const LiveModel& m, const LiveAction& a, const float* pose, d
     lo = static_cast<int>(std::lround(around)) - window;
     hi = lo + 2 * window;
   }
+  // Samples lo - 1 .. hi + 1: the range and a neighbour on each side for the
+  // parabolic refinement; computed a chunk at a time into a buffer on the stack.
+  constexpr int kChunk = 96;
+  float dist[kChunk + 24];
   double best = 1e300, d_prev = 0, d_next = 0;
   int best_k = 0;
   double d_before = 0;  // distance at the sample before the current one
-  for (int k = lo - 1; k <= hi + 1; ++k) {
-    const double d = pose_distance(m, a, pose, static_cast<int>(wrap_phase(k, rows)));
-    if (k >= lo && k <= hi && d < best) {
-      best = d;
-      best_k = k;
-      d_prev = d_before;
+  bool next_pending = false;
+  const int count = hi - lo + 3;
+  if (count <= kChunk) {
+    // The common case, one chunk: the first minimum over lo..hi, its neighbours.
+    pose_distances(m, a, pose, lo - 1, count, rows, dist);
+    int bj = -1;
+    float bf = HUGE_VALF;  // as 1e300: no finite distance is missed, inf and NaN never win
+    for (int j = 1; j < count - 1; ++j)
+      if (dist[j] < bf) {
+        bf = dist[j];
+        bj = j;
+      }
+    if (bj >= 0) {
+      best = bf;
+      best_k = lo - 1 + bj;
+      d_prev = dist[bj - 1];
+      d_next = dist[bj + 1];
     }
-    d_before = d;
   }
-  // The neighbour after the best sample, for the parabolic refinement.
-  d_next = pose_distance(m, a, pose, static_cast<int>(wrap_phase(best_k + 1, rows)));
+  for (int base = 0; base < count && count > kChunk; base += kChunk) {
+    const int n = std::min(kChunk, count - base);
+    pose_distances(m, a, pose, lo - 1 + base, n, rows, dist);
+    for (int j = 0; j < n; ++j) {
+      const int k = lo - 1 + base + j;
+      const double d = dist[j];
+      if (next_pending) {  // the neighbour after the best sample so far
+        d_next = d;
+        next_pending = false;
+      }
+      if (k >= lo && k <= hi && d < best) {
+        best = d;
+        best_k = k;
+        d_prev = d_before;
+        next_pending = true;
+      }
+      d_before = d;
+    }
+  }
   double frac = 0;
   const double den = d_prev - 2 * best + d_next;
   if (den > 1e-12) frac = std::clamp(0.5 * (d_prev - d_next) / den, -0.5, 0.5);
-  int n = 0;
-  for (char c : m.phi_channels) n += c ? 1 : 0;
+  const int n = static_cast<int>(m.phi_index.size());
   best_dist = std::sqrt(best / std::max(1, n));
   return wrap_phase(best_k + frac, rows);
 }
 
+
+// The per-channel passes of process(), eight (or four, in double) channels
+// at a time. Every lane does exactly the operations the scalar code did on
+// its channel, in the same order (no fused multiply-add in either clone), so
+// the output is the same bit for bit; sums and maxima across channels are
+// left in channel order (the Φ sum) or are exact whatever the order (max).
+
+// True when no value is NaN or Inf: no exponent field is all ones.
+__attribute__((target_clones("avx2", "default"))) bool finite8(const float* v, int n) {
+  const I8 expo = I8{} + 0x7f800000;
+  I8 bad = {};
+  int c = 0;
+  for (; c + 8 <= n; c += 8) {
+    I8 x;
+    RESTYLE_LOAD8(x, v + c);
+    bad |= (x & expo) == expo;
+  }
+  int any = 0;
+  for (int j = 0; j < 8; ++j) any |= bad[j];
+  for (; c < n; ++c) any |= !std::isfinite(v[c]);
+  return any == 0;
+}
+
+// The online unwrap: on angle channels the step in - prev wrapped to a half
+// turn (x - 360 round(x / 360), as in pose matching: exact for steps within
+// a half turn, where wrap_deg's (x + 180) - 180 rounds) is added to
+// unwrapped; elsewhere unwrapped = in. Returns the raw Φ: the sum of
+// |step| / std over the Φ angle channels (`phi`: -1 there), in float lanes.
+inline float wrap_step(float x) {
+  const float k = (x * kInvTurn + kRound) - kRound;
+  return x - k * 360.0f;
+}
+__attribute__((target_clones("avx2", "default"))) double unwrap_frame(const std::int32_t* angle,
+                                                                      const std::int32_t* phi,
+                                                                      const float* inv_std,
+                                                                      const float* in,
+                                                                      const float* prev,
+                                                                      float* unwrapped, int n) {
+  const I8 abs_mask = I8{} + 0x7fffffff;
+  F8 phi_sum = {};
+  int c = 0;
+  for (; c + 8 <= n; c += 8) {
+    F8 x, p, u, sc;
+    I8 am;
+    RESTYLE_LOAD8(x, in + c);
+    RESTYLE_LOAD8(p, prev + c);
+    RESTYLE_LOAD8(u, unwrapped + c);
+    RESTYLE_LOAD8(sc, inv_std + c);
+    RESTYLE_LOAD8(am, angle + c);
+    I8 pm;
+    RESTYLE_LOAD8(pm, phi + c);
+    const F8 step = x - p;
+    const F8 k = (step * kInvTurn + kRound) - kRound;
+    const F8 wrapped = step - k * 360.0f;
+    I8 wi;
+    std::memcpy(&wi, &wrapped, sizeof wi);
+    wi &= abs_mask;
+    F8 aw;
+    std::memcpy(&aw, &wi, sizeof aw);
+    const F8 zero = {};
+    phi_sum += pm != 0 ? aw * sc : zero;
+    const F8 nu = am != 0 ? u + wrapped : x;
+    RESTYLE_STORE8(unwrapped + c, nu);
+  }
+  double phi_raw = 0;
+  for (int j = 0; j < 8; ++j) phi_raw += phi_sum[j];
+  for (; c < n; ++c) {
+    const float dk = angle[c] ? wrap_step(in[c] - prev[c]) : 0.0f;
+    unwrapped[c] = angle[c] ? unwrapped[c] + dk : in[c];
+    if (phi[c]) phi_raw += std::fabs(dk) * inv_std[c];
+  }
+  return phi_raw;
+}
+
+// Row `phase` of a periodic cycle (rows x cols, row major), linear between
+// neighbouring samples, added with weight `w` into `out`.
+__attribute__((target_clones("avx2", "default"))) void add_cycle(const float* cycle, int rows,
+                                                                 int cols, double phase, float w,
+                                                                 float* out) {
+  if (!std::isfinite(phase) || !std::isfinite(w)) return;
+  const double p = wrap_phase(phase, rows);
+  int i0 = static_cast<int>(p);
+  if (i0 >= rows) i0 = rows - 1;
+  const int i1 = (i0 + 1) % rows;
+  const float u = static_cast<float>(p - i0);
+  const float v = 1 - u;
+  const float* r0 = cycle + static_cast<size_t>(i0) * static_cast<size_t>(cols);
+  const float* r1 = cycle + static_cast<size_t>(i1) * static_cast<size_t>(cols);
+  int c = 0;
+  for (; c + 8 <= cols; c += 8) {
+    F8 a0, a1, o;
+    RESTYLE_LOAD8(a0, r0 + c);
+    RESTYLE_LOAD8(a1, r1 + c);
+    RESTYLE_LOAD8(o, out + c);
+    o += w * (v * a0 + u * a1);
+    RESTYLE_STORE8(out + c, o);
+  }
+  for (; c < cols; ++c) out[c] += w * (v * r0[c] + u * r1[c]);
+}
+
+// The offset low-pass (transposed direct form II in float, z0 of every
+// channel then z1), with the peaks of |target| and |offset| and whether every
+// offset is finite. Eight channels at a time.
+__attribute__((target_clones("avx2", "default"))) bool offset_lowpass(
+    const double* coef, const float* target, float* z0, float* z1, float* offset, int n,
+    float& target_peak, float& offset_peak) {
+  const float b0 = static_cast<float>(coef[0]), b1 = static_cast<float>(coef[1]),
+              b2 = static_cast<float>(coef[2]), a1 = static_cast<float>(coef[3]),
+              a2 = static_cast<float>(coef[4]);
+  const I8 abs_mask = I8{} + 0x7fffffff, expo = I8{} + 0x7f800000;
+  F8 tp = {}, op = {};
+  I8 bad = {};
+  int c = 0;
+  for (; c + 8 <= n; c += 8) {
+    F8 x, za, zb;
+    RESTYLE_LOAD8(x, target + c);
+    RESTYLE_LOAD8(za, z0 + c);
+    RESTYLE_LOAD8(zb, z1 + c);
+    const F8 y = b0 * x + za;
+    const F8 nz0 = b1 * x - a1 * y + zb;
+    const F8 nz1 = b2 * x - a2 * y;
+    RESTYLE_STORE8(z0 + c, nz0);
+    RESTYLE_STORE8(z1 + c, nz1);
+    RESTYLE_STORE8(offset + c, y);
+    I8 xi, yi;
+    std::memcpy(&xi, &x, sizeof xi);
+    std::memcpy(&yi, &y, sizeof yi);
+    xi &= abs_mask;
+    yi &= abs_mask;
+    F8 xa, ya;
+    std::memcpy(&xa, &xi, sizeof xa);
+    std::memcpy(&ya, &yi, sizeof ya);
+    tp = tp < xa ? xa : tp;  // std::max(peak, |v|), lane by lane
+    op = op < ya ? ya : op;
+    bad |= (yi & expo) == expo;
+  }
+  float t = 0, o = 0;
+  int any = 0;
+  for (int j = 0; j < 8; ++j) {
+    t = std::max(t, tp[j]);
+    o = std::max(o, op[j]);
+    any |= bad[j];
+  }
+  for (; c < n; ++c) {
+    const float x = target[c];
+    const float y = b0 * x + z0[c];
+    z0[c] = b1 * x - a1 * y + z1[c];
+    z1[c] = b2 * x - a2 * y;
+    offset[c] = y;
+    t = std::max(t, std::fabs(x));
+    o = std::max(o, std::fabs(y));
+    any |= !std::isfinite(y);
+  }
+  target_peak = t;
+  offset_peak = o;
+  return any == 0;
+}
+
+// out = in + offset (in and out may alias).
+__attribute__((target_clones("avx2", "default"))) void add_offset(const float* in,
+                                                                  const float* offset, float* out,
+                                                                  int n) {
+  int c = 0;
+  for (; c + 8 <= n; c += 8) {
+    F8 x, o;
+    RESTYLE_LOAD8(x, in + c);
+    RESTYLE_LOAD8(o, offset + c);
+    x += o;
+    RESTYLE_STORE8(out + c, x);
+  }
+  for (; c < n; ++c) out[c] = in[c] + offset[c];
+}
+
+void fill_coef(const Biquad& f, double* coef) {
+  coef[0] = f.b[0];
+  coef[1] = f.b[1];
+  coef[2] = f.b[2];
+  coef[3] = f.a[1];
+  coef[4] = f.a[2];
+}
+
 }  // namespace
+
+bool all_finite(const float* values, int count) noexcept { return finite8(values, count); }
 
 FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_time_us,
                     const float* in, float* out) noexcept {
   FrameResult r;
   const int C = m.channels;
-  for (int c = 0; c < C; ++c) {
-    if (!std::isfinite(in[c])) {
-      // Pass through untouched; the state is not fed the bad frame.
-      if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
-      r.reason = PassReason::kBadValues;
-      return r;
-    }
+  if (!finite8(in, C)) {
+    // Pass through untouched; the state is not fed the bad frame.
+    if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
+    r.reason = PassReason::kBadValues;
+    return r;
   }
   if (s.has_prev && capture_time_us <= s.last_time_us) {
     if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
@@ -271,34 +601,34 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   s.last_time_us = capture_time_us;
 
   // Online unwrap and the net velocity Φ (eq. 4-7, magnitudes, per second).
+  // Scratch for this frame: on the stack for up to kStackChannels channels.
+  float stack_target[kStackChannels], stack_offset[kStackChannels];
+  float* const target = C <= kStackChannels ? stack_target : s.target.data();
+  float* const offset = C <= kStackChannels ? stack_offset : s.offset.data();
   double phi_raw = 0;
-  for (int c = 0; c < C; ++c) {
-    const size_t i = static_cast<size_t>(c);
-    if (!m.angle_channels[i]) {
-      s.unwrapped[i] = in[c];
-      continue;
-    }
-    if (!s.has_prev) {
-      s.unwrapped[i] = in[c];
-      continue;
-    }
-    const float d = wrap_deg(in[c] - s.prev_in[i]);
-    s.unwrapped[i] += d;
-    if (m.phi_channels[i]) phi_raw += std::fabs(d) * m.inv_std[i];
+  if (s.has_prev) {
+    phi_raw = unwrap_frame(m.angle_lanes.data(), m.phi_lanes.data(), m.inv_std.data(), in,
+                           s.prev_in.data(), s.unwrapped.data(), C);
+  } else {
+    std::memcpy(s.unwrapped.data(), in, sizeof(float) * static_cast<size_t>(C));
   }
   std::memcpy(s.prev_in.data(), in, sizeof(float) * static_cast<size_t>(C));
-  std::memmove(s.pose_ring.data() + C, s.pose_ring.data(),
-               sizeof(float) * 3 * static_cast<size_t>(C));
-  std::memcpy(s.pose_ring.data(), s.unwrapped.data(), sizeof(float) * static_cast<size_t>(C));
+  // The ring of the last 4 poses: slot (pose_head + k) & 3 is k frames back.
+  s.pose_head = (s.pose_head + 3) & 3;
+  std::memcpy(s.pose_ring.data() + static_cast<size_t>(s.pose_head) * static_cast<size_t>(C),
+              s.unwrapped.data(), sizeof(float) * static_cast<size_t>(C));
 
+  if (dt > 0 && dt != s.coef_dt) {
+    fill_coef(butter2_lowpass(o.phi_smooth_hz, 1.0 / dt), s.phi_coef);
+    fill_coef(butter2_lowpass(o.offset_cutoff_hz, 1.0 / dt), s.offset_coef);
+    s.coef_dt = dt;
+  }
   double phi_s = 0;
   if (dt > 0) {
     phi_raw /= dt;
-    const Biquad f = butter2_lowpass(o.phi_smooth_hz, 1.0 / dt);
-    const double* b = f.b;
-    const double* a = f.a;
-    phi_s = b[0] * phi_raw + b[1] * s.phi_x[0] + b[2] * s.phi_x[1] - a[1] * s.phi_y[0] -
-            a[2] * s.phi_y[1];
+    const double* c = s.phi_coef;
+    phi_s = c[0] * phi_raw + c[1] * s.phi_x[0] + c[2] * s.phi_x[1] - c[3] * s.phi_y[0] -
+            c[4] * s.phi_y[1];
     s.phi_x[1] = s.phi_x[0];
     s.phi_x[0] = static_cast<float>(phi_raw);
     s.phi_y[1] = s.phi_y[0];
@@ -319,6 +649,15 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     const double nominal_rate = a.samples_per_step / std::max(1e-3f, a.step_mean_s);
     if (t.rate <= 0) t.rate = nominal_rate;
     const double predicted = wrap_phase(t.phase + t.rate * dt, rows);
+    // An action other than the recognised one is matched on every other
+    // frame only, its phase running on at its rate in between: half the
+    // matching cost for two actions (docs/BENCHMARKS.md). Its match level
+    // then takes two frames' smoothing at once (1 - 0.8^2), so a switch is
+    // recognised as soon as before.
+    const bool other = s.action >= 0 && static_cast<int>(ai) != s.action;
+    if (other && t.locked && !first && ((s.frames + static_cast<std::int64_t>(ai)) & 1) != 0) {
+      t.phase = predicted;
+    } else {
     double dist = 0;
     const double measured = match_phase(m, a, s.unwrapped.data(), predicted,
                                         t.locked ? a.samples_per_step / 3 : 0, dist);
@@ -334,7 +673,8 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       t.phase = wrap_phase(predicted + alpha * e, rows);
       if (dt > 0)
         t.rate = std::clamp(t.rate + beta * e / dt, 0.5 * nominal_rate, 2.0 * nominal_rate);
-      t.match += 0.2 * (dist - t.match);
+      t.match += (other ? 0.36 : 0.2) * (dist - t.match);
+    }
     }
     if (t.match < best_match) {
       best_match = t.match;
@@ -357,7 +697,9 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       if (a.steps_per_cycle == 2) {
         // The pose nearest the boundary in time: ~delay/dt frames back.
         const int back = std::clamp(static_cast<int>(std::lround(delay / dt)), 0, 3);
-        const float* pose = s.pose_ring.data() + static_cast<size_t>(back) * static_cast<size_t>(C);
+        const float* pose =
+            s.pose_ring.data() +
+            static_cast<size_t>((s.pose_head + back) & 3) * static_cast<size_t>(C);
         double score = 0;
         for (int c = 0; c < C; ++c)
           if (m.phi_channels[static_cast<size_t>(c)])
@@ -444,7 +786,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   // Γ at the tracked phase, led by the offset low-pass's group delay so the
   // filtered offset is not late; weighted by action blend, style crossfade,
   // confidence and the user's weight (eq. 13).
-  std::fill(s.target.begin(), s.target.end(), 0.0f);
+  std::fill(target, target + C, 0.0f);
   const double lp_delay = std::sqrt(2.0) / (2 * kPi * o.offset_cutoff_hz);
   float applied = 0;
   for (size_t ai = 0; ai < m.actions.size(); ++ai) {
@@ -457,67 +799,49 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     const int now = s.style_of_action[ai], before = s.prev_style_of_action[ai];
     if (now >= 0)
       add_cycle(a.gamma[static_cast<size_t>(now)].data(), rows, C, ph, g * s.style_blend,
-                s.target.data());
+                target);
     if (before >= 0 && s.style_blend < 1)
       add_cycle(a.gamma[static_cast<size_t>(before)].data(), rows, C, ph, g * (1 - s.style_blend),
-                s.target.data());
+                target);
     if (static_cast<int>(ai) == s.action) {
       applied = g;
       r.phase = static_cast<float>(t.phase / rows);
     }
   }
   // Causal low-pass on the offset, not on the motion.
+  float* z0 = s.lp_state.data();
+  float* z1 = s.lp_state.data() + static_cast<size_t>(C);
+  float target_peak = 0, offset_peak = 0;
+  bool finite = true;
   if (dt > 0) {
-    const Biquad f = butter2_lowpass(o.offset_cutoff_hz, 1.0 / dt);
+    finite = offset_lowpass(s.offset_coef, target, z0, z1, offset, C,
+                            target_peak, offset_peak);
+  } else {
+    // First frame: start the filter at rest on the current target.
+    const Biquad f = butter2_lowpass(o.offset_cutoff_hz, 30.0);
     const double* b = f.b;
     const double* a = f.a;
     for (int c = 0; c < C; ++c) {
-      float* z = s.lp_state.data() + 2 * static_cast<size_t>(c);
-      const double x = s.target[static_cast<size_t>(c)];
-      const double y = b[0] * x + z[0];
-      z[0] = static_cast<float>(b[1] * x - a[1] * y + z[1]);
-      z[1] = static_cast<float>(b[2] * x - a[2] * y);
-      s.offset[static_cast<size_t>(c)] = static_cast<float>(y);
-    }
-  } else {
-    // First frame: start the filter at rest on the current target.
-    for (int c = 0; c < C; ++c) {
-      const float x = s.target[static_cast<size_t>(c)];
-      s.offset[static_cast<size_t>(c)] = x;
-      float* z = s.lp_state.data() + 2 * static_cast<size_t>(c);
-      const Biquad f = butter2_lowpass(o.offset_cutoff_hz, 30.0);
-      const double* b = f.b;
-      const double* a = f.a;
+      const float x = target[c];
+      offset[c] = x;
       // Steady state of the transposed direct form for a constant input x.
-      z[1] = static_cast<float>((b[2] - a[2]) * x);
-      z[0] = static_cast<float>((b[1] - a[1]) * x + z[1]);
+      z1[c] = static_cast<float>((b[2] - a[2]) * x);
+      z0[c] = static_cast<float>((b[1] - a[1]) * x + z1[c]);
+      target_peak = std::max(target_peak, std::fabs(x));
+      offset_peak = std::max(offset_peak, std::fabs(x));
+      finite = finite && std::isfinite(x);
     }
   }
   // Once nothing is asked for, the low-pass tail is cut below a thousandth
   // of a degree, so the output is the input again and says so.
-  float target_peak = 0, offset_peak = 0;
-  for (int c = 0; c < C; ++c) {
-    target_peak = std::max(target_peak, std::fabs(s.target[static_cast<size_t>(c)]));
-    offset_peak = std::max(offset_peak, std::fabs(s.offset[static_cast<size_t>(c)]));
-  }
-  if (target_peak == 0 && offset_peak < 1e-3f) {
-    std::fill(s.offset.begin(), s.offset.end(), 0.0f);
-    std::fill(s.lp_state.begin(), s.lp_state.end(), 0.0f);
-  }
-  bool finite = true;
-  float peak = 0;
-  for (int c = 0; c < C; ++c) {
-    const float v = s.offset[static_cast<size_t>(c)];
-    finite = finite && std::isfinite(v);
-    peak = std::max(peak, std::fabs(v));
-  }
-  if (!finite) {
-    // Never publish NaN: drop the offset state and pass the frame through.
-    std::fill(s.offset.begin(), s.offset.end(), 0.0f);
+  float peak = offset_peak;
+  if ((target_peak == 0 && offset_peak < 1e-3f) || !finite) {
+    // (When not finite: never publish NaN; drop the offset state and pass the frame through.)
+    std::fill(offset, offset + C, 0.0f);
     std::fill(s.lp_state.begin(), s.lp_state.end(), 0.0f);
     peak = 0;
   }
-  for (int c = 0; c < C; ++c) out[c] = in[c] + s.offset[static_cast<size_t>(c)];
+  add_offset(in, offset, out, C);
   r.action = s.action;
   r.weight = applied;
   if (peak > 0) {

@@ -9,17 +9,26 @@
 
 namespace restyle {
 
-// Wraps an angle difference into [-180, 180).
-inline double wrap_deg(double a) {
-  double r = std::fmod(a + 180.0, 360.0);
-  if (r < 0) r += 360.0;
-  return r - 180.0;
+// Wraps an angle difference into [-180, 180): fmod(a + 180, 360), moved up a
+// turn when negative, minus 180. Within two turns of the range the same
+// result is had without fmod (the live filter's hot path, docs/BENCHMARKS.md),
+// bit for bit: fmod(r, 360) is r itself for |r| < 360, and r -/+ 360 one turn
+// further out, where that subtraction is exact (Sterbenz).
+template <typename T>
+inline T wrap_deg_impl(T a) {
+  T r = a + T(180);
+  if (r >= T(0) && r < T(360)) return r - T(180);
+  if (r >= T(360) && r < T(720)) return (r - T(360)) - T(180);
+  if (r < T(0) && r > T(-720)) {
+    if (r <= T(-360)) r += T(360);  // exact; -360 gives +0 where fmod gives -0: same result
+    return (r < T(0) ? r + T(360) : r) - T(180);
+  }
+  r = std::fmod(r, T(360));  // far out, or NaN
+  if (r < 0) r += T(360);
+  return r - T(180);
 }
-inline float wrap_deg(float a) {
-  float r = std::fmod(a + 180.0f, 360.0f);
-  if (r < 0) r += 360.0f;
-  return r - 180.0f;
-}
+inline double wrap_deg(double a) { return wrap_deg_impl(a); }
+inline float wrap_deg(float a) { return wrap_deg_impl(a); }
 
 // Unwraps one angle series in place (degrees): every step between neighbours
 // is taken on the short arc, as numpy.unwrap does (discontinuity 180).

@@ -45,6 +45,12 @@ struct LiveAction {
   std::vector<float> boundary;  // steps_per_cycle x channels
   std::vector<std::string> styles;
   std::vector<std::vector<float>> gamma;  // per style: cycle_samples x channels
+  // The reference on the Φ channels only, channel-major for pose matching:
+  // Φ channel i (LiveModel::phi_index[i]) holds phi_stride values, value j
+  // being reference row j mod cycle_samples (the cycle twice and a bit, so
+  // any window of rows is contiguous). Filled by LiveModel::compile.
+  std::vector<float> phi_reference;
+  int phi_stride = 0;
 };
 
 struct LiveOptions {
@@ -61,7 +67,10 @@ struct LiveOptions {
 struct LiveModel {
   int channels = 0;
   std::vector<char> phi_channels;  // counted in Φ and in pose matching
+  std::vector<int> phi_index;      // the same channels as indices, ascending
   std::vector<char> angle_channels;
+  std::vector<std::int32_t> angle_lanes;  // angle_channels as -1 / 0, for the vectorised passes
+  std::vector<std::int32_t> phi_lanes;    // -1 on the Φ channels that are angles (the Φ sum)
   std::vector<float> inv_std;  // 1 / std of each channel (Φ normalisation)
   std::vector<LiveAction> actions;
   LiveOptions options;
@@ -102,10 +111,11 @@ struct SubjectState {
   // Filter internals; opaque to callers.
   std::vector<float> prev_in;             // last good input frame
   std::vector<float> unwrapped;           // online-unwrapped angles of the last frame
-  std::vector<float> offset;              // offset applied to the last frame
-  std::vector<float> lp_state;            // offset low-pass state, 2 per channel
-  std::vector<float> target;              // scratch: offset before the low-pass
+  std::vector<float> offset;              // scratch: the offset (only above 512 channels)
+  std::vector<float> lp_state;            // offset low-pass state: z0 of every channel, then z1
+  std::vector<float> target;              // scratch: offset before the low-pass (above 512)
   std::vector<float> pose_ring;           // the last 4 unwrapped poses, for boundary parity
+  int pose_head = 0;                      // slot of the newest pose in pose_ring (0..3)
   std::vector<ActionTrack> tracks;        // one per action
   std::vector<int> style_of_action;       // selected style's index per action, -1 none
   std::vector<int> prev_style_of_action;  // the style being crossfaded out
@@ -127,6 +137,11 @@ struct SubjectState {
   double last_boundary_phi = 0;
   int last_parity = -1;
   int boundaries = 0;  // boundaries confirmed since the last reset
+  // The two low-passes' coefficients for the last frame interval (b0 b1 b2 a1 a2),
+  // recomputed only when the interval changes.
+  double coef_dt = 0;
+  double phi_coef[5] = {0, 0, 0, 0, 0};
+  double offset_coef[5] = {0, 0, 0, 0, 0};
 };
 
 SubjectState make_subject_state(const LiveModel& model);
@@ -137,6 +152,9 @@ void reset_motion(SubjectState& state) noexcept;
 // for style names of up to 63 characters.
 bool set_style(const LiveModel& model, SubjectState& state, const std::string& style, float weight,
                float ramp_s);
+
+// True when none of `count` values is NaN or Inf (vectorised; what process() checks first).
+bool all_finite(const float* values, int count) noexcept;
 
 // Restyles one frame. `in` and `out` hold model.channels values (may alias).
 // Never throws, never allocates, never writes NaN.
