@@ -4,6 +4,7 @@ add_library(restyle_core
   src/angles.cpp
   src/kinematics.cpp
   src/live_filter.cpp
+  src/resample.cpp
   src/restyle.cpp
   src/score.cpp
   src/segmentation.cpp

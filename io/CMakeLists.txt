@@ -5,6 +5,7 @@ add_library(restyle_io
   src/model_file.cpp
   src/bvh.cpp
   src/stream.cpp
+  src/recording.cpp
 )
 add_library(restyle::io ALIAS restyle_io)
 target_include_directories(restyle_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,0 +1,82 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "restyle/io/stream.hpp"
+
+namespace restyle::io {
+
+// The native recording format (`.rsrec`, docs/PROTOCOL.md section 9): one
+// subject's stream as it travelled, every SkeletonUpdate, Frame and
+// EndOfStream payload byte for byte, in order, each with the time it was
+// received, behind a magic and a version and closed by an end record. Playing
+// one back sends the same payloads, so every field of every frame (capture
+// times, frame numbers, timecodes, the daemon's output fields) is reproduced.
+
+inline constexpr std::string_view kRecordingMagic{"RSTYREC\n", 8};
+// The newest format version this build writes and reads; newer files are
+// rejected by name.
+inline constexpr std::uint32_t kRecordingFormatVersion = 1;
+// Bytes of a record's header: kind (1), payload length (4), received_us (8).
+inline constexpr std::size_t kRecordHeaderBytes = 13;
+// Payload bytes of the end record: frame count (8), record count (8).
+inline constexpr std::size_t kEndRecordPayloadBytes = 16;
+
+enum class RecordKind : std::uint8_t {
+  kSkeleton = 1,     // a v1::SkeletonUpdate payload
+  kFrame = 2,        // a v1::Frame payload
+  kEndOfStream = 3,  // a v1::EndOfStream payload
+  kEnd = 0xff,       // the end record (not part of Recording::messages)
+};
+
+struct RecordedMessage {
+  RecordKind kind = RecordKind::kFrame;
+  // The recorder's wall clock when the message arrived, microseconds since the
+  // Unix epoch; 0 = unknown. Informative: play paces by capture_time_us.
+  std::int64_t received_us = 0;
+  std::string payload;  // the protobuf message exactly as it travelled
+};
+
+struct Recording {
+  std::string subject;  // 1..64 bytes, no '/' or NUL (valid_subject)
+  // The stream protocol version of the payloads (kStreamProtocolVersion).
+  std::uint32_t protocol_version = kStreamProtocolVersion;
+  std::vector<RecordedMessage> messages;  // in stream order; never kEnd
+  std::int64_t closed_us = 0;             // wall clock when the recording was closed
+
+  std::size_t frame_count() const;
+};
+
+// The bytes of a recording file. Every payload must decode as its kind's
+// message, the subject must be valid and no message may be kEnd; otherwise
+// throws FileError(path_for_errors, ...) naming the first bad message, so that
+// a file that could not be read back is never written. Allocates the file.
+std::string encode_recording(const Recording& recording, const std::string& path_for_errors);
+
+// encode_recording, then write_file_atomic: on any failure throws FileError
+// and leaves neither `path` nor a temporary file behind.
+void write_recording(const std::string& path, const Recording& recording);
+
+// Parses and checks a recording file held in memory: the magic, the format
+// version (a newer one is rejected by name), the subject, every record's kind
+// and length, that every payload decodes as its kind's message, and the end
+// record (present, last, its counts equal to what the file holds). Throws
+// FileError(path_for_errors, 0, WHY) where WHY says which frame (counting from
+// 1) or record and at which byte offset the file is cut off or wrong, e.g.
+// "truncated inside frame 57 (counting from 1): the record at byte offset 12345
+// needs 1333 bytes, 200 remain". Never reads past `bytes`. Allocates.
+Recording decode_recording(std::string_view bytes, const std::string& path_for_errors);
+
+// read_file(path) then decode_recording; throws FileError.
+Recording read_recording(const std::string& path);
+
+// True when `head` (the first bytes of a file, at least 8 for a sure answer)
+// starts with the recording magic.
+bool is_recording(std::string_view head);
+
+}  // namespace restyle::io

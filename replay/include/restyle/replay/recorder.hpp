@@ -1,0 +1,98 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <atomic>
+#include <csignal>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace restyle::replay {
+
+enum class RecordFormat : std::uint8_t {
+  kBvh,     // the skeleton from the stream, the stream's frame time, one row per frame
+  kNative,  // every message byte for byte (io/recording.hpp)
+};
+
+struct RecordOptions {
+  std::string sub_endpoint;  // connected (SUB)
+  // A file when one subject is recorded; a folder (created when missing, one
+  // SUBJECT.bvh or SUBJECT.rsrec per subject) when it is an existing folder,
+  // ends in '/', or several --subject names are given. A file records the one
+  // subject named, or the first to appear; others are reported, not recorded.
+  std::string output;
+  std::vector<std::string> subjects;  // empty: every subject that appears
+  RecordFormat format = RecordFormat::kBvh;
+  std::uint64_t max_frames = 0;  // per subject, 0 = no limit
+  double duration_s = 0;         // from the start of run(), 0 = no limit
+  // Messages libzmq may queue for us before it drops (a lossy sender such as
+  // restyled) or blocks (restyle-replay play): a cushion for the file writes.
+  int receive_hwm = 100000;
+};
+
+struct RecordSubjectSummary {
+  std::string subject;
+  std::string path;          // written file, "" when nothing was written
+  std::uint64_t frames = 0;  // frames received and recorded
+  std::uint64_t rows = 0;    // BVH rows written (frames + held frames)
+  double frame_time_s = 0;   // BVH frame time written
+  std::uint64_t first_frame_number = 0, last_frame_number = 0;
+  std::uint64_t gaps = 0;     // jumps in frame_number
+  std::uint64_t missing = 0;  // frame numbers missing in those jumps
+  std::uint64_t held = 0;     // BVH rows filled by holding the previous frame
+  std::uint64_t ignored = 0;  // frames not recorded: before the skeleton, out of order,
+                              // wrong layout, after the end of stream or the limit
+  bool eos = false;
+  std::string styles;  // "elderly from frame 0, active from frame 121" (daemon output)
+  std::string note;    // anything else worth a word (a skeleton change)
+};
+
+struct RecordSummary {
+  std::vector<RecordSubjectSummary> subjects;
+  std::vector<std::string> not_recorded;  // subjects seen but not recorded (-o is one file)
+  std::string stopped_by;                 // "end of stream", "--frames", "--duration", "signal"
+  double elapsed_s = 0;
+};
+
+// One line per subject plus how it ended; ends in '\n'.
+std::string format_summary(const RecordSummary& summary);
+
+// Records a stream (docs/PROTOCOL.md) into one file per subject. Frames count
+// once the subject's skeleton is known; a gap in frame numbers is reported,
+// and in a BVH filled by repeating the last frame received (a BVH has no
+// gaps). Files are written when recording stops, each through a temporary
+// name and a rename, so whatever stops it the files on disk are complete.
+class Recorder {
+ public:
+  // Checks the options (UsageError), makes the output folder and proves it
+  // can be written (io::FileError naming it), connects the socket.
+  explicit Recorder(RecordOptions options);
+  ~Recorder();
+  Recorder(const Recorder&) = delete;
+  Recorder& operator=(const Recorder&) = delete;
+
+  // Records until every recorded subject has ended its stream (the subjects
+  // named, or every one seen), each has max_frames, duration_s has passed, or
+  // `stop` becomes non-zero (checked every 100 ms); then writes the files.
+  // Throws io::FileError when a file cannot be written or nothing was
+  // recorded (no file is left behind then).
+  RecordSummary run(const volatile std::sig_atomic_t& stop);
+
+  // Subjects whose skeleton has arrived; readable from any thread (a test's
+  // slow-joiner handshake).
+  int subjects_ready() const;
+  // Frames recorded so far, every subject; readable from any thread.
+  std::uint64_t frames_recorded() const;
+
+  // Called from run()'s thread with a line worth telling a user: "connected
+  // to tcp://127.0.0.1:5570" when the connection is up, a reconnect.
+  void set_status(std::function<void(const std::string&)> status);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace restyle::replay

@@ -1,0 +1,581 @@
+// SPDX-License-Identifier: MIT
+#include "restyle/replay/player.hpp"
+
+#include <sys/prctl.h>
+#include <time.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <zmq.hpp>
+
+#include "restyle/core/resample.hpp"
+#include "restyle/io/bvh.hpp"
+#include "restyle/io/errors.hpp"
+#include "restyle/io/recording.hpp"
+#include "restyle/io/stream.hpp"
+
+namespace restyle::replay {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr auto kMaxWait = std::chrono::milliseconds(100);  // the stop flag is seen this often
+constexpr std::size_t kMaxLatenessSamples = std::size_t{1} << 22;
+
+std::int64_t wall_us() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// One message of a native recording, with what pacing needs from a frame.
+struct NativeItem {
+  io::RecordKind kind;
+  std::string payload;
+  std::int64_t capture_us = 0;     // frames only
+  std::uint64_t frame_number = 0;  // frames only
+};
+
+struct Source {
+  std::string file, name;
+  std::string frame_topic, skeleton_topic, eos_topic;
+  bool native = false;
+  std::string skeleton_payload;  // the SkeletonUpdate announced (the latest one, for a recording)
+  double rate_hz = 0;            // as played
+
+  // A BVH clip, resampled.
+  Motion clip;
+  std::uint64_t skeleton_id = 0;
+  v1::Frame frame;  // reused for every frame
+
+  // A native recording.
+  std::vector<NativeItem> items;
+  std::size_t frames_per_pass = 0;
+  std::int64_t first_capture_us = 0;
+  std::int64_t pass_period_us = 0;  // capture-time shift per loop pass
+  std::uint64_t pass_frames = 0;    // frame-number shift per loop pass
+  std::string last_eos;             // the recording's last EndOfStream, if it ends with one
+
+  // Progress.
+  std::size_t next_item = 0;  // native: index into items
+  std::uint64_t sent = 0;     // frames sent, all passes
+  std::uint64_t pass = 0;
+  std::uint64_t last_frame_number = 0;
+  bool done = false;
+  bool eos_sent = false;
+
+  std::uint64_t frames_in_file() const {
+    return native ? frames_per_pass : static_cast<std::uint64_t>(clip.frame_count());
+  }
+  // Seconds on the subject's timeline (from its first frame) of the next frame.
+  double next_due_s() const {
+    if (!native) return static_cast<double>(sent) * clip.frame_time_s;
+    std::size_t i = next_item;
+    while (i < items.size() && items[i].kind != io::RecordKind::kFrame) ++i;
+    if (i == items.size()) return static_cast<double>(pass + 1) * pass_period_us * 1e-6;
+    return (items[i].capture_us - first_capture_us +
+            static_cast<std::int64_t>(pass) * pass_period_us) *
+           1e-6;
+  }
+  double frame_period_s() const { return rate_hz > 0 ? 1.0 / rate_hz : 0.05; }
+};
+
+bool looks_native(std::string_view bytes) {
+  if (bytes.empty()) return false;
+  if (bytes.size() < io::kRecordingMagic.size())
+    return io::kRecordingMagic.substr(0, bytes.size()) == bytes;
+  return io::is_recording(bytes);
+}
+
+std::string skeleton_update(const std::string& subject, const Skeleton& s, double rate_hz) {
+  v1::SkeletonUpdate u;
+  u.set_version(io::kStreamProtocolVersion);
+  u.set_subject(subject);
+  io::skeleton_to_proto(s, u.mutable_skeleton());
+  u.set_nominal_frame_rate_hz(rate_hz);
+  return u.SerializeAsString();
+}
+
+// Loads a native recording into `s`, renaming it to `subject` when that
+// differs from the recorded one.
+void load_native(Source& s, const std::string& bytes, const std::string& rename) {
+  io::Recording rec = io::decode_recording(bytes, s.file);
+  s.name = rename.empty() ? rec.subject : rename;
+  const bool renamed = s.name != rec.subject;
+  bool have_skeleton = false;
+  std::int64_t last_capture = 0;
+  std::uint64_t first_number = 0, last_number = 0;
+  for (io::RecordedMessage& m : rec.messages) {
+    NativeItem item{m.kind, std::move(m.payload)};
+    const auto reencode = [&](auto& msg) {
+      msg.ParseFromString(item.payload);  // decode_recording checked that it parses
+      if (renamed) {
+        msg.set_subject(s.name);
+        item.payload = msg.SerializeAsString();
+      }
+    };
+    if (item.kind == io::RecordKind::kFrame) {
+      if (!have_skeleton)
+        throw io::FileError(s.file, 0,
+                            "frame " + std::to_string(s.frames_per_pass + 1) +
+                                " comes before any skeleton; a recording starts with its skeleton");
+      v1::Frame f;
+      reencode(f);
+      item.capture_us = f.capture_time_us();
+      item.frame_number = f.frame_number();
+      if (s.frames_per_pass == 0) {
+        s.first_capture_us = item.capture_us;
+        first_number = item.frame_number;
+      }
+      last_capture = item.capture_us;
+      last_number = item.frame_number;
+      ++s.frames_per_pass;
+    } else if (item.kind == io::RecordKind::kSkeleton) {
+      v1::SkeletonUpdate u;
+      reencode(u);
+      if (!have_skeleton) s.skeleton_payload = item.payload;
+      have_skeleton = true;
+    } else {
+      v1::EndOfStream e;
+      reencode(e);
+    }
+    s.items.push_back(std::move(item));
+  }
+  if (s.frames_per_pass == 0) throw io::FileError(s.file, 0, "the recording holds no frames");
+  if (s.items.back().kind == io::RecordKind::kEndOfStream) s.last_eos = s.items.back().payload;
+  // A loop pass starts one mean frame period after the last frame, so the
+  // timeline and the frame numbers keep increasing.
+  const std::int64_t span = last_capture - s.first_capture_us;
+  const std::int64_t period =
+      s.frames_per_pass > 1 ? span / static_cast<std::int64_t>(s.frames_per_pass - 1) : 50000;
+  s.pass_period_us = std::max<std::int64_t>(span + std::max<std::int64_t>(period, 1), 1);
+  s.pass_frames = last_number >= first_number ? last_number - first_number + 1 : s.frames_per_pass;
+  s.rate_hz = period > 0 ? 1e6 / static_cast<double>(period) : 0;
+}
+
+void check_options(const PlayOptions& o) {
+  if (o.files.empty()) throw UsageError("no file to play");
+  if (!o.subjects.empty() && o.subjects.size() != o.files.size())
+    throw UsageError(std::to_string(o.files.size()) + (o.files.size() == 1 ? " file" : " files") +
+                     " but " + std::to_string(o.subjects.size()) +
+                     " --subject names; give one name per file, or none");
+  if (!(std::isfinite(o.rate_hz) && o.rate_hz >= 0 && o.rate_hz <= 10000))
+    throw UsageError("--rate must be 'native' or a frame rate in Hz, > 0 and <= 10000");
+  if (!(std::isfinite(o.speed) && o.speed >= 0 && o.speed <= 1000))
+    throw UsageError("--speed must be 0 or 'max' (flat out) or a clock scale > 0 and <= 1000");
+  if (o.wait_subscribers < 0) throw UsageError("--wait-subscribers must be >= 0");
+  if (!(o.announce_every_s > 0)) throw UsageError("the skeleton repeat must be > 0 s");
+  if (o.send_hwm < 1) throw UsageError("the send HWM must be at least 1");
+  if (o.pub_endpoint.empty()) throw UsageError("no endpoint to publish on (--pub)");
+}
+
+void sleep_until(Clock::time_point t) {
+  const auto ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+  timespec ts{};
+  ts.tv_sec = static_cast<time_t>(ns / 1000000000);
+  ts.tv_nsec = static_cast<long>(ns % 1000000000);
+  // libstdc++'s steady_clock is CLOCK_MONOTONIC. An absolute deadline: a
+  // signal (EINTR) or an early wake-up cannot shift the schedule.
+  (void)clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+}
+
+}  // namespace
+
+struct Player::Impl {
+  explicit Impl(PlayOptions o);
+
+  void drain_subscriptions();
+  bool subscribers_ready() const;
+  // Sends [topic, payload], blocking while a subscriber's queue is full;
+  // false when `stop` (or the deadline) came first.
+  bool send(const std::string& topic, const std::string& payload,
+            const volatile std::sig_atomic_t& stop,
+            Clock::time_point deadline = Clock::time_point::max());
+  void announce_all(const volatile std::sig_atomic_t& stop);
+  bool send_frame(Source& s, std::int64_t start_us, const volatile std::sig_atomic_t& stop);
+  void send_eos(Source& s);
+
+  PlayOptions options;
+  std::vector<std::unique_ptr<Source>> sources;
+  zmq::context_t context{1};
+  zmq::socket_t pub{context, zmq::socket_type::xpub};
+  std::string endpoint;
+  std::map<std::string, int> subscriptions;  // prefix -> live subscriptions
+  std::string buffer;
+  Clock::time_point last_announce{};
+};
+
+Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
+  check_options(options);
+  for (std::size_t i = 0; i < options.files.size(); ++i) {
+    auto s = std::make_unique<Source>();
+    s->file = options.files[i];
+    const std::string name = options.subjects.empty() ? "" : options.subjects[i];
+    if (!name.empty() && !io::valid_subject(name))
+      throw UsageError("--subject '" + name +
+                       "' is not a subject name (1 to 64 bytes, no '/' or NUL)");
+    const std::string bytes = io::read_file(s->file);
+    if (looks_native(bytes)) {
+      s->native = true;
+      load_native(*s, bytes, name);
+    } else {
+      Motion m = io::parse_bvh(bytes, s->file);
+      if (m.frame_count() == 0) throw io::FileError(s->file, 0, "the clip has no frames");
+      s->name = name.empty() ? std::filesystem::path(s->file).stem().string() : name;
+      if (!io::valid_subject(s->name))
+        throw UsageError(s->file + ": the file name does not make a subject name ('" + s->name +
+                         "': 1 to 64 bytes, no '/'); give one with --subject");
+      s->clip = options.rate_hz > 0 ? resample(m, 1.0 / options.rate_hz) : std::move(m);
+      s->rate_hz = 1.0 / s->clip.frame_time_s;
+      s->skeleton_id = s->clip.skeleton.layout_id();
+      s->skeleton_payload = skeleton_update(s->name, s->clip.skeleton, s->rate_hz);
+      Source& src = *s;
+      src.frame.set_version(io::kStreamProtocolVersion);
+      src.frame.set_subject(src.name);
+      src.frame.set_skeleton_id(src.skeleton_id);
+      src.frame.mutable_channels()->Resize(src.clip.channel_count(), 0.0f);
+    }
+    for (const auto& other : sources)
+      if (other->name == s->name)
+        throw UsageError("two files play as subject '" + s->name + "' (" + other->file + " and " +
+                         s->file + "); name them with --subject");
+    s->frame_topic = io::frame_topic(s->name);
+    s->skeleton_topic = io::skeleton_topic(s->name);
+    s->eos_topic = io::eos_topic(s->name);
+    sources.push_back(std::move(s));
+  }
+
+  // Linger: frames still queued when playing ends (the end-of-stream
+  // messages above all) are delivered before the process exits.
+  pub.set(zmq::sockopt::linger, 2000);
+  pub.set(zmq::sockopt::sndhwm, options.send_hwm);
+  pub.set(zmq::sockopt::sndtimeo, static_cast<int>(kMaxWait.count()));
+  // Never drop: past the HWM a send waits (bounded by sndtimeo, then retried).
+  pub.set(zmq::sockopt::xpub_nodrop, 1);
+  // Every subscription and unsubscription reaches us, duplicates included, so
+  // that subscribers can be counted.
+  pub.set(zmq::sockopt::xpub_verboser, 1);
+  try {
+    pub.bind(options.pub_endpoint);
+  } catch (const zmq::error_t& e) {
+    throw std::runtime_error("cannot bind " + options.pub_endpoint + ": " + e.what());
+  }
+  endpoint = pub.get(zmq::sockopt::last_endpoint);
+  buffer.reserve(64 * 1024);
+}
+
+void Player::Impl::drain_subscriptions() {
+  zmq::message_t msg;
+  while (pub.recv(msg, zmq::recv_flags::dontwait)) {
+    const std::string_view m = msg.to_string_view();
+    if (m.empty() || (m[0] != 0 && m[0] != 1)) continue;
+    int& n = subscriptions[std::string(m.substr(1))];
+    n += m[0] == 1 ? 1 : -1;
+  }
+}
+
+bool Player::Impl::subscribers_ready() const {
+  const auto covered = [&](const std::string& topic) {
+    int n = 0;
+    for (const auto& [prefix, count] : subscriptions)
+      if (topic.compare(0, prefix.size(), prefix) == 0) n += count;
+    return n;
+  };
+  for (const auto& s : sources)
+    for (const std::string* t : {&s->frame_topic, &s->skeleton_topic, &s->eos_topic})
+      if (covered(*t) < options.wait_subscribers) return false;
+  return true;
+}
+
+bool Player::Impl::send(const std::string& topic, const std::string& payload,
+                        const volatile std::sig_atomic_t& stop, Clock::time_point deadline) {
+  while (true) {
+    try {
+      // Blocks up to sndtimeo while a subscriber's queue is full (xpub_nodrop).
+      if (pub.send(zmq::buffer(topic), zmq::send_flags::sndmore)) {
+        // The first part was accepted, so is the second: a queue holds whole messages.
+        while (true) {
+          try {
+            (void)pub.send(zmq::buffer(payload), zmq::send_flags::none);
+            return true;
+          } catch (const zmq::error_t& e) {
+            if (e.num() != EINTR) throw;
+          }
+        }
+      }
+    } catch (const zmq::error_t& e) {
+      if (e.num() != EINTR) throw;
+    }
+    drain_subscriptions();
+    if (stop || Clock::now() >= deadline) return false;
+  }
+}
+
+void Player::Impl::announce_all(const volatile std::sig_atomic_t& stop) {
+  for (auto& s : sources)
+    if (!s->eos_sent) send(s->skeleton_topic, s->skeleton_payload, stop);
+  last_announce = Clock::now();
+}
+
+bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
+                              const volatile std::sig_atomic_t& stop) {
+  if (!s.native) {
+    const int n = s.clip.frame_count();
+    const auto row = static_cast<Eigen::Index>(s.sent % static_cast<std::uint64_t>(n));
+    s.frame.set_frame_number(s.sent);
+    // The timeline, exactly: frame k at start + k·dt whatever the speed.
+    s.frame.set_capture_time_us(
+        start_us + std::llround(static_cast<double>(s.sent) * s.clip.frame_time_s * 1e6));
+    float* out = s.frame.mutable_channels()->mutable_data();
+    for (int c = 0; c < s.clip.channel_count(); ++c)
+      out[c] = static_cast<float>(s.clip.values(row, c));
+    if (!io::serialize_into(s.frame, buffer)) throw std::runtime_error("cannot encode a frame");
+    if (!send(s.frame_topic, buffer, stop)) return false;
+    s.last_frame_number = s.sent;
+    ++s.sent;
+    if (s.sent % static_cast<std::uint64_t>(n) == 0) {
+      ++s.pass;
+      if (!options.loop) s.done = true;
+    }
+    return true;
+  }
+  // A recording: what precedes the next frame goes first, in order.
+  while (s.next_item < s.items.size() && s.items[s.next_item].kind != io::RecordKind::kFrame) {
+    const NativeItem& item = s.items[s.next_item];
+    if (item.kind == io::RecordKind::kSkeleton) {
+      s.skeleton_payload = item.payload;
+      if (!send(s.skeleton_topic, item.payload, stop)) return false;
+    } else if (!options.loop) {
+      // A recorded end of stream in the middle (a take ended there) is passed
+      // on; the last one is sent by send_eos.
+      if (s.next_item + 1 < s.items.size() && !send(s.eos_topic, item.payload, stop)) return false;
+    }
+    ++s.next_item;
+  }
+  const NativeItem& item = s.items[s.next_item];
+  const std::string* payload = &item.payload;
+  if (s.pass > 0) {
+    // Later passes move on in time and frame number, so the stream keeps
+    // increasing; the first pass is the recording byte for byte.
+    v1::Frame f;
+    f.ParseFromString(item.payload);
+    f.set_capture_time_us(item.capture_us + static_cast<std::int64_t>(s.pass) * s.pass_period_us);
+    f.set_frame_number(item.frame_number + s.pass * s.pass_frames);
+    if (!io::serialize_into(f, buffer)) throw std::runtime_error("cannot encode a frame");
+    payload = &buffer;
+  }
+  if (!send(s.frame_topic, *payload, stop)) return false;
+  s.last_frame_number = item.frame_number + s.pass * s.pass_frames;
+  ++s.sent;
+  ++s.next_item;
+  // Skip to the next frame, or to the end of the pass.
+  std::size_t i = s.next_item;
+  while (i < s.items.size() && s.items[i].kind != io::RecordKind::kFrame) ++i;
+  if (i == s.items.size()) {
+    // Send the trailing skeleton records (not the final end of stream) now.
+    while (s.next_item < s.items.size()) {
+      const NativeItem& t = s.items[s.next_item];
+      if (t.kind == io::RecordKind::kSkeleton) {
+        s.skeleton_payload = t.payload;
+        (void)send(s.skeleton_topic, t.payload, stop);
+      } else if (!options.loop && s.next_item + 1 < s.items.size()) {
+        (void)send(s.eos_topic, t.payload, stop);
+      }
+      ++s.next_item;
+    }
+    s.next_item = 0;
+    ++s.pass;
+    if (!options.loop) s.done = true;
+  }
+  return true;
+}
+
+void Player::Impl::send_eos(Source& s) {
+  if (s.eos_sent) return;
+  s.eos_sent = true;
+  // Bounded even after a stop: downstream recorders wait for this message.
+  const volatile std::sig_atomic_t never = 0;
+  const auto deadline = Clock::now() + std::chrono::seconds(1);
+  if (s.native && s.done && !s.last_eos.empty() && s.sent % s.frames_per_pass == 0) {
+    (void)send(s.eos_topic, s.last_eos, never, deadline);
+    return;
+  }
+  v1::EndOfStream e;
+  e.set_version(io::kStreamProtocolVersion);
+  e.set_subject(s.name);
+  e.set_last_frame_number(s.last_frame_number);
+  (void)send(s.eos_topic, e.SerializeAsString(), never, deadline);
+}
+
+Player::Player(PlayOptions options) : impl_(std::make_unique<Impl>(std::move(options))) {}
+Player::~Player() = default;
+
+const std::string& Player::endpoint() const { return impl_->endpoint; }
+
+std::vector<std::string> Player::subjects() const {
+  std::vector<std::string> names;
+  for (const auto& s : impl_->sources) names.push_back(s->name);
+  return names;
+}
+
+void Player::announce() {
+  const volatile std::sig_atomic_t never = 0;
+  for (auto& s : impl_->sources)
+    (void)impl_->send(s->skeleton_topic, s->skeleton_payload, never,
+                      Clock::now() + std::chrono::seconds(1));
+  impl_->drain_subscriptions();
+}
+
+PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
+                        const std::function<void(const PlayProgress&)>& progress) {
+  Impl& p = *impl_;
+  PlaySummary sum;
+  sum.paced = p.options.speed > 0;
+  sum.speed = p.options.speed;
+  // Timer slack of 1 ns: the kernel wakes us at the deadline, not up to 50 us
+  // later (the default), which is most of the lateness otherwise.
+  (void)prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+
+  if (p.options.wait_subscribers > 0) {
+    p.drain_subscriptions();
+    while (!p.subscribers_ready()) {
+      if (stop) {
+        sum.never_started = true;
+        sum.interrupted = true;
+        return sum;
+      }
+      zmq::pollitem_t item{p.pub.handle(), 0, ZMQ_POLLIN, 0};
+      try {
+        zmq::poll(&item, 1, kMaxWait);
+      } catch (const zmq::error_t& e) {
+        if (e.num() != EINTR) throw;
+      }
+      p.drain_subscriptions();
+    }
+  }
+
+  std::uint64_t total = 0;
+  for (auto& s : p.sources) total += s->frames_in_file();
+  if (!p.options.loop && total < kMaxLatenessSamples) sum.lateness_us.reserve(total);
+  p.announce_all(stop);
+  sum.start_clock = Clock::now();
+  sum.start_time_us = p.options.start_time_us ? *p.options.start_time_us : wall_us();
+  Clock::time_point last_send = sum.start_clock;
+
+  while (!stop) {
+    Source* next = nullptr;
+    double due_s = 0;
+    for (auto& s : p.sources) {
+      if (s->done) continue;
+      const double d = s->next_due_s();
+      if (!next || d < due_s) {
+        next = s.get();
+        due_s = d;
+      }
+    }
+    if (!next) break;
+    Clock::time_point slot = sum.start_clock;
+    if (sum.paced) {
+      slot += std::chrono::duration_cast<Clock::duration>(
+          std::chrono::duration<double>(due_s / p.options.speed));
+      // Sleep towards the slot in steps of at most 100 ms, keeping up the
+      // announcements and the subscription bookkeeping on the way.
+      while (!stop) {
+        const Clock::time_point now = Clock::now();
+        if (now >= slot) break;
+        const auto announce_at =
+            p.last_announce + std::chrono::duration_cast<Clock::duration>(
+                                  std::chrono::duration<double>(p.options.announce_every_s));
+        sleep_until(std::min({slot, now + kMaxWait, std::max(announce_at, now)}));
+        p.drain_subscriptions();
+        if (Clock::now() >= announce_at) p.announce_all(stop);
+      }
+      if (stop) break;
+    }
+    if (Clock::now() - p.last_announce >= std::chrono::duration<double>(p.options.announce_every_s))
+      p.announce_all(stop);
+    if (!p.send_frame(*next, sum.start_time_us, stop)) break;
+    last_send = Clock::now();
+    ++sum.frames_sent;
+    if (sum.paced) {
+      const std::int64_t late =
+          std::chrono::duration_cast<std::chrono::microseconds>(last_send - slot).count();
+      if (sum.lateness_us.size() < kMaxLatenessSamples) sum.lateness_us.push_back(late);
+      if (static_cast<double>(late) > 0.1e6 * next->frame_period_s() / p.options.speed)
+        ++sum.late_frames;
+    }
+    if (next->done) p.send_eos(*next);
+    if (progress) {
+      PlayProgress pr;
+      pr.elapsed_s = std::chrono::duration<double>(last_send - sum.start_clock).count();
+      pr.frames_sent = sum.frames_sent;
+      pr.frames_total = p.options.loop ? 0 : total;
+      pr.late_frames = sum.late_frames;
+      progress(pr);
+    }
+  }
+  for (auto& s : p.sources) {
+    if (!s->done) sum.interrupted = true;
+    p.send_eos(*s);
+  }
+  sum.elapsed_s = std::chrono::duration<double>(last_send - sum.start_clock).count();
+  for (auto& s : p.sources) {
+    PlaySubjectSummary ss;
+    ss.subject = s->name;
+    ss.file = s->file;
+    ss.native = s->native;
+    ss.frame_rate_hz = s->rate_hz;
+    ss.frames_sent = s->sent;
+    ss.passes = s->pass + (s->sent % std::max<std::uint64_t>(s->frames_in_file(), 1) ? 1 : 0);
+    ss.eos_sent = s->eos_sent;
+    sum.subjects.push_back(ss);
+  }
+  return sum;
+}
+
+std::string format_summary(const PlaySummary& sum) {
+  char b[256];
+  std::string line = "played ";
+  for (std::size_t i = 0; i < sum.subjects.size(); ++i) {
+    const PlaySubjectSummary& s = sum.subjects[i];
+    std::snprintf(b, sizeof b, "%s%s (%llu frames at %.4g Hz%s%s)", i ? ", " : "",
+                  s.subject.c_str(), static_cast<unsigned long long>(s.frames_sent),
+                  s.frame_rate_hz, s.native ? ", recorded" : "",
+                  s.passes > 1 ? (", " + std::to_string(s.passes) + " passes").c_str() : "");
+    line += b;
+  }
+  if (sum.never_started) return line + ": stopped while waiting for subscribers, nothing sent";
+  std::snprintf(b, sizeof b, ": %llu frames in %.2f s",
+                static_cast<unsigned long long>(sum.frames_sent), sum.elapsed_s);
+  line += b;
+  if (!sum.paced) {
+    line += ", flat out (speed max)";
+  } else {
+    if (sum.speed != 1) {
+      std::snprintf(b, sizeof b, ", speed %.3g", sum.speed);
+      line += b;
+    }
+    std::vector<std::int64_t> l = sum.lateness_us;
+    if (!l.empty()) {
+      std::sort(l.begin(), l.end());
+      const auto at = [&](double q) {
+        const auto i = static_cast<std::size_t>(std::ceil(q * static_cast<double>(l.size()))) - 1;
+        return static_cast<double>(l[std::min(i, l.size() - 1)]) / 1000.0;
+      };
+      std::snprintf(b, sizeof b,
+                    ", %llu late (> 0.1 frame); lateness median %.3f ms, p99 %.3f ms, max %.3f ms",
+                    static_cast<unsigned long long>(sum.late_frames), at(0.5), at(0.99),
+                    static_cast<double>(l.back()) / 1000.0);
+      line += b;
+    }
+  }
+  line += sum.interrupted ? "; stopped early, end of stream sent" : "; end of stream sent";
+  return line;
+}
+
+}  // namespace restyle::replay

@@ -1,0 +1,218 @@
+// SPDX-License-Identifier: MIT
+// io/recording: the native recording format, byte level.
+#include "restyle/io/recording.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "restyle/io/errors.hpp"
+#include "restyle/io/stream.hpp"
+#include "support/test_support.hpp"
+
+namespace restyle::io {
+namespace {
+
+Skeleton two_joints() {
+  Skeleton s;
+  Joint a;
+  a.name = "Hips";
+  a.channels = {Channel::kXposition, Channel::kYposition, Channel::kZposition,
+                Channel::kZrotation, Channel::kXrotation, Channel::kYrotation};
+  Joint b;
+  b.name = "Head";
+  b.parent = 0;
+  b.offset = {0, 20, 0};
+  b.channels = {Channel::kZrotation, Channel::kYrotation, Channel::kXrotation};
+  b.first_channel = 6;
+  b.has_end_site = true;
+  b.end_site = {0, 8, 0};
+  s.joints = {a, b};
+  return s;
+}
+
+// A frame with every field set, the daemon's output fields included.
+v1::Frame full_frame(std::uint64_t n) {
+  v1::Frame f;
+  f.set_version(kStreamProtocolVersion);
+  f.set_subject("alice");
+  f.set_skeleton_id(two_joints().layout_id());
+  f.set_frame_number(n);
+  f.set_capture_time_us(1700000000000000 + static_cast<std::int64_t>(n) * 50000);
+  f.set_timecode("10:02:13;07.1");
+  f.set_timecode_rate(30);
+  for (int c = 0; c < 9; ++c) f.add_channels(static_cast<float>(n) * 0.25f - 90.0f + c);
+  f.set_style("elderly");
+  f.set_weight(0.75f);
+  f.set_action("walk");
+  f.set_phase(0.125f);
+  f.set_processing_latency_us(42);
+  f.set_status(v1::FRAME_STATUS_RESTYLED);
+  f.set_pass_reason(v1::PASS_REASON_NONE);
+  return f;
+}
+
+Recording sample_recording(int frames = 5) {
+  Recording r;
+  r.subject = "alice";
+  v1::SkeletonUpdate u;
+  u.set_version(kStreamProtocolVersion);
+  u.set_subject("alice");
+  skeleton_to_proto(two_joints(), u.mutable_skeleton());
+  u.set_nominal_frame_rate_hz(20);
+  r.messages.push_back({RecordKind::kSkeleton, 1700000000000001, u.SerializeAsString()});
+  for (int i = 0; i < frames; ++i)
+    r.messages.push_back({RecordKind::kFrame, 1700000000000100 + i,
+                          full_frame(static_cast<std::uint64_t>(i)).SerializeAsString()});
+  v1::EndOfStream e;
+  e.set_version(kStreamProtocolVersion);
+  e.set_subject("alice");
+  e.set_last_frame_number(static_cast<std::uint64_t>(frames - 1));
+  r.messages.push_back({RecordKind::kEndOfStream, 1700000000009999, e.SerializeAsString()});
+  r.closed_us = 1700000000010000;
+  return r;
+}
+
+std::string error_of(std::string_view bytes) {
+  try {
+    decode_recording(bytes, "rec.rsrec");
+  } catch (const FileError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+bool contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
+
+TEST(Recording, RoundTripKeepsEveryMessageByteForByte) {
+  const Recording r = sample_recording();
+  const std::string bytes = encode_recording(r, "rec.rsrec");
+  EXPECT_TRUE(is_recording(bytes));
+  const Recording back = decode_recording(bytes, "rec.rsrec");
+  EXPECT_EQ(back.subject, "alice");
+  EXPECT_EQ(back.protocol_version, kStreamProtocolVersion);
+  EXPECT_EQ(back.closed_us, r.closed_us);
+  ASSERT_EQ(back.messages.size(), r.messages.size());
+  for (std::size_t i = 0; i < r.messages.size(); ++i) {
+    EXPECT_EQ(back.messages[i].kind, r.messages[i].kind) << i;
+    EXPECT_EQ(back.messages[i].received_us, r.messages[i].received_us) << i;
+    EXPECT_EQ(back.messages[i].payload, r.messages[i].payload) << i;
+  }
+  EXPECT_EQ(back.frame_count(), 5u);
+  // Field for field, through a decode of the payload.
+  v1::Frame f;
+  ASSERT_TRUE(f.ParseFromString(back.messages[3].payload));
+  EXPECT_EQ(f.frame_number(), 2u);
+  EXPECT_EQ(f.capture_time_us(), 1700000000100000);
+  EXPECT_EQ(f.timecode(), "10:02:13;07.1");
+  EXPECT_EQ(f.style(), "elderly");
+  EXPECT_EQ(f.status(), v1::FRAME_STATUS_RESTYLED);
+  EXPECT_EQ(f.processing_latency_us(), 42u);
+}
+
+// The layout docs/PROTOCOL.md section 9 describes.
+TEST(Recording, HeaderAndRecordLayout) {
+  Recording r;
+  r.subject = "bo";
+  v1::EndOfStream e;
+  e.set_last_frame_number(7);
+  r.messages.push_back({RecordKind::kEndOfStream, 0x0102030405060708, e.SerializeAsString()});
+  r.closed_us = 9;
+  const std::string b = encode_recording(r, "x");
+  const std::string expected =
+      std::string("RSTYREC\n") + std::string("\x01\x00\x00\x00", 4) +
+      std::string("\x01\x00\x00\x00", 4) + std::string("\x02\x00", 2) + "bo" +
+      // record: kind 3, length 2, received_us, payload 18 07
+      std::string("\x03\x02\x00\x00\x00", 5) + std::string("\x08\x07\x06\x05\x04\x03\x02\x01", 8) +
+      std::string("\x18\x07", 2) +
+      // end record: kind ff, length 16, closed_us 9, 0 frames, 1 record
+      std::string("\xff\x10\x00\x00\x00", 5) + std::string("\x09\x00\x00\x00\x00\x00\x00\x00", 8) +
+      std::string(8, '\0') + std::string("\x01\x00\x00\x00\x00\x00\x00\x00", 8);
+  EXPECT_EQ(b, expected);
+}
+
+TEST(Recording, EveryTruncationIsAnErrorNamingWhere) {
+  const std::string bytes = encode_recording(sample_recording(), "rec.rsrec");
+  for (std::size_t cut = 0; cut < bytes.size(); ++cut) {
+    const std::string e = error_of(bytes.substr(0, cut));
+    EXPECT_FALSE(e.empty()) << "a file cut to " << cut << " bytes was accepted";
+    EXPECT_TRUE(contains(e, "rec.rsrec: ")) << e;
+    if (cut > 0) {
+      EXPECT_TRUE(contains(e, "truncated")) << cut << ": " << e;
+    }
+  }
+  // Inside the third frame: says which frame and where its record starts.
+  const std::size_t header = 18 + 5;
+  std::size_t at = header;
+  const Recording r = sample_recording();
+  for (int i = 0; i < 3; ++i)
+    at += kRecordHeaderBytes + r.messages[static_cast<std::size_t>(i)].payload.size();
+  const std::size_t third_frame = at;
+  const std::string e = error_of(bytes.substr(0, third_frame + 20));
+  EXPECT_TRUE(contains(e, "truncated inside frame 3 (counting from 1)")) << e;
+  EXPECT_TRUE(contains(e, "byte offset " + std::to_string(third_frame))) << e;
+  // Cut at a record boundary: the end record is what is missing.
+  const std::string e2 = error_of(bytes.substr(0, third_frame));
+  EXPECT_TRUE(contains(e2, "after frame 2")) << e2;
+  EXPECT_TRUE(contains(e2, "the end record is missing")) << e2;
+}
+
+TEST(Recording, CorruptFilesAreRejectedByName) {
+  const std::string good = encode_recording(sample_recording(), "rec.rsrec");
+  EXPECT_TRUE(contains(error_of(""), "empty file"));
+  EXPECT_TRUE(contains(error_of("HIERARCHY\nROOT Hips\n"), "not a restyle recording"));
+  {
+    std::string b = good;
+    b[8] = 2;  // format version 2
+    EXPECT_TRUE(contains(error_of(b), "format version 2 is newer than this build reads (1)"))
+        << error_of(b);
+  }
+  {
+    std::string b = good;
+    b[23] = 7;  // the first record's kind
+    EXPECT_TRUE(contains(error_of(b), "byte offset 23: unknown record kind 7")) << error_of(b);
+  }
+  {
+    std::string b = good + "x";
+    EXPECT_TRUE(contains(error_of(b), "1 stray bytes after the end record")) << error_of(b);
+  }
+  {
+    std::string b = good;
+    b[b.size() - 16] = 9;  // the end record's frame count
+    EXPECT_TRUE(contains(error_of(b), "counts 9 frames")) << error_of(b);
+  }
+  {
+    Recording r = sample_recording();
+    r.messages[2].payload = std::string("\xff\xff\xff", 3);
+    // The writer refuses it too.
+    EXPECT_THROW(encode_recording(r, "x"), FileError);
+    // Built by hand: the record holds bytes that do not decode as a Frame.
+    std::string b = good;
+    const std::size_t at = 18 + 5 + kRecordHeaderBytes + r.messages[0].payload.size() +
+                           kRecordHeaderBytes + r.messages[1].payload.size() + kRecordHeaderBytes;
+    b[at] = '\xff';  // a field header with a wire type that does not exist
+    const std::string e = error_of(b);
+    EXPECT_TRUE(contains(e, "frame 2 (counting from 1)")) << e;
+    EXPECT_TRUE(contains(e, "is not a valid restyle.v1.Frame")) << e;
+  }
+  {
+    Recording r = sample_recording();
+    r.subject = "a/b";
+    EXPECT_THROW(encode_recording(r, "x"), FileError);
+  }
+}
+
+TEST(Recording, WriteIsAtomicAndReadBack) {
+  const std::string dir = test::temp_dir("recording");
+  write_recording(dir + "/a.rsrec", sample_recording());
+  EXPECT_EQ(read_recording(dir + "/a.rsrec").frame_count(), 5u);
+  Recording bad = sample_recording();
+  bad.messages[1].payload = "\xff";
+  EXPECT_THROW(write_recording(dir + "/b.rsrec", bad), FileError);
+  EXPECT_THROW(read_recording(dir + "/b.rsrec"), FileError);  // never written
+}
+
+}  // namespace
+}  // namespace restyle::io

@@ -1,0 +1,198 @@
+// SPDX-License-Identifier: MIT
+// The restyle-replay command line on bad input: one clear line on stderr, a
+// non-zero exit, and nothing half-written left behind.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "restyle/core/synth.hpp"
+#include "restyle/io/bvh.hpp"
+#include "restyle/io/errors.hpp"
+#include "restyle/io/recording.hpp"
+#include "restyle/replay/cli.hpp"
+#include "support/test_support.hpp"
+
+namespace restyle::replay {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int code;
+  std::string err, out;
+};
+
+CliRun cli(std::vector<std::string> args) {
+  args.insert(args.begin(), "restyle-replay");
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  testing::internal::CaptureStderr();
+  testing::internal::CaptureStdout();
+  const int code = run_replay_cli(static_cast<int>(argv.size()), argv.data());
+  CliRun r{code, testing::internal::GetCapturedStderr(), testing::internal::GetCapturedStdout()};
+  return r;
+}
+
+int lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+bool has(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
+
+std::vector<std::string> files_in(const std::string& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  return names;
+}
+
+class ReplayCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = test::temp_dir("replay-cli");
+    SynthOptions o;
+    o.duration_s = 1;
+    io::write_bvh(path("ok.bvh"), synthesize_gait(o));
+  }
+  std::string path(const std::string& name) const { return dir_ + "/" + name; }
+  // `play FILE` that must fail with exit `code` and one line naming `file` and saying `what`.
+  void expect_play_fails(const std::string& file, const std::string& what, int code = 1) {
+    const CliRun r = cli({"play", file, "--pub", "tcp://127.0.0.1:*", "--no-wait"});
+    EXPECT_EQ(r.code, code) << r.err;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+    EXPECT_TRUE(has(r.err, "restyle-replay: " + file)) << r.err;
+    EXPECT_TRUE(has(r.err, what)) << r.err;
+    EXPECT_EQ(r.out, "");
+  }
+  std::string dir_;
+};
+
+TEST_F(ReplayCli, PlayMissingFile) { expect_play_fails(path("nope.bvh"), "cannot open"); }
+
+TEST_F(ReplayCli, PlayUnreadableFile) {
+  fs::create_directory(path("folder.bvh"));
+  expect_play_fails(path("folder.bvh"), "is a directory");
+  if (geteuid() != 0) {  // root reads whatever the mode says
+    std::ofstream(path("locked.bvh")) << "HIERARCHY\n";
+    chmod(path("locked.bvh").c_str(), 0);
+    expect_play_fails(path("locked.bvh"), "cannot open");
+  }
+}
+
+TEST_F(ReplayCli, PlayBvhThatDoesNotParse) {
+  std::ofstream(path("bad.bvh")) << "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0\n";
+  expect_play_fails(path("bad.bvh"), path("bad.bvh") + ":4:");
+  std::ofstream(path("empty.bvh")).flush();
+  expect_play_fails(path("empty.bvh"), "empty");
+}
+
+TEST_F(ReplayCli, PlayRecordingCutOffMidFrame) {
+  io::Recording r;
+  r.subject = "jo";
+  v1::SkeletonUpdate u;
+  u.set_subject("jo");
+  io::skeleton_to_proto(bandai_like_skeleton(), u.mutable_skeleton());
+  r.messages.push_back({io::RecordKind::kSkeleton, 0, u.SerializeAsString()});
+  for (int i = 0; i < 4; ++i) {
+    v1::Frame f;
+    f.set_frame_number(static_cast<std::uint64_t>(i));
+    f.set_capture_time_us(i * 50000);
+    for (int c = 0; c < bandai_like_skeleton().channel_count(); ++c) f.add_channels(1.0f * c);
+    r.messages.push_back({io::RecordKind::kFrame, 0, f.SerializeAsString()});
+  }
+  const std::string bytes = io::encode_recording(r, "x");
+  std::ofstream(path("cut.rsrec"), std::ios::binary) << bytes.substr(0, bytes.size() - 100);
+  expect_play_fails(path("cut.rsrec"), "truncated inside frame 4 (counting from 1)");
+  expect_play_fails(path("cut.rsrec"), "byte offset");
+  std::ofstream(path("whole.rsrec"), std::ios::binary) << bytes;
+  const CliRun ok = cli(
+      {"play", path("whole.rsrec"), "--pub", "tcp://127.0.0.1:*", "--no-wait", "--speed", "max"});
+  EXPECT_EQ(ok.code, 0) << ok.err;
+  EXPECT_TRUE(has(ok.out, "played jo (4 frames")) << ok.out;
+  EXPECT_EQ(lines(ok.out), 1);
+}
+
+TEST_F(ReplayCli, PlayBadOptionsAreUsageErrors) {
+  const auto usage = [&](std::vector<std::string> args, const std::string& what) {
+    const CliRun r = cli(args);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_TRUE(has(r.err, what)) << r.err;
+  };
+  usage({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--rate", "fast"},
+        "--rate must be 'native' or a frame rate in Hz, found 'fast'");
+  usage({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--rate", "0"}, "--rate");
+  usage({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--speed", "-1"}, "--speed");
+  usage({"play", path("ok.bvh"), path("ok.bvh"), "--pub", "tcp://127.0.0.1:*"},
+        "two files play as subject 'ok'");
+  usage({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--subject", "a", "--subject", "b"},
+        "1 file but 2 --subject names");
+  usage({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--subject", "a/b"},
+        "'a/b' is not a subject name");
+  usage({"play", path("ok.bvh")}, "--pub");
+  const CliRun bind = cli({"play", path("ok.bvh"), "--pub", "nonsense://x", "--no-wait"});
+  EXPECT_EQ(bind.code, 1);
+  EXPECT_TRUE(has(bind.err, "cannot bind nonsense://x")) << bind.err;
+}
+
+TEST_F(ReplayCli, RecordIntoAFolderThatCannotBeWritten) {
+  std::ofstream(path("plain")) << "a file, not a folder";
+  for (const std::string& out : {path("plain") + "/sub/", path("plain") + "/x.bvh"}) {
+    const CliRun r = cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", out, "--duration", "0.1"});
+    EXPECT_EQ(r.code, 1) << out;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+    EXPECT_TRUE(has(r.err, "restyle-replay: " + path("plain"))) << r.err;
+  }
+  const CliRun missing = cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("no/such/x.bvh")});
+  EXPECT_EQ(missing.code, 1);
+  EXPECT_TRUE(has(missing.err, "does not exist")) << missing.err;
+  EXPECT_FALSE(fs::exists(path("no")));
+  if (geteuid() != 0) {
+    fs::create_directory(path("ro"));
+    chmod(path("ro").c_str(), 0555);
+    const CliRun r = cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("ro") + "/"});
+    EXPECT_EQ(r.code, 1);
+    EXPECT_TRUE(has(r.err, "cannot write into this folder")) << r.err;
+  }
+}
+
+TEST_F(ReplayCli, RecordNothingLeavesNothing) {
+  const CliRun r = cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("new") + "/",
+                        "--subject", "a", "--subject", "b", "--duration", "0.2"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_TRUE(has(r.err, "nothing recorded")) << r.err;
+  EXPECT_TRUE(has(r.err, "--duration")) << r.err;
+  EXPECT_FALSE(fs::exists(path("new"))) << "the folder made for the recording stayed behind";
+  EXPECT_EQ(files_in(dir_), (std::vector<std::string>{"ok.bvh"}));
+}
+
+TEST_F(ReplayCli, RecordBadOptions) {
+  EXPECT_EQ(cli({"record", "--sub", "tcp://127.0.0.1:1"}).code, 2);  // no -o
+  EXPECT_EQ(cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("x"), "--format", "fbx"}).code,
+            2);
+  const CliRun bad =
+      cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("x"), "--subject", ""});
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_TRUE(has(bad.err, "is not a subject name")) << bad.err;
+}
+
+TEST_F(ReplayCli, ControlWithoutADaemon) {
+  const CliRun r = cli({"control", "--control", "tcp://127.0.0.1:1", "--timeout", "0.2", "stats"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_TRUE(has(r.err, "no reply from tcp://127.0.0.1:1 within 0.2 s")) << r.err;
+  EXPECT_EQ(cli({"control", "set-style", "--style", "x"}).code, 2);  // neither --subject nor --all
+  EXPECT_EQ(cli({"control"}).code, 2);
+  EXPECT_EQ(cli({"--help"}).code, 0);
+}
+
+}  // namespace
+}  // namespace restyle::replay

@@ -1,0 +1,665 @@
+// SPDX-License-Identifier: MIT
+// restyle-replay over real sockets on loopback: play -> restyled -> record for
+// two subjects at once (equal to `restyle apply --mode live`), native
+// recordings replayed field for field, the capture-time schedule, loops,
+// recording limits and gaps. Every wait is bounded (poll timeouts or a
+// deadline); no assertion depends on how fast anything runs.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <optional>
+#include <thread>
+#include <zmq.hpp>
+
+#include "restyle/core/resample.hpp"
+#include "restyle/core/synth.hpp"
+#include "restyle/core/train.hpp"
+#include "restyle/daemon/daemon.hpp"
+#include "restyle/io/bvh.hpp"
+#include "restyle/io/model_file.hpp"
+#include "restyle/io/recording.hpp"
+#include "restyle/io/stream.hpp"
+#include "restyle/replay/player.hpp"
+#include "restyle/replay/recorder.hpp"
+#include "restyle/tools/live_apply.hpp"
+#include "support/test_support.hpp"
+
+namespace restyle {
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+namespace fs = std::filesystem;
+
+constexpr std::int64_t kStartUs = 1700000000000000;
+
+// A library trained in the test from the synthetic walker: walk, normal ->
+// elderly (as tests/tools/cli_test.cpp trains it through the CLI).
+StyleLibrary train_library() {
+  SynthOptions b1;
+  b1.style = style_preset("normal");
+  SynthOptions b2 = b1;
+  b2.heading_deg = 180;
+  b2.start_phase = 0.4;
+  SynthOptions t1;
+  t1.style = style_preset("elderly");
+  t1.start_phase = 0.2;
+  const Motion mb1 = synthesize_gait(b1), mb2 = synthesize_gait(b2), mt1 = synthesize_gait(t1);
+  const TrainOptions o;
+  StyleLibrary lib;
+  lib.skeleton = mb1.skeleton;
+  lib.actions.push_back(build_action_model("walk", "normal", {&mb1, &mb2}, o));
+  lib.actions.back().offsets.push_back(
+      train_offset(lib.actions.back(), {&mb1, &mb2}, {&mt1}, "elderly", o));
+  return lib;
+}
+
+std::string write_clip(const std::string& path, const SynthOptions& o) {
+  io::write_bvh(path, synthesize_gait(o));
+  return path;
+}
+
+bool wait_until(const std::function<bool()>& done, std::chrono::milliseconds timeout,
+                const std::function<void()>& each = {}) {
+  const auto deadline = Clock::now() + timeout;
+  while (Clock::now() < deadline) {
+    if (done()) return true;
+    if (each) each();
+    std::this_thread::sleep_for(10ms);
+  }
+  return done();
+}
+
+std::string hierarchy(const Motion& m) {
+  const std::string text = io::format_bvh(m);
+  return text.substr(0, text.find("MOTION"));
+}
+
+// A recorder on its own thread.
+struct RecorderThread {
+  explicit RecorderThread(replay::RecordOptions o) : recorder(std::move(o)) {
+    thread = std::thread([this] {
+      try {
+        summary = recorder.run(stop);
+      } catch (const std::exception& e) {
+        error = e.what();
+      }
+      done = true;
+    });
+  }
+  ~RecorderThread() {
+    stop = 1;
+    if (thread.joinable()) thread.join();
+  }
+  // True when it ended by itself within `timeout`; stops it otherwise.
+  bool finish(std::chrono::milliseconds timeout = 20s) {
+    const bool ended = wait_until([&] { return done.load(); }, timeout);
+    stop = 1;
+    thread.join();
+    return ended;
+  }
+  replay::Recorder recorder;
+  volatile std::sig_atomic_t stop = 0;
+  std::atomic<bool> done{false};
+  replay::RecordSummary summary;
+  std::string error;
+  std::thread thread;
+};
+
+struct DaemonThread {
+  explicit DaemonThread(const daemon::DaemonConfig& c) : d(c) {
+    thread = std::thread([this] { d.run(stop); });
+  }
+  ~DaemonThread() {
+    stop = 1;
+    thread.join();
+  }
+  daemon::Daemon d;
+  volatile std::sig_atomic_t stop = 0;
+  std::thread thread;
+};
+
+struct Message {
+  std::string topic, payload;
+};
+
+// A raw subscriber that keeps everything.
+class Tap {
+ public:
+  explicit Tap(const std::string& endpoint) {
+    sub_.set(zmq::sockopt::linger, 0);
+    sub_.set(zmq::sockopt::rcvhwm, 0);  // no limit: nothing is dropped on our side
+    sub_.set(zmq::sockopt::subscribe, "");
+    sub_.connect(endpoint);
+  }
+  // Receives until an end of stream has come for `subjects` of them (or 10 s).
+  void until_eos(std::size_t subjects) {
+    const auto deadline = Clock::now() + 10s;
+    while (eos_count() < subjects && Clock::now() < deadline) poll(100ms);
+  }
+  bool poll(std::chrono::milliseconds timeout) {
+    zmq::pollitem_t item{sub_.handle(), 0, ZMQ_POLLIN, 0};
+    if (zmq::poll(&item, 1, timeout) <= 0) return false;
+    zmq::message_t t, p;
+    while (io::recv_envelope(sub_, t, p) == 2) got.push_back({t.to_string(), p.to_string()});
+    return true;
+  }
+  std::size_t eos_count() const {
+    std::size_t n = 0;
+    for (const Message& m : got) n += m.topic.rfind("eos/", 0) == 0;
+    return n;
+  }
+  std::vector<std::string> payloads(const std::string& topic) const {
+    std::vector<std::string> out;
+    for (const Message& m : got)
+      if (m.topic == topic) out.push_back(m.payload);
+    return out;
+  }
+  std::vector<v1::Frame> frames(const std::string& subject) const {
+    std::vector<v1::Frame> out;
+    for (const std::string& p : payloads(io::frame_topic(subject))) {
+      out.emplace_back();
+      EXPECT_TRUE(out.back().ParseFromString(p));
+    }
+    return out;
+  }
+  std::vector<Message> got;
+
+ private:
+  zmq::context_t context_{1};
+  zmq::socket_t sub_{context_, zmq::socket_type::sub};
+};
+
+replay::PlayOptions play_options(std::vector<std::string> files) {
+  replay::PlayOptions o;
+  o.files = std::move(files);
+  o.pub_endpoint = "tcp://127.0.0.1:*";
+  o.speed = 0;
+  return o;
+}
+
+replay::RecordOptions record_options(const std::string& endpoint, const std::string& out,
+                                     std::vector<std::string> subjects,
+                                     replay::RecordFormat format = replay::RecordFormat::kBvh) {
+  replay::RecordOptions o;
+  o.sub_endpoint = endpoint;
+  o.output = out;
+  o.subjects = std::move(subjects);
+  o.format = format;
+  return o;
+}
+
+const volatile std::sig_atomic_t kNever = 0;
+
+// ---------------------------------------------------------------------------
+
+class ReplayThroughDaemon : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(test::temp_dir("replay"));
+    library_ = new StyleLibrary(train_library());
+    io::save_library(*dir_ + "/lib.rslib", *library_);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    delete library_;
+  }
+  static std::string* dir_;
+  static StyleLibrary* library_;
+};
+std::string* ReplayThroughDaemon::dir_ = nullptr;
+StyleLibrary* ReplayThroughDaemon::library_ = nullptr;
+
+// The acceptance test: two subjects at once, replay -> restyled -> record on
+// loopback TCP, each recorded BVH equal to `restyle apply --mode live` on the
+// same input at the same rate (20 Hz), with the input's frame count and
+// hierarchy; and the daemon's output recorded natively, replayed, is the same
+// stream field for field.
+TEST_F(ReplayThroughDaemon, TwoSubjectsRecordedEqualLiveApply) {
+  const std::string& dir = *dir_;
+  SynthOptions a;  // already at 20 Hz: resampling is the identity
+  a.fps = 20;
+  a.duration_s = 8;
+  a.start_phase = 0.1;
+  SynthOptions b;  // 30 Hz: resampled to 20 Hz on the way out
+  b.duration_s = 7;
+  b.heading_deg = 180;
+  b.start_phase = 0.3;
+  b.style.tempo = 1.1;
+  const std::string alice = write_clip(dir + "/alice.bvh", a);
+  const std::string bob = write_clip(dir + "/bob.bvh", b);
+
+  replay::Player player(play_options({alice, bob}));
+  ASSERT_EQ(player.subjects(), (std::vector<std::string>{"alice", "bob"}));
+  daemon::DaemonConfig dc;
+  dc.model_path = dir + "/lib.rslib";
+  dc.sub_endpoints = {player.endpoint()};
+  dc.pub_endpoint = "tcp://127.0.0.1:*";
+  dc.control_endpoint = "tcp://127.0.0.1:*";
+  dc.style = "elderly";
+  DaemonThread daemon(dc);
+  Tap tap(daemon.d.pub_endpoint());
+  RecorderThread bvh(record_options(daemon.d.pub_endpoint(), dir + "/rec/", {"alice", "bob"}));
+  RecorderThread native(record_options(daemon.d.pub_endpoint(), dir + "/native/", {"alice", "bob"},
+                                       replay::RecordFormat::kNative));
+  // Slow joiners: announce until both recorders hold both skeletons, which
+  // proves their subscriptions are in place at the daemon.
+  ASSERT_TRUE(wait_until(
+      [&] { return bvh.recorder.subjects_ready() == 2 && native.recorder.subjects_ready() == 2; },
+      10s, [&] { player.announce(); }));
+
+  const replay::PlaySummary played = player.run(kNever);
+  EXPECT_FALSE(played.interrupted);
+  ASSERT_TRUE(bvh.finish()) << "the BVH recorder did not stop at the end of stream";
+  ASSERT_TRUE(native.finish()) << "the native recorder did not stop at the end of stream";
+  ASSERT_EQ(bvh.error, "");
+  ASSERT_EQ(native.error, "");
+  EXPECT_EQ(bvh.summary.stopped_by, "end of stream");
+  tap.until_eos(2);
+
+  for (const std::string& name : {std::string("alice"), std::string("bob")}) {
+    SCOPED_TRACE(name);
+    const Motion in = resample(io::read_bvh(dir + "/" + name + ".bvh"), 1.0 / 20);
+    const Motion live = io::parse_bvh(
+        io::format_bvh(tools::restyle_live(*library_, in, {{"elderly", 1.0}}, "")), "live");
+    const Motion rec = io::read_bvh(dir + "/rec/" + name + ".bvh");
+    ASSERT_EQ(rec.frame_count(), in.frame_count());
+    EXPECT_EQ(rec.frame_time_s, in.frame_time_s);
+    EXPECT_EQ(hierarchy(rec), hierarchy(in));
+    ASSERT_EQ(rec.channel_count(), live.channel_count());
+    // The stream carries float32 and restyle_live adds the filter's float
+    // offset to the double input, so the two may differ by one float32 step
+    // of the value, plus the BVH text's 6 decimals on each side.
+    double worst = 0;
+    int over = 0;
+    for (int t = 0; t < rec.frame_count(); ++t)
+      for (int c = 0; c < rec.channel_count(); ++c) {
+        const double d = std::fabs(rec.values(t, c) - live.values(t, c));
+        const double tol = 1.01e-6 + 1.2e-7 * std::fabs(live.values(t, c));
+        worst = std::max(worst, d);
+        if (d > tol && ++over <= 5)
+          ADD_FAILURE() << "frame " << t << " channel " << c << ": recorded " << rec.values(t, c)
+                        << ", restyle_live " << live.values(t, c);
+      }
+    EXPECT_EQ(over, 0) << "largest difference " << worst;
+    // And the restyle did something: the filter moved some channel by more
+    // than a degree.
+    EXPECT_GT((live.values - in.values).cwiseAbs().maxCoeff(), 1.0);
+
+    // The native recording of the daemon's output is the stream as the tap
+    // saw it, byte for byte ...
+    const io::Recording recording = io::read_recording(dir + "/native/" + name + ".rsrec");
+    std::vector<std::string> recorded_frames;
+    for (const io::RecordedMessage& m : recording.messages)
+      if (m.kind == io::RecordKind::kFrame) recorded_frames.push_back(m.payload);
+    EXPECT_EQ(recorded_frames, tap.payloads(io::frame_topic(name)));
+    std::size_t restyled = 0;
+    for (const v1::Frame& f : tap.frames(name)) {
+      restyled += f.status() == v1::FRAME_STATUS_RESTYLED;
+      EXPECT_EQ(f.style(), "elderly");
+    }
+    EXPECT_GT(restyled, recorded_frames.size() / 2);
+  }
+
+  // ... and played back it reproduces that stream field for field: the same
+  // frames (the daemon's fields included) and the same end of stream.
+  replay::PlayOptions again =
+      play_options({dir + "/native/alice.rsrec", dir + "/native/bob.rsrec"});
+  replay::Player replayer(again);
+  EXPECT_EQ(replayer.subjects(), (std::vector<std::string>{"alice", "bob"}));
+  Tap tap2(replayer.endpoint());
+  (void)replayer.run(kNever);
+  tap2.until_eos(2);
+  for (const std::string& name : {std::string("alice"), std::string("bob")}) {
+    EXPECT_EQ(tap2.payloads(io::frame_topic(name)), tap.payloads(io::frame_topic(name))) << name;
+    EXPECT_EQ(tap2.payloads(io::eos_topic(name)), tap.payloads(io::eos_topic(name))) << name;
+  }
+}
+
+// A native recording made straight from a player: replayed, every message is
+// the original's, byte for byte (frames, skeleton, end of stream).
+TEST_F(ReplayThroughDaemon, NativeRecordingReplaysTheStreamByteForByte) {
+  const std::string& dir = *dir_;
+  SynthOptions a;
+  a.duration_s = 2;
+  a.noise_deg = 0.5;
+  const std::string clip = write_clip(dir + "/carol.bvh", a);
+  replay::PlayOptions o = play_options({clip});
+  o.wait_subscribers = 2;  // the recorder and the tap
+  o.start_time_us = kStartUs;
+  replay::Player player(o);
+  Tap tap(player.endpoint());
+  RecorderThread rec(
+      record_options(player.endpoint(), dir + "/carol.rsrec", {}, replay::RecordFormat::kNative));
+  (void)player.run(kNever);
+  ASSERT_TRUE(rec.finish());
+  ASSERT_EQ(rec.error, "");
+  tap.until_eos(1);
+
+  replay::Player replayer(play_options({dir + "/carol.rsrec"}));
+  Tap tap2(replayer.endpoint());
+  (void)replayer.run(kNever);
+  tap2.until_eos(1);
+  const auto frames = tap.payloads("frame/carol");
+  ASSERT_EQ(frames.size(), static_cast<std::size_t>(resampled_frame_count(60, 1.0 / 30, 0.05)));
+  EXPECT_EQ(tap2.payloads("frame/carol"), frames);
+  EXPECT_EQ(tap2.payloads("eos/carol"), tap.payloads("eos/carol"));
+  // Skeleton announcements are repeated, but they are all the original's bytes.
+  const auto skeletons = tap.payloads("skeleton/carol");
+  ASSERT_FALSE(skeletons.empty());
+  for (const std::string& s : tap2.payloads("skeleton/carol")) EXPECT_EQ(s, skeletons.front());
+  // The recording knows every field; check a few through a decode.
+  v1::Frame f;
+  ASSERT_TRUE(f.ParseFromString(frames[7]));
+  EXPECT_EQ(f.capture_time_us(), kStartUs + 7 * 50000);
+  EXPECT_EQ(f.frame_number(), 7u);
+
+  // Under another name the payloads carry the new subject.
+  replay::PlayOptions renamed = play_options({dir + "/carol.rsrec"});
+  renamed.subjects = {"dave"};
+  replay::Player p3(renamed);
+  Tap tap3(p3.endpoint());
+  (void)p3.run(kNever);
+  tap3.until_eos(1);
+  const auto dave = tap3.frames("dave");
+  ASSERT_EQ(dave.size(), frames.size());
+  EXPECT_EQ(dave[7].subject(), "dave");
+  EXPECT_EQ(dave[7].capture_time_us(), f.capture_time_us());
+}
+
+// ---------------------------------------------------------------------------
+// The schedule: capture times are start + k·dt exactly, whatever the pacing.
+
+void expect_schedule(const std::vector<v1::Frame>& frames, double dt_s, std::size_t count) {
+  ASSERT_EQ(frames.size(), count);
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    EXPECT_EQ(frames[k].frame_number(), k);
+    ASSERT_EQ(frames[k].capture_time_us(),
+              kStartUs + std::llround(static_cast<double>(k) * dt_s * 1e6))
+        << "frame " << k;
+  }
+}
+
+TEST(ReplayPacing, CaptureTimesAreStartPlusKTimesDt) {
+  const std::string dir = test::temp_dir("pacing");
+  SynthOptions a;
+  a.duration_s = 3;  // 90 frames at 30 Hz
+  const std::string clip = write_clip(dir + "/erin.bvh", a);
+  const double file_dt = io::read_bvh(clip).frame_time_s;
+  struct Case {
+    double rate_hz, speed, dt_s;
+    std::size_t frames;
+  };
+  const auto at = [&](double hz) {
+    return static_cast<std::size_t>(resampled_frame_count(90, file_dt, 1.0 / hz));
+  };
+  ASSERT_EQ(at(20), 60u);  // 2.967 s: 0 .. 2.95 s
+  for (const Case& c : {Case{20, 0, 0.05, 60}, Case{0, 0, file_dt, 90}, Case{20, 8, 0.05, 60},
+                        Case{50, 0, 0.02, at(50)}}) {
+    SCOPED_TRACE("rate " + std::to_string(c.rate_hz) + " speed " + std::to_string(c.speed));
+    replay::PlayOptions o = play_options({clip});
+    o.rate_hz = c.rate_hz;
+    o.speed = c.speed;
+    o.start_time_us = kStartUs;
+    replay::Player player(o);
+    Tap tap(player.endpoint());
+    const replay::PlaySummary sum = player.run(kNever);
+    tap.until_eos(1);
+    expect_schedule(tap.frames("erin"), c.dt_s, c.frames);
+    EXPECT_EQ(sum.frames_sent, c.frames);
+    // Paced runs measure every frame's lateness (its value is the benchmark's business).
+    EXPECT_EQ(sum.lateness_us.size(), c.speed > 0 ? c.frames : 0u);
+    v1::EndOfStream eos;
+    ASSERT_EQ(tap.payloads("eos/erin").size(), 1u);
+    ASSERT_TRUE(eos.ParseFromString(tap.payloads("eos/erin")[0]));
+    EXPECT_EQ(eos.last_frame_number(), c.frames - 1);
+    // The skeleton came before the first frame, with the rate played.
+    ASSERT_FALSE(tap.got.empty());
+    EXPECT_EQ(tap.got.front().topic, "skeleton/erin");
+    v1::SkeletonUpdate u;
+    ASSERT_TRUE(u.ParseFromString(tap.got.front().payload));
+    EXPECT_DOUBLE_EQ(u.nominal_frame_rate_hz(), 1.0 / c.dt_s);
+  }
+}
+
+// Two files at different rates share one timeline: merged in time order.
+TEST(ReplayPacing, SeveralFilesInterleaveOnOneTimeline) {
+  const std::string dir = test::temp_dir("pacing2");
+  SynthOptions a;
+  a.duration_s = 1;
+  a.fps = 20;
+  SynthOptions b = a;
+  b.fps = 50;
+  const std::string fa = write_clip(dir + "/a.bvh", a), fb = write_clip(dir + "/b.bvh", b);
+  replay::PlayOptions o = play_options({fa, fb});
+  o.rate_hz = 0;
+  o.start_time_us = kStartUs;
+  replay::Player player(o);
+  Tap tap(player.endpoint());
+  (void)player.run(kNever);
+  tap.until_eos(2);
+  expect_schedule(tap.frames("a"), 0.05, 20);  // 1 s at 20 Hz: 20 frames, 0 .. 0.95 s
+  expect_schedule(tap.frames("b"), 0.02, 50);
+  std::int64_t last = 0;
+  for (const Message& m : tap.got) {
+    if (m.topic.rfind("frame/", 0) != 0) continue;
+    v1::Frame f;
+    ASSERT_TRUE(f.ParseFromString(m.payload));
+    EXPECT_GE(f.capture_time_us(), last) << "frames left out of time order";
+    last = f.capture_time_us();
+  }
+}
+
+TEST(ReplayPacing, LoopKeepsTimeAndFrameNumbersIncreasing) {
+  const std::string dir = test::temp_dir("loop");
+  SynthOptions a;
+  a.duration_s = 1;
+  a.fps = 20;  // 20 frames
+  const std::string clip = write_clip(dir + "/fay.bvh", a);
+  const Motion m = io::read_bvh(clip);
+  replay::PlayOptions o = play_options({clip});
+  o.loop = true;
+  o.start_time_us = kStartUs;
+  replay::Player player(o);
+  Tap tap(player.endpoint());
+  volatile std::sig_atomic_t stop = 0;
+  const replay::PlaySummary sum =
+      player.run(stop, [&](const replay::PlayProgress& p) { stop = p.frames_sent >= 70; });
+  EXPECT_TRUE(sum.interrupted);
+  tap.until_eos(1);
+  const std::vector<v1::Frame> frames = tap.frames("fay");
+  ASSERT_EQ(frames.size(), 70u);
+  expect_schedule(frames, 0.05, 70);
+  for (std::size_t k = 0; k < frames.size(); ++k)
+    for (int c = 0; c < m.channel_count(); ++c)
+      ASSERT_EQ(frames[k].channels(c), static_cast<float>(m.values(static_cast<int>(k % 20), c)))
+          << "frame " << k;
+  v1::EndOfStream eos;
+  ASSERT_TRUE(eos.ParseFromString(tap.payloads("eos/fay").at(0)));
+  EXPECT_EQ(eos.last_frame_number(), 69u);
+}
+
+// ---------------------------------------------------------------------------
+// Recording: limits, stop, gaps.
+
+TEST(ReplayRecord, FrameLimitStopsWithACompleteFile) {
+  const std::string dir = test::temp_dir("limit");
+  SynthOptions a;
+  a.duration_s = 1;
+  const std::string clip = write_clip(dir + "/gus.bvh", a);
+  replay::PlayOptions o = play_options({clip});
+  o.loop = true;
+  replay::Player player(o);
+  replay::RecordOptions ro = record_options(player.endpoint(), dir + "/out.bvh", {});
+  ro.max_frames = 50;
+  ro.duration_s = 20;  // a safety net: the test fails on stopped_by if it is ever needed
+  auto recorder = std::make_unique<replay::Recorder>(ro);
+  volatile std::sig_atomic_t stop_player = 0;
+  std::thread play([&] { (void)player.run(stop_player); });
+  const replay::RecordSummary sum = recorder->run(kNever);
+  recorder.reset();  // gone, as a process that exits: the player need not wait for it
+  stop_player = 1;
+  play.join();
+  EXPECT_EQ(sum.stopped_by, "--frames");
+  const Motion out = io::read_bvh(dir + "/out.bvh");
+  EXPECT_EQ(out.frame_count(), 50);
+  EXPECT_EQ(out.frame_time_s, 0.05);
+  ASSERT_EQ(sum.subjects.size(), 1u);
+  EXPECT_EQ(sum.subjects[0].frames, 50u);
+  EXPECT_EQ(sum.subjects[0].path, dir + "/out.bvh");
+}
+
+TEST(ReplayRecord, StopMidStreamWritesWhatArrived) {
+  const std::string dir = test::temp_dir("stop");
+  SynthOptions a;
+  a.duration_s = 1;
+  const std::string clip = write_clip(dir + "/hal.bvh", a);
+  replay::PlayOptions o = play_options({clip});
+  o.loop = true;
+  replay::Player player(o);
+  RecorderThread rec(
+      record_options(player.endpoint(), dir + "/hal.bvh.out", {}, replay::RecordFormat::kNative));
+  volatile std::sig_atomic_t stop_player = 0;
+  std::thread play([&] { (void)player.run(stop_player); });
+  const bool arrived = wait_until([&] { return rec.recorder.frames_recorded() >= 100; }, 10s);
+  // Stopped while the player still floods it: what SIGINT does.
+  rec.stop = 1;
+  rec.thread.join();
+  stop_player = 1;
+  play.join();
+  ASSERT_TRUE(arrived);
+  ASSERT_EQ(rec.error, "");
+  EXPECT_EQ(rec.summary.stopped_by, "a signal");
+  const io::Recording r = io::read_recording(dir + "/hal.bvh.out");
+  EXPECT_EQ(r.frame_count(), rec.summary.subjects.at(0).frames);
+  EXPECT_GE(r.frame_count(), 100u);
+  // Nothing else is in the folder: no temporary file stayed behind.
+  std::size_t files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.is_regular_file();
+  EXPECT_EQ(files, 2u);  // the clip and the recording
+}
+
+class RawSource {
+ public:
+  RawSource() {
+    pub_.set(zmq::sockopt::linger, 1000);
+    pub_.bind("tcp://127.0.0.1:*");
+    endpoint = pub_.get(zmq::sockopt::last_endpoint);
+  }
+  void send(const std::string& topic, const std::string& payload) {
+    ASSERT_TRUE(io::send_envelope(pub_, topic, payload));
+  }
+  std::string endpoint;
+
+ private:
+  zmq::context_t context_{1};
+  zmq::socket_t pub_{context_, zmq::socket_type::pub};
+};
+
+// A jump in frame numbers: reported, and held in the BVH.
+TEST(ReplayRecord, GapsAreReportedAndHeldInTheBvh) {
+  const std::string dir = test::temp_dir("gaps");
+  SynthOptions a;
+  a.duration_s = 0.5;
+  a.fps = 20;
+  const Motion clip = synthesize_gait(a);
+  for (replay::RecordFormat format : {replay::RecordFormat::kBvh, replay::RecordFormat::kNative}) {
+    const bool bvh = format == replay::RecordFormat::kBvh;
+    RawSource source;
+    const std::string out = dir + (bvh ? "/ivy.bvh" : "/ivy.rsrec");
+    RecorderThread rec(record_options(source.endpoint, out, {"ivy"}, format));
+    v1::SkeletonUpdate u;
+    u.set_subject("ivy");
+    io::skeleton_to_proto(clip.skeleton, u.mutable_skeleton());
+    u.set_nominal_frame_rate_hz(20);
+    const std::string skeleton = u.SerializeAsString();
+    ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 1; }, 10s,
+                           [&] { source.send("skeleton/ivy", skeleton); }));
+    const std::vector<int> numbers = {0, 1, 2, 5, 6};
+    for (int n : numbers) {
+      v1::Frame f;
+      f.set_frame_number(static_cast<std::uint64_t>(n));
+      f.set_capture_time_us(kStartUs + n * 50000);
+      for (int c = 0; c < clip.channel_count(); ++c)
+        f.add_channels(static_cast<float>(clip.values(n, c)));
+      source.send("frame/ivy", f.SerializeAsString());
+    }
+    v1::EndOfStream e;
+    e.set_last_frame_number(6);
+    source.send("eos/ivy", e.SerializeAsString());
+    ASSERT_TRUE(rec.finish());
+    ASSERT_EQ(rec.error, "");
+    const replay::RecordSubjectSummary& s = rec.summary.subjects.at(0);
+    EXPECT_EQ(s.frames, 5u);
+    EXPECT_EQ(s.gaps, 1u);
+    EXPECT_EQ(s.missing, 2u);
+    const std::string line = replay::format_summary(rec.summary);
+    EXPECT_NE(line.find("1 gap, 2 frame numbers missing"), std::string::npos) << line;
+    if (bvh) {
+      EXPECT_EQ(s.held, 2u);
+      EXPECT_NE(line.find("holding the previous frame"), std::string::npos) << line;
+      const Motion m = io::read_bvh(out);
+      ASSERT_EQ(m.frame_count(), 7);
+      EXPECT_EQ(m.frame_time_s, 0.05);
+      for (int c = 0; c < m.channel_count(); ++c) {
+        EXPECT_EQ(m.values(3, c), m.values(2, c));
+        EXPECT_EQ(m.values(4, c), m.values(2, c));
+        EXPECT_NEAR(m.values(5, c), clip.values(5, c), 1e-4 + 1e-6 * std::fabs(clip.values(5, c)));
+      }
+    } else {
+      EXPECT_EQ(io::read_recording(out).frame_count(), 5u);  // a recording keeps the gap
+    }
+  }
+}
+
+// -o names one file and no subject is named: the subject whose frame comes
+// first is recorded; a subject that is only announced (a daemon re-announces
+// ended subjects for a while) neither takes the file nor keeps it waiting.
+TEST(ReplayRecord, OneFileTakesTheFirstSubjectToSendAFrame) {
+  const std::string dir = test::temp_dir("onefile");
+  SynthOptions a;
+  a.duration_s = 0.5;
+  a.fps = 20;
+  const Motion clip = synthesize_gait(a);
+  RawSource source;
+  RecorderThread rec(record_options(source.endpoint, dir + "/one.bvh", {}));
+  const auto update = [&](const std::string& subject) {
+    v1::SkeletonUpdate u;
+    u.set_subject(subject);
+    io::skeleton_to_proto(clip.skeleton, u.mutable_skeleton());
+    return u.SerializeAsString();
+  };
+  const std::string stale = update("stale"), fresh = update("fresh"), other = update("other");
+  ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() >= 1; }, 10s,
+                         [&] { source.send("skeleton/stale", stale); }));
+  source.send("skeleton/fresh", fresh);
+  source.send("skeleton/other", other);
+  for (int n = 0; n < 4; ++n) {
+    for (const char* subject : {"fresh", "other"}) {
+      v1::Frame f;
+      f.set_frame_number(static_cast<std::uint64_t>(n));
+      f.set_capture_time_us(kStartUs + n * 50000);
+      for (int c = 0; c < clip.channel_count(); ++c)
+        f.add_channels(static_cast<float>(clip.values(n, c)));
+      source.send(std::string("frame/") + subject, f.SerializeAsString());
+    }
+    source.send("skeleton/stale", stale);
+  }
+  source.send("eos/fresh", v1::EndOfStream().SerializeAsString());
+  ASSERT_TRUE(rec.finish());
+  ASSERT_EQ(rec.error, "");
+  EXPECT_EQ(rec.summary.stopped_by, "end of stream");
+  ASSERT_EQ(rec.summary.subjects.size(), 1u);
+  EXPECT_EQ(rec.summary.subjects[0].subject, "fresh");
+  EXPECT_EQ(rec.summary.not_recorded, (std::vector<std::string>{"other"}));
+  EXPECT_EQ(io::read_bvh(dir + "/one.bvh").frame_count(), 4);
+}
+
+}  // namespace
+}  // namespace restyle
