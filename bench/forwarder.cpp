@@ -1,0 +1,104 @@
+// SPDX-License-Identifier: MIT
+// The baseline of the load generator: a bare SUB -> XPUB forwarder with the
+// sockets, options, topics and receive/send calls of restyled
+// (daemon/src/daemon.cpp) and nothing else: no decoding, no filter, no
+// re-encoding. Every [topic, payload] message received is sent on unchanged.
+//
+//   forwarder --sub tcp://127.0.0.1:5560 [--sub ...] [--pub tcp://127.0.0.1:5570]
+//             [--subjects PREFIX ...] [--sub-hwm 1000] [--pub-hwm 1000]
+//             [--max-message-bytes 1048576]
+// SIGINT/SIGTERM end it (exit 0).
+#include <CLI/CLI.hpp>
+#include <array>
+#include <cerrno>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <string>
+#include <vector>
+#include <zmq.hpp>
+
+#include "restyle/io/stream.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+extern "C" void on_stop(int) { g_stop = 1; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> subs;
+  std::vector<std::string> prefixes;
+  std::string pub_endpoint = "tcp://127.0.0.1:5570";
+  int sub_hwm = 1000, pub_hwm = 1000;
+  std::int64_t max_message_bytes = 1 << 20;
+  CLI::App app{"forwarder: restyled's sockets with nothing in between (the benchmark baseline)",
+               "forwarder"};
+  app.add_option("--sub", subs, "Capture stream to connect to (repeatable)")->required();
+  app.add_option("--pub", pub_endpoint, "Endpoint to bind (XPUB)")->capture_default_str();
+  app.add_option("--subjects", prefixes, "Subject name prefixes to subscribe to (default: all)");
+  app.add_option("--sub-hwm", sub_hwm, "Receive high-water mark")->capture_default_str();
+  app.add_option("--pub-hwm", pub_hwm, "Send high-water mark")->capture_default_str();
+  app.add_option("--max-message-bytes", max_message_bytes, "ZMQ_MAXMSGSIZE of the input")
+      ->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  struct sigaction sa {};
+  sa.sa_handler = on_stop;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+
+  try {
+    zmq::context_t context{1};
+    zmq::socket_t sub{context, zmq::socket_type::sub};
+    zmq::socket_t pub{context, zmq::socket_type::xpub};
+    sub.set(zmq::sockopt::linger, 0);
+    sub.set(zmq::sockopt::rcvhwm, sub_hwm);
+    sub.set(zmq::sockopt::maxmsgsize, max_message_bytes);
+    if (prefixes.empty()) prefixes.emplace_back();
+    for (const std::string& p : prefixes)
+      for (std::string_view topic :
+           {restyle::io::kFrameTopic, restyle::io::kSkeletonTopic, restyle::io::kEosTopic})
+        sub.set(zmq::sockopt::subscribe, std::string(topic) + p);
+    for (const std::string& ep : subs) sub.connect(ep);
+    pub.set(zmq::sockopt::linger, 0);
+    pub.set(zmq::sockopt::sndhwm, pub_hwm);
+    pub.set(zmq::sockopt::xpub_verbose, 1);
+    pub.bind(pub_endpoint);
+
+    zmq::message_t topic, payload, subscription;
+    std::array<zmq::pollitem_t, 2> items = {
+        {{sub.handle(), 0, ZMQ_POLLIN, 0}, {pub.handle(), 0, ZMQ_POLLIN, 0}}};
+    std::uint64_t forwarded = 0;
+    while (!g_stop) {
+      try {
+        zmq::poll(items.data(), items.size(), std::chrono::milliseconds(100));
+        if (items[0].revents & ZMQ_POLLIN) {
+          // The same bound as restyled's on_input().
+          for (int n = 0; n < 256; ++n) {
+            const int parts = restyle::io::recv_envelope(sub, topic, payload);
+            if (parts == 0) break;
+            if (parts != 2) continue;
+            (void)restyle::io::send_envelope(pub, topic.to_string_view(), payload.to_string_view());
+            ++forwarded;
+          }
+        }
+        // Subscriptions are read (XPUB queues them) and ignored.
+        if (items[1].revents & ZMQ_POLLIN)
+          while (pub.recv(subscription, zmq::recv_flags::dontwait)) {
+          }
+      } catch (const zmq::error_t& e) {
+        if (e.num() == EINTR) continue;
+        throw;
+      }
+    }
+    std::fprintf(stderr, "forwarder: %llu messages forwarded\n",
+                 static_cast<unsigned long long>(forwarded));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "forwarder: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
