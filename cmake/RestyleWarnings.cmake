@@ -7,7 +7,16 @@ function(restyle_target_defaults target)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
   if(RESTYLE_SANITIZE)
-    target_compile_options(${target} PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer)
-    target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+    # -fno-sanitize-recover: undefined behaviour aborts (and so fails a test)
+    # instead of printing a line and carrying on. Link flags too, so that every
+    # executable gets the ASan and UBSan runtimes.
+    target_compile_options(${target} PUBLIC -fsanitize=address,undefined
+                           -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    target_link_options(${target} PUBLIC -fsanitize=address,undefined -fno-sanitize-recover=all)
+  endif()
+  if(RESTYLE_BUILD_FUZZ AND CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    # Coverage for libFuzzer in every library; the fuzz targets add the
+    # fuzzer's main themselves (fuzz/CMakeLists.txt).
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
   endif()
 endfunction()

@@ -2,6 +2,7 @@
 # `restyled`, the live filter service: a thin main over restyle_daemon.
 add_library(restyle_daemon
   src/daemon.cpp
+  src/curve.cpp
 )
 add_library(restyle::daemon ALIAS restyle_daemon)
 target_include_directories(restyle_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -6,7 +6,9 @@
 #include <csignal>
 #include <cstdio>
 #include <exception>
+#include <string_view>
 
+#include "restyle/daemon/curve.hpp"
 #include "restyle/daemon/daemon.hpp"
 
 namespace {
@@ -28,6 +30,18 @@ void install(int sig, void (*handler)(int)) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // `restyled --curve-keygen FILE`: a CURVE key pair, FILE (secret, 0600) and
+  // FILE.pub; nothing else runs.
+  if (argc == 3 && std::string_view(argv[1]) == "--curve-keygen") {
+    try {
+      restyle::daemon::write_key_pair(argv[2]);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "restyled: %s\n", e.what());
+      return 1;
+    }
+    std::printf("wrote %s (secret, mode 0600) and %s.pub (public)\n", argv[2], argv[2]);
+    return 0;
+  }
   restyle::daemon::DaemonConfig config;
   std::string log_level = "info";
   CLI::App app{
@@ -39,7 +53,9 @@ int main(int argc, char** argv) {
       "A REP control socket (loopback by default) sets style, weight and bypass per subject,\n"
       "lists styles and subjects, reloads the model and reports stats. See docs/PROTOCOL.md.\n\n"
       "Signals: SIGINT/SIGTERM finish the frames in hand and exit 0; SIGHUP reloads the model\n"
-      "(a bad file keeps the old model).",
+      "(a bad file keeps the old model).\n\n"
+      "restyled --curve-keygen FILE writes a CURVE key pair: FILE (secret, mode 0600) and\n"
+      "FILE.pub (public), for --control-curve-secret and --control-curve-clients.",
       "restyled"};
   app.add_option("--model", config.model_path, "Style library file (.rslib) to serve")->required();
   app.add_option("--sub", config.sub_endpoints,
@@ -48,10 +64,23 @@ int main(int argc, char** argv) {
   app.add_option("--pub", config.pub_endpoint, "Endpoint to bind for the restyled stream")
       ->capture_default_str();
   app.add_option("--control", config.control_endpoint,
-                 "Endpoint to bind for control requests (loopback or ipc:// only)")
+                 "Endpoint to bind for control requests (any other than loopback or ipc:// needs CURVE)")
       ->capture_default_str();
-  app.add_flag("--allow-remote-control", config.allow_remote_control,
-               "Allow a non-loopback control endpoint (it has no authentication yet)");
+  app.add_option("--control-curve-secret", config.control_curve_secret,
+                 "CURVE on the control socket: the daemon's secret key file (mode 0600; "
+                 "see --curve-keygen). Required with --control-curve-clients when --control is "
+                 "not loopback");
+  app.add_option("--control-curve-clients", config.control_curve_clients,
+                 "CURVE on the control socket: folder of the allowed clients' public key files "
+                 "(not writable by group or others)");
+  app.add_option("--output-curve-secret", config.output_curve_secret,
+                 "CURVE on the output (optional): the daemon's secret key file for the XPUB");
+  app.add_option("--output-curve-clients", config.output_curve_clients,
+                 "CURVE on the output: folder of the subscribers' public key files");
+  app.add_option("--input-curve-secret", config.input_curve_secret,
+                 "CURVE on the inputs (optional): the daemon's secret key file as a client");
+  app.add_option("--input-curve-server", config.input_curve_server,
+                 "CURVE on the inputs: the sources' public key file");
   app.add_option("--style", config.style, "Initial style of every subject (default: none)");
   app.add_option("--weight", config.weight, "Initial style weight, 0..1")
       ->capture_default_str()
@@ -62,6 +91,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-subjects", config.max_subjects,
                  "Subjects tracked at once; a new one evicts the longest idle")
       ->capture_default_str();
+  app.add_option("--subjects", config.subject_prefixes,
+                 "Serve only subjects whose names start with PREFIX (repeatable; default: all).\n"
+                 "Daemons given prefix-free sets split the subjects of the same sources");
   app.add_option("--max-message-bytes", config.max_message_bytes,
                  "Receive size limit (ZMQ_MAXMSGSIZE) of the inputs")
       ->capture_default_str();

@@ -38,3 +38,30 @@ restyle_add_test(tools_eval_test tools/eval_test.cpp)
 target_link_libraries(tools_eval_test PRIVATE restyle::tools)
 restyle_add_test(tools_cli_test tools/cli_test.cpp)
 target_link_libraries(tools_cli_test PRIVATE restyle::tools)
+# Walk -> run -> walk on the real takes through the live filter (skips without ../shared/data).
+restyle_add_test(core_live_switch_test core/live_switch_test.cpp)
+# The real restyled process on loopback TCP, beside restyle apply --mode live.
+restyle_add_test(daemon_integration_test daemon/integration_test.cpp)
+target_link_libraries(daemon_integration_test PRIVATE restyle::tools)
+target_compile_definitions(daemon_integration_test PRIVATE
+  RESTYLED_BIN="$<TARGET_FILE:restyled>" RESTYLE_BIN="$<TARGET_FILE:restyle>")
+add_dependencies(daemon_integration_test restyled restyle)
+# restyle-replay: play -> restyled -> record on loopback, native recordings, resampling, pacing.
+restyle_add_test(replay_test replay/replay_test.cpp replay/replay_cli_test.cpp
+  replay/recording_test.cpp replay/resample_test.cpp)
+target_link_libraries(replay_test PRIVATE restyle::replay restyle::daemon restyle::tools)
+# Scale-out: two daemons split the subjects by prefix (issue 5).
+restyle_add_test(daemon_scale_out_test daemon/scale_out_test.cpp)
+target_link_libraries(daemon_scale_out_test PRIVATE restyle_daemon)
+# Reliability (issue 6): the hostile-input matrix, faults, the CURVE control
+# socket, and the regressions the fuzzers found.
+restyle_add_test(daemon_hostile_test daemon/hostile_test.cpp)
+target_link_libraries(daemon_hostile_test PRIVATE restyle_daemon)
+restyle_add_test(daemon_curve_test daemon/curve_test.cpp)
+target_link_libraries(daemon_curve_test PRIVATE restyle_daemon spdlog::spdlog)
+restyle_add_test(daemon_fault_test daemon/fault_test.cpp)
+target_link_libraries(daemon_fault_test PRIVATE restyle_daemon restyle::replay spdlog::spdlog)
+target_compile_definitions(daemon_fault_test PRIVATE RESTYLED_BIN="$<TARGET_FILE:restyled>")
+add_dependencies(daemon_fault_test restyled)
+restyle_add_test(fuzz_regression_test reliability/fuzz_regression_test.cpp)
+target_link_libraries(fuzz_regression_test PRIVATE restyle_daemon)

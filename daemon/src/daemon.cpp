@@ -9,9 +9,16 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <mutex>
+#include <unordered_map>
 #include <zmq.hpp>
 
+#include <google/protobuf/stubs/logging.h>
+#include <sys/stat.h>
+
 #include "restyle/core/live_filter.hpp"
+#include "restyle/daemon/curve.hpp"
+#include "restyle/io/errors.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
 
@@ -51,8 +58,7 @@ class Histogram {
   static constexpr int kOctaves = 40;
   static std::size_t index(std::uint64_t v) noexcept {
     if (v < kLinear) return static_cast<std::size_t>(v);
-    int e = 63;
-    while (!(v >> e)) --e;  // e >= 6
+    const int e = 63 - __builtin_clzll(v);  // the top bit; e >= 6 (a loop was ~50 steps a frame)
     if (e - 6 >= kOctaves) return kLinear + kOctaves * kSub - 1;
     const std::uint64_t sub = (v >> (e - 5)) & (kSub - 1);
     return static_cast<std::size_t>(kLinear + (e - 6) * kSub) + static_cast<std::size_t>(sub);
@@ -167,7 +173,24 @@ struct Model {
   std::vector<std::string> styles;
 };
 
+// protobuf writes a line to stderr for every string field with invalid UTF-8
+// it is asked to parse, so a hostile source could flood the log with them.
+// The daemon counts such messages (undecodable_*) and reports them
+// rate-limited itself; protobuf's own lines go to the debug level.
+void protobuf_log(google::protobuf::LogLevel level, const char* file, int line,
+                  const std::string& message) {
+  if (level >= google::protobuf::LOGLEVEL_FATAL)
+    spdlog::critical("protobuf: {} ({}:{})", message, file, line);
+  else
+    spdlog::debug("protobuf: {} ({}:{})", message, file, line);
+}
+
 std::unique_ptr<Model> load_model(const std::string& path) {
+  // A control client names the file to reload: a device or a FIFO
+  // (/dev/zero, /dev/stdin) would be read forever, so only regular files.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode))
+    throw io::FileError(path, 0, "is not a regular file");
   auto m = std::make_unique<Model>();
   m->path = path;
   m->library = io::load_library(path);
@@ -202,9 +225,7 @@ struct Subject {
 };
 
 bool all_finite(const float* v, int n) noexcept {
-  for (int i = 0; i < n; ++i)
-    if (!std::isfinite(v[i])) return false;
-  return true;
+  return restyle::all_finite(v, n);  // the filter's vectorised check (docs/BENCHMARKS.md)
 }
 
 std::string host_of(std::string_view endpoint) {
@@ -237,6 +258,7 @@ struct Daemon::Impl {
 
   // Input.
   void on_input();
+  void on_message(int parts);  // topic_msg and payload_msg hold one input message
   void on_frame(std::string_view subject, const zmq::message_t& payload, Clock::time_point t0);
   v1::PassReason check_frame(Subject& s) noexcept;
   void on_skeleton(std::string_view subject, const zmq::message_t& payload);
@@ -251,6 +273,8 @@ struct Daemon::Impl {
   void announce_all();
   // Control.
   void on_control();
+  void on_zap();  // a ZAP request: is this CURVE client's key allowed?
+  std::string answer(const zmq::message_t& request);  // the serialised reply
   void handle(const v1::ControlRequest& req, v1::ControlReply* reply);
   std::string reload(const std::string& path);
   void fill_subject(const Subject& s, v1::SubjectStatus* status) const;
@@ -264,16 +288,30 @@ struct Daemon::Impl {
   zmq::socket_t pub{context, zmq::socket_type::xpub};
   zmq::socket_t control{context, zmq::socket_type::rep};
   zmq::socket_t monitor{context, zmq::socket_type::pair};
+  // The ZAP handler (RFC 27) of this context, bound when the control socket
+  // uses CURVE: libzmq asks it about every CURVE handshake.
+  zmq::socket_t zap{context, zmq::socket_type::rep};
+  std::vector<std::string> allowed_clients;      // 32-byte public keys
+  std::vector<std::string> allowed_subscribers;  // of the output, when it uses CURVE
+  std::uint64_t subscribers_refused = 0;
+  RateLimit zap_log;
+  std::uint64_t control_clients_refused = 0;
   std::string pub_endpoint, control_endpoint;
 
   std::vector<std::unique_ptr<Subject>> subjects;
+  std::unordered_map<std::string_view, Subject*> by_name;  // keys view Subject::name
+  Clock::time_point oldest_heard{};                        // see forget_idle()
+  bool has_oldest_heard = false;
   std::string default_style;
   float default_weight = 1.0f;
   bool default_bypass = false;
 
   // Reused per message: the realtime path allocates nothing once warm.
   zmq::message_t topic_msg, payload_msg;
-  v1::Frame in, out;
+  // A frame is decoded straight into the output message and restyled in
+  // place (process() allows in == out): no copy of the input per frame.
+  v1::Frame out;
+  v1::Frame& in = out;
   v1::SkeletonUpdate skeleton_msg;
   v1::EndOfStream eos_msg;
   std::string out_buffer;
@@ -303,11 +341,46 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
     throw ConfigError("receive size limit must be at least 1024 bytes");
   if (config.sub_hwm < 1 || config.pub_hwm < 1) throw ConfigError("HWMs must be at least 1");
   if (!(config.skeleton_repeat_s > 0)) throw ConfigError("skeleton repeat must be > 0 s");
-  if (!config.allow_remote_control && !is_loopback_endpoint(config.control_endpoint))
+  const bool curve = !config.control_curve_secret.empty() || !config.control_curve_clients.empty();
+  if (control_needs_curve(config.control_endpoint) && !curve)
     throw ConfigError("control endpoint " + config.control_endpoint +
-                      " is not a loopback or ipc:// address; the control socket has no "
-                      "authentication yet (pass --allow-remote-control to bind it anyway)");
+                      " is not a loopback or ipc:// address, so it needs CURVE: give "
+                      "--control-curve-secret FILE and --control-curve-clients DIR");
+  if (curve && (config.control_curve_secret.empty() || config.control_curve_clients.empty()))
+    throw ConfigError(
+        "CURVE on the control socket needs both --control-curve-secret FILE and "
+        "--control-curve-clients DIR");
+  if (curve && !curve_available())
+    throw ConfigError("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
+  CurveKeyPair server_keys;
+  if (curve) {
+    server_keys = read_secret_key_file(config.control_curve_secret);
+    allowed_clients = read_client_keys(config.control_curve_clients);
+  }
+  const bool output_curve =
+      !config.output_curve_secret.empty() || !config.output_curve_clients.empty();
+  const bool input_curve = !config.input_curve_secret.empty() || !config.input_curve_server.empty();
+  if (output_curve && (config.output_curve_secret.empty() || config.output_curve_clients.empty()))
+    throw ConfigError(
+        "CURVE on the output needs both --output-curve-secret FILE and --output-curve-clients DIR");
+  if (input_curve && (config.input_curve_secret.empty() || config.input_curve_server.empty()))
+    throw ConfigError(
+        "CURVE on the inputs needs both --input-curve-secret FILE and --input-curve-server FILE");
+  if ((output_curve || input_curve) && !curve_available())
+    throw ConfigError("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
+  CurveKeyPair output_keys, input_keys;
+  std::string input_server_key;
+  if (output_curve) {
+    output_keys = read_secret_key_file(config.output_curve_secret);
+    allowed_subscribers = read_client_keys(config.output_curve_clients);
+  }
+  if (input_curve) {
+    input_keys = read_secret_key_file(config.input_curve_secret);
+    input_server_key = read_public_key_file(config.input_curve_server);
+  }
 
+  static std::once_flag protobuf_log_once;
+  std::call_once(protobuf_log_once, [] { google::protobuf::SetLogHandler(&protobuf_log); });
   model = load_model(config.model_path);  // io::FileError names the file and the problem
   default_weight = config.weight;
   if (!config.style.empty() &&
@@ -325,8 +398,16 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   sub.set(zmq::sockopt::linger, 0);
   sub.set(zmq::sockopt::rcvhwm, config.sub_hwm);
   sub.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(config.max_message_bytes));
-  for (std::string_view prefix : {io::kFrameTopic, io::kSkeletonTopic, io::kEosTopic})
-    sub.set(zmq::sockopt::subscribe, prefix);
+  // One subscription per kind and subject prefix: ZeroMQ's filtering (at the
+  // publisher, over TCP) is what splits subjects between daemons.
+  for (const std::string& p : config.subject_prefixes)
+    if (!io::valid_subject(p))
+      throw ConfigError("subject prefix '" + p + "' is not a valid start of a subject name");
+  const std::vector<std::string> prefixes =
+      config.subject_prefixes.empty() ? std::vector<std::string>{""} : config.subject_prefixes;
+  for (const std::string& p : prefixes)
+    for (std::string_view kind : {io::kFrameTopic, io::kSkeletonTopic, io::kEosTopic})
+      sub.set(zmq::sockopt::subscribe, std::string(kind) + p);
   // libzmq does not reconnect after a protocol error (an oversized message),
   // so the monitor tells us, and on_monitor() reconnects.
   const std::string monitor_ep =
@@ -334,12 +415,29 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(), ZMQ_EVENT_DISCONNECTED) != 0)
     throw ConfigError("cannot monitor the input socket: " + std::string(zmq_strerror(errno)));
   monitor.connect(monitor_ep);
+  if (input_curve) {
+    sub.set(zmq::sockopt::curve_serverkey, input_server_key);
+    sub.set(zmq::sockopt::curve_publickey, input_keys.public_z85);
+    sub.set(zmq::sockopt::curve_secretkey, input_keys.secret_z85);
+    std::fill(input_keys.secret_z85.begin(), input_keys.secret_z85.end(), '\0');
+  }
   for (const std::string& ep : config.sub_endpoints)
     attempt("connect to input", ep, [&] { sub.connect(ep); });
 
   pub.set(zmq::sockopt::linger, 0);
   pub.set(zmq::sockopt::sndhwm, config.pub_hwm);
   pub.set(zmq::sockopt::xpub_verbose, 1);  // see every subscription, to answer it
+  if (curve || output_curve) {
+    zap.set(zmq::sockopt::linger, 0);
+    attempt("bind the ZAP handler", "inproc://zeromq.zap.01",
+            [&] { zap.bind("inproc://zeromq.zap.01"); });
+  }
+  if (output_curve) {
+    pub.set(zmq::sockopt::curve_server, 1);
+    pub.set(zmq::sockopt::curve_secretkey, output_keys.secret_z85);
+    pub.set(zmq::sockopt::zap_domain, "restyled-output");
+    std::fill(output_keys.secret_z85.begin(), output_keys.secret_z85.end(), '\0');
+  }
   attempt("bind output", config.pub_endpoint, [&] { pub.bind(config.pub_endpoint); });
   pub_endpoint = pub.get(zmq::sockopt::last_endpoint);
 
@@ -347,19 +445,30 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   control.set(zmq::sockopt::rcvhwm, 16);
   control.set(zmq::sockopt::sndhwm, 16);
   control.set(zmq::sockopt::maxmsgsize, std::int64_t{64 * 1024});
+  if (curve) {
+    control.set(zmq::sockopt::curve_server, 1);
+    control.set(zmq::sockopt::curve_secretkey, server_keys.secret_z85);
+    control.set(zmq::sockopt::zap_domain, "restyled-control");
+    std::fill(server_keys.secret_z85.begin(), server_keys.secret_z85.end(), '\0');
+  }
   attempt("bind control", config.control_endpoint, [&] { control.bind(config.control_endpoint); });
+  if (curve)
+    spdlog::info("control socket: CURVE, {} allowed client key(s) from {}", allowed_clients.size(),
+                 config.control_curve_clients);
   control_endpoint = control.get(zmq::sockopt::last_endpoint);
 
   subjects.reserve(static_cast<std::size_t>(config.max_subjects));
+  by_name.reserve(static_cast<std::size_t>(config.max_subjects));
   out_buffer.reserve(64 * 1024);
   spdlog::info("restyled: model {} ({} actions, {} styles), output {}, control {}", model->path,
                model->live.actions.size(), model->styles.size(), pub_endpoint, control_endpoint);
 }
 
 Subject* Daemon::Impl::find(std::string_view name) {
-  for (auto& s : subjects)
-    if (s->name == name) return s.get();
-  return nullptr;
+  // By name (the key views the Subject's own name): a frame of any of a
+  // thousand subjects finds its state without a scan (docs/BENCHMARKS.md).
+  const auto it = by_name.find(name);
+  return it == by_name.end() ? nullptr : it->second;
 }
 
 Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
@@ -369,6 +478,7 @@ Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
                                    [](auto& a, auto& b) { return a->last_heard < b->last_heard; });
     spdlog::warn("subject limit ({}) reached: evicting '{}', the longest idle, for '{}'",
                  config.max_subjects, (*oldest)->name, name);
+    by_name.erase((*oldest)->name);
     subjects.erase(oldest);
     ++subjects_evicted;
   }
@@ -382,6 +492,7 @@ Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
   s->state.bypass = default_bypass;
   s->last_heard = now;
   spdlog::info("subject '{}' appeared", name);
+  by_name.emplace(s->name, s.get());
   subjects.push_back(std::move(s));
   return *subjects.back();
 }
@@ -401,25 +512,29 @@ void Daemon::Impl::on_input() {
   for (int n = 0; n < 256; ++n) {
     const int parts = io::recv_envelope(sub, topic_msg, payload_msg);
     if (parts == 0) return;
-    const Clock::time_point t0 = Clock::now();
-    const io::Topic topic = io::parse_topic(topic_msg.to_string_view());
-    if (parts != 2 || topic.kind == io::TopicKind::kUnknown) {
-      drop(Drop::kBadEnvelope, topic.subject);
-      continue;
-    }
-    switch (topic.kind) {
-      case io::TopicKind::kFrame:
-        on_frame(topic.subject, payload_msg, t0);
-        break;
-      case io::TopicKind::kSkeleton:
-        on_skeleton(topic.subject, payload_msg);
-        break;
-      case io::TopicKind::kEos:
-        on_eos(topic.subject, payload_msg);
-        break;
-      case io::TopicKind::kUnknown:
-        break;
-    }
+    on_message(parts);
+  }
+}
+
+void Daemon::Impl::on_message(int parts) {
+  const Clock::time_point t0 = Clock::now();
+  const io::Topic topic = io::parse_topic(topic_msg.to_string_view());
+  if (parts != 2 || topic.kind == io::TopicKind::kUnknown) {
+    drop(Drop::kBadEnvelope, topic.subject);
+    return;
+  }
+  switch (topic.kind) {
+    case io::TopicKind::kFrame:
+      on_frame(topic.subject, payload_msg, t0);
+      break;
+    case io::TopicKind::kSkeleton:
+      on_skeleton(topic.subject, payload_msg);
+      break;
+    case io::TopicKind::kEos:
+      on_eos(topic.subject, payload_msg);
+      break;
+    case io::TopicKind::kUnknown:
+      break;
   }
 }
 
@@ -430,7 +545,13 @@ v1::PassReason Daemon::Impl::check_frame(Subject& s) noexcept {
   if (!s.has_skeleton || (in.skeleton_id() != 0 && in.skeleton_id() != s.skeleton_id))
     return v1::PASS_REASON_UNKNOWN_SKELETON;
   if (n != s.channels) return v1::PASS_REASON_CHANNEL_COUNT;
-  if (s.has_frame && in.frame_number() <= s.last_frame_number) return v1::PASS_REASON_FRAME_NUMBER;
+  // A source that restarted (a new process) counts from 0 again; after a gap
+  // in capture time the filter takes for a new take anyway (max_gap_s), the
+  // numbers may restart too (found by tests/daemon/fault_test.cpp).
+  if (s.has_frame && in.frame_number() <= s.last_frame_number &&
+      !(s.has_time && in.capture_time_us() - s.last_capture_time_us >
+                          static_cast<std::int64_t>(model->live.options.max_gap_s * 1e6)))
+    return v1::PASS_REASON_FRAME_NUMBER;
   s.has_frame = true;
   s.last_frame_number = in.frame_number();
   if (!s.matches) return v1::PASS_REASON_SKELETON_MISMATCH;
@@ -457,7 +578,7 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
   Subject& s = subject(name, t0);
   s.last_heard = t0;
   ++s.frames_in;
-  out.CopyFrom(in);  // reuses out's buffers: no allocation once warm
+  // `out` is `in` (decoded in place, reusing its buffers: no allocation once warm).
   out.set_version(io::kStreamProtocolVersion);
   out.set_subject(name.data(), name.size());
 
@@ -796,6 +917,8 @@ void Daemon::Impl::handle(const v1::ControlRequest& req, v1::ControlReply* reply
       st->set_reloads(reloads);
       st->set_reload_failures(reload_failures);
       st->set_uptime_s(std::chrono::duration<double>(Clock::now() - started).count());
+      st->set_control_clients_refused(control_clients_refused);
+      st->set_subscribers_refused(subscribers_refused);
       for (auto& s : subjects) fill_subject(*s, reply->add_subjects());
       return;
     }
@@ -810,6 +933,11 @@ void Daemon::Impl::on_control() {
   // REP delivers whole messages; extra parts of a multipart request are
   // read so that the reply goes out in step.
   while (msg.more()) (void)control.recv(msg, zmq::recv_flags::none);
+  const std::string bytes = answer(msg);
+  (void)control.send(zmq::buffer(bytes), zmq::send_flags::dontwait);
+}
+
+std::string Daemon::Impl::answer(const zmq::message_t& msg) {
   ++control_requests;
   v1::ControlRequest req;
   v1::ControlReply reply;
@@ -824,19 +952,74 @@ void Daemon::Impl::on_control() {
     ++control_errors;
     spdlog::warn("control request refused: {}", reply.error());
   }
-  const std::string bytes = reply.SerializeAsString();
-  (void)control.send(zmq::buffer(bytes), zmq::send_flags::dontwait);
+  return reply.SerializeAsString();
+}
+
+void Daemon::Impl::on_zap() {
+  // ZAP request: version, request id, domain, address, identity, mechanism,
+  // then the credentials (CURVE: the client's 32-byte public key).
+  std::vector<zmq::message_t> parts;
+  zmq::message_t part;
+  if (!zap.recv(part, zmq::recv_flags::dontwait)) return;
+  parts.push_back(std::move(part));
+  while (parts.back().more() && parts.size() < 16) {
+    zmq::message_t next;
+    (void)zap.recv(next, zmq::recv_flags::none);
+    parts.push_back(std::move(next));
+  }
+  for (bool more = parts.back().more(); more; more = part.more())
+    (void)zap.recv(part, zmq::recv_flags::none);  // parts past 16: read, not used
+  const auto text = [&](std::size_t i) {
+    return i < parts.size() ? parts[i].to_string() : std::string();
+  };
+  // The domain says which socket asks: the control socket or the output.
+  const bool output = text(2) == "restyled-output";
+  const std::vector<std::string>& keys = output ? allowed_subscribers : allowed_clients;
+  bool allowed = false;
+  if (parts.size() >= 7 && text(0) == "1.0" && text(5) == "CURVE" && parts[6].size() == 32 &&
+      (output || text(2) == "restyled-control")) {
+    const std::string key = parts[6].to_string();
+    allowed = std::find(keys.begin(), keys.end(), key) != keys.end();
+  }
+  if (!allowed) {
+    ++(output ? subscribers_refused : control_clients_refused);
+    std::uint64_t suppressed = 0;
+    if (zap_log.allow(Clock::now(), &suppressed))
+      spdlog::warn(
+          "{}: refused a {} client from {}: its key is not in {} ({} more refused since the "
+          "last report)",
+          output ? "output" : "control", text(5).empty() ? "?" : text(5),
+          text(3).empty() ? "?" : text(3),
+          output ? config.output_curve_clients : config.control_curve_clients, suppressed);
+  }
+  const std::string status = allowed ? "200" : "400";
+  const std::string reason = allowed ? "OK" : "client key not allowed";
+  const std::string request_id = text(1);
+  (void)zap.send(zmq::buffer(std::string("1.0")), zmq::send_flags::sndmore);
+  (void)zap.send(zmq::buffer(request_id), zmq::send_flags::sndmore);
+  (void)zap.send(zmq::buffer(status), zmq::send_flags::sndmore);
+  (void)zap.send(zmq::buffer(reason), zmq::send_flags::sndmore);
+  (void)zap.send(zmq::buffer(std::string()), zmq::send_flags::sndmore);  // user id
+  (void)zap.send(zmq::buffer(std::string()), zmq::send_flags::none);     // metadata
 }
 
 void Daemon::Impl::forget_idle(Clock::time_point now) {
   const auto timeout = std::chrono::duration<double>(config.subject_timeout_s);
+  // last_heard only moves forward and a new subject starts at its arrival,
+  // so no subject can time out before the oldest one seen by the last scan:
+  // until then the scan (every loop turn, over every subject) is skipped.
+  if (has_oldest_heard && now - oldest_heard <= timeout) return;
+  has_oldest_heard = false;
   for (auto it = subjects.begin(); it != subjects.end();) {
     if (now - (*it)->last_heard > timeout) {
       spdlog::info("subject '{}' forgotten after {} s without a message", (*it)->name,
                    config.subject_timeout_s);
+      by_name.erase((*it)->name);
       it = subjects.erase(it);
       ++subjects_forgotten;
     } else {
+      if (!has_oldest_heard || (*it)->last_heard < oldest_heard) oldest_heard = (*it)->last_heard;
+      has_oldest_heard = true;
       ++it;
     }
   }
@@ -845,10 +1028,11 @@ void Daemon::Impl::forget_idle(Clock::time_point now) {
 void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
                        const volatile std::sig_atomic_t* reload_gen) {
   std::sig_atomic_t seen_gen = reload_gen ? *reload_gen : 0;
-  std::array<zmq::pollitem_t, 4> items = {{{sub.handle(), 0, ZMQ_POLLIN, 0},
+  std::array<zmq::pollitem_t, 5> items = {{{sub.handle(), 0, ZMQ_POLLIN, 0},
                                            {pub.handle(), 0, ZMQ_POLLIN, 0},
                                            {control.handle(), 0, ZMQ_POLLIN, 0},
-                                           {monitor.handle(), 0, ZMQ_POLLIN, 0}}};
+                                           {monitor.handle(), 0, ZMQ_POLLIN, 0},
+                                           {zap.handle(), 0, ZMQ_POLLIN, 0}}};
   while (!stop) {
     try {
       zmq::poll(items.data(), items.size(), kPollTimeout);
@@ -856,6 +1040,7 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
       if (items[1].revents & ZMQ_POLLIN) on_subscription();
       if (items[2].revents & ZMQ_POLLIN) on_control();
       if (items[3].revents & ZMQ_POLLIN) on_monitor();
+      if (items[4].revents & ZMQ_POLLIN) on_zap();
     } catch (const zmq::error_t& e) {
       if (e.num() == EINTR) continue;  // a signal: the loop re-checks `stop`
       if (e.num() == ETERM) return;
@@ -873,10 +1058,25 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
       reload(model->path);
     }
   }
-  // Finish the frames already in hand (bounded), then leave.
+  // Finish the frames already in hand (bounded), then leave. Frames that
+  // reached the input connections but that libzmq's I/O thread has not
+  // queued yet count too: the queue can be empty for a moment between two
+  // reads of the connection, so draining goes on until the inputs have been
+  // quiet for 20 ms (tests/daemon/integration_test.cpp, SIGTERM).
   try {
-    const auto deadline = Clock::now() + std::chrono::milliseconds(200);
-    while (Clock::now() < deadline && sub.get(zmq::sockopt::events) & ZMQ_POLLIN) on_input();
+    const auto deadline = Clock::now() + std::chrono::milliseconds(300);
+    zmq::pollitem_t input{sub.handle(), 0, ZMQ_POLLIN, 0};
+    while (Clock::now() < deadline) {
+      int ready = 0;
+      try {
+        ready = zmq::poll(&input, 1, std::chrono::milliseconds(20));
+      } catch (const zmq::error_t& e) {
+        if (e.num() == EINTR) continue;  // another signal: keep draining
+        throw;
+      }
+      if (ready <= 0) break;
+      on_input();
+    }
   } catch (const zmq::error_t& e) {
     spdlog::warn("while draining the inputs: {}", e.what());
   }
@@ -891,5 +1091,16 @@ void Daemon::run(const volatile std::sig_atomic_t& stop,
 }
 const std::string& Daemon::pub_endpoint() const { return impl_->pub_endpoint; }
 const std::string& Daemon::control_endpoint() const { return impl_->control_endpoint; }
+
+void Daemon::handle_input(std::string_view topic, std::string_view payload) {
+  impl_->topic_msg.rebuild(topic.data(), topic.size());
+  impl_->payload_msg.rebuild(payload.data(), payload.size());
+  impl_->on_message(2);
+}
+
+std::string Daemon::handle_control(std::string_view request) {
+  const zmq::message_t msg(request.data(), request.size());
+  return impl_->answer(msg);
+}
 
 }  // namespace restyle::daemon

@@ -152,6 +152,11 @@ class Parser {
   }
 
   void open_joint(std::string_view name, int parent, bool brace) {
+    // What format_bvh cannot write back is refused here too (found by
+    // fuzz/fuzz_bvh): a carriage return inside the name, or a brace.
+    if (name.find_first_of("\r{}") != std::string_view::npos)
+      fail("joint name " + quoted(name) +
+           " holds a carriage return or a brace; a BVH joint name cannot");
     auto [it, fresh] = first_line_of_name_.emplace(std::string(name), line_);
     if (!fresh)
       fail("duplicate joint name " + quoted(name) + " (first on line " +

@@ -18,9 +18,22 @@ struct DaemonConfig {
   std::vector<std::string> sub_endpoints;                 // capture sources, connected (SUB)
   std::string pub_endpoint = "tcp://127.0.0.1:5570";      // restyled frames, bound (XPUB)
   std::string control_endpoint = "tcp://127.0.0.1:5571";  // control, bound (REP)
-  // The control socket has no authentication yet: it is bound to a loopback or
-  // ipc:// address unless this is set.
-  bool allow_remote_control = false;
+  // ZeroMQ CURVE on the control socket (daemon/include/restyle/daemon/curve.hpp
+  // describes the files): the daemon's secret key file and a folder of the
+  // client public keys allowed in; a client with any other key gets no
+  // connection. Required, both, when control_endpoint is not loopback or
+  // ipc://; optional there.
+  std::string control_curve_secret;
+  std::string control_curve_clients;
+  // Optional CURVE on the stream sockets. Output: the XPUB is a CURVE server
+  // with this secret key file and lets in only the subscribers whose public
+  // key is in the folder (both or neither). Input: the SUB connects as a
+  // CURVE client with this key pair to sources whose public key is in the
+  // public key file (both or neither; every --sub then needs CURVE).
+  std::string output_curve_secret;
+  std::string output_curve_clients;
+  std::string input_curve_secret;
+  std::string input_curve_server;
   std::string style;                // initial style of every subject, "" = none
   float weight = 1.0f;              // initial weight, 0..1
   double subject_timeout_s = 10.0;  // a subject silent this long is forgotten
@@ -31,6 +44,10 @@ struct DaemonConfig {
   int sub_hwm = 1000;              // messages queued per input before libzmq drops
   int pub_hwm = 1000;              // messages queued per downstream subscriber before drops
   double skeleton_repeat_s = 1.0;  // every skeleton is republished this often
+  // Subject name prefixes this daemon serves (frame/P, skeleton/P and eos/P
+  // subscribed for each); empty = every subject. Several daemons given
+  // prefix-free sets split the subjects between them (docs/BENCHMARKS.md).
+  std::vector<std::string> subject_prefixes;
 };
 
 // A bad setting or a socket that cannot be bound/connected; what() names it.
@@ -41,6 +58,10 @@ class ConfigError : public std::runtime_error {
 
 // True for tcp:// on 127.0.0.0/8, localhost or [::1], and for ipc:// and inproc://.
 bool is_loopback_endpoint(std::string_view endpoint);
+
+// True when a control socket bound to `endpoint` must use CURVE: any address
+// that is not loopback, ipc:// or inproc://.
+inline bool control_needs_curve(std::string_view endpoint) { return !is_loopback_endpoint(endpoint); }
 
 // The live filter service: subscribes to capture streams, restyles every
 // subject's frames with the shared model, republishes them, and answers
@@ -65,6 +86,14 @@ class Daemon {
   // ("tcp://127.0.0.1:*" -> "tcp://127.0.0.1:41234").
   const std::string& pub_endpoint() const;
   const std::string& control_endpoint() const;
+
+  // The entry points of the fuzz targets (fuzz/): one input message
+  // [topic, payload] handled as if it had arrived on an input socket (its
+  // output is published as usual), and one control request answered with the
+  // serialised ControlReply, as the control socket would. Same thread as
+  // run(), never while it runs.
+  void handle_input(std::string_view topic, std::string_view payload);
+  std::string handle_control(std::string_view request);
 
  private:
   struct Impl;

@@ -1,0 +1,41 @@
+// SPDX-License-Identifier: MIT
+// The native recording reader (io/recording.hpp): any bytes either decode or
+// throw FileError; a recording that decodes encodes back to bytes that decode
+// to the same messages, and to the same bytes again.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "fuzz_support.hpp"
+#include "restyle/io/errors.hpp"
+#include "restyle/io/recording.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  using namespace restyle;
+  const std::string_view bytes(reinterpret_cast<const char*>(data), size);
+  (void)io::is_recording(bytes);
+  io::Recording rec;
+  try {
+    rec = io::decode_recording(bytes, "fuzz.rsrec");
+  } catch (const io::FileError&) {
+    return 0;
+  }
+  std::string encoded;
+  try {
+    encoded = io::encode_recording(rec, "fuzz.rsrec");
+  } catch (const io::FileError& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    fuzz::fail("a decoded recording cannot be encoded");
+  }
+  const io::Recording back = io::decode_recording(encoded, "fuzz-again.rsrec");
+  if (back.subject != rec.subject || back.messages.size() != rec.messages.size() ||
+      back.frame_count() != rec.frame_count())
+    fuzz::fail("round trip changed the recording");
+  for (std::size_t i = 0; i < rec.messages.size(); ++i)
+    if (back.messages[i].kind != rec.messages[i].kind ||
+        back.messages[i].payload != rec.messages[i].payload ||
+        back.messages[i].received_us != rec.messages[i].received_us)
+      fuzz::fail("round trip changed a message");
+  if (io::encode_recording(back, "fuzz-again.rsrec") != encoded) fuzz::fail("encoding not stable");
+  return 0;
+}

@@ -1,0 +1,309 @@
+// SPDX-License-Identifier: MIT
+// The CURVE-authenticated control socket (issue 6): key files and their
+// permissions, a client whose key is allowed gets answers, one whose key is
+// not (or who speaks no CURVE at all) gets no answer and changes nothing, and
+// no key material reaches the log or an error message.
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+#include <sys/stat.h>
+#include <zmq.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "live_fixture.hpp"
+#include "restyle/daemon/curve.hpp"
+
+namespace restyle {
+namespace {
+
+using namespace live_test;
+
+struct Keys {
+  std::string dir;
+  std::string server_file;  // secret key file of the daemon
+  daemon::CurveKeyPair server, client, stranger;
+  std::string clients;  // folder of allowed public keys
+};
+
+Keys make_keys(const std::string& tag) {
+  Keys k;
+  k.dir = test::temp_dir(tag);
+  k.server_file = k.dir + "/restyled.key";
+  k.server = daemon::write_key_pair(k.server_file);
+  k.clients = k.dir + "/clients";
+  ::mkdir(k.clients.c_str(), 0755);
+  k.client = daemon::write_key_pair(k.dir + "/console.key");
+  std::rename((k.dir + "/console.key.pub").c_str(), (k.clients + "/console.pub").c_str());
+  k.stranger = daemon::write_key_pair(k.dir + "/stranger.key");
+  return k;
+}
+
+void write_text(const std::string& path, const std::string& text, mode_t mode) {
+  std::ofstream(path) << text;
+  ::chmod(path.c_str(), mode);
+}
+
+void expect_config_error(const std::function<void()>& f, const std::string& fragment,
+                         const Keys& k) {
+  try {
+    f();
+    ADD_FAILURE() << "accepted; expected an error containing: " << fragment;
+  } catch (const daemon::ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(fragment), std::string::npos) << what;
+    for (const std::string& key : {k.server.secret_z85, k.server.public_z85, k.client.public_z85,
+                                   k.client.secret_z85})
+      EXPECT_EQ(what.find(key), std::string::npos) << "key material in: " << what;
+  }
+}
+
+TEST(CurveKeys, KeyPairFilesHaveTightModesAndReadBack) {
+  const Keys k = make_keys("curve-keys");
+  struct stat st {};
+  ASSERT_EQ(::stat(k.server_file.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);
+  ASSERT_EQ(::stat((k.server_file + ".pub").c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0644u);
+  const daemon::CurveKeyPair back = daemon::read_secret_key_file(k.server_file);
+  EXPECT_EQ(back.public_z85, k.server.public_z85);
+  EXPECT_EQ(back.secret_z85, k.server.secret_z85);
+  const std::vector<std::string> allowed = daemon::read_client_keys(k.clients);
+  ASSERT_EQ(allowed.size(), 1u);
+  std::string bin(32, '\0');
+  zmq_z85_decode(reinterpret_cast<std::uint8_t*>(bin.data()), k.client.public_z85.c_str());
+  EXPECT_EQ(allowed[0], bin);
+  // A bare key line is accepted too.
+  write_text(k.dir + "/bare.key", "# a bare secret key\n" + k.server.secret_z85 + "\n", 0600);
+  EXPECT_EQ(daemon::read_secret_key_file(k.dir + "/bare.key").public_z85, k.server.public_z85);
+}
+
+TEST(CurveKeys, LooseOrWrongKeyFilesAreRefusedWithoutShowingTheKey) {
+  const Keys k = make_keys("curve-loose");
+  ::chmod(k.server_file.c_str(), 0640);
+  expect_config_error([&] { daemon::read_secret_key_file(k.server_file); }, "has mode 0640", k);
+  ::chmod(k.server_file.c_str(), 0604);
+  expect_config_error([&] { daemon::read_secret_key_file(k.server_file); }, "chmod 600", k);
+  ::chmod(k.server_file.c_str(), 0600);
+
+  ::chmod(k.clients.c_str(), 0777);
+  expect_config_error([&] { daemon::read_client_keys(k.clients); }, "may add a key", k);
+  ::chmod(k.clients.c_str(), 0755);
+  ::chmod((k.clients + "/console.pub").c_str(), 0666);
+  expect_config_error([&] { daemon::read_client_keys(k.clients); }, "has mode 0666", k);
+  ::chmod((k.clients + "/console.pub").c_str(), 0644);
+
+  write_text(k.clients + "/oops.key",
+             "public-key = \"" + k.client.public_z85 + "\"\nsecret-key = \"" +
+                 k.client.secret_z85 + "\"\n",
+             0600);
+  expect_config_error([&] { daemon::read_client_keys(k.clients); }, "holds a secret key", k);
+  ::unlink((k.clients + "/oops.key").c_str());
+  write_text(k.clients + "/typo.pub", "public-key = \"tooshort\"\n", 0644);
+  expect_config_error([&] { daemon::read_client_keys(k.clients); }, "not 40 Z85 characters", k);
+  ::unlink((k.clients + "/typo.pub").c_str());
+
+  const std::string empty = k.dir + "/empty";
+  ::mkdir(empty.c_str(), 0755);
+  expect_config_error([&] { daemon::read_client_keys(empty); }, "holds no key", k);
+  expect_config_error([&] { daemon::read_secret_key_file(k.dir + "/missing.key"); },
+                      "cannot open", k);
+  write_text(k.dir + "/mismatch.key",
+             "public-key = \"" + k.client.public_z85 + "\"\nsecret-key = \"" +
+                 k.server.secret_z85 + "\"\n",
+             0600);
+  expect_config_error([&] { daemon::read_secret_key_file(k.dir + "/mismatch.key"); },
+                      "does not belong", k);
+}
+
+TEST(CurveStartup, NonLoopbackControlNeedsCurveAndBothFiles) {
+  EXPECT_TRUE(daemon::curve_available()) << "this libzmq has no CURVE";
+  EXPECT_TRUE(daemon::control_needs_curve("tcp://*:5571"));
+  EXPECT_TRUE(daemon::control_needs_curve("tcp://0.0.0.0:5571"));
+  EXPECT_TRUE(daemon::control_needs_curve("tcp://10.1.2.3:5571"));
+  EXPECT_FALSE(daemon::control_needs_curve("tcp://127.0.0.1:5571"));
+  EXPECT_FALSE(daemon::control_needs_curve("ipc:///run/restyled.ctl"));
+  const Keys k = make_keys("curve-startup");
+  daemon::DaemonConfig c = loopback_config(write_walk_library("curve-startup"), {"tcp://127.0.0.1:1"});
+  c.control_endpoint = "tcp://*:0";
+  expect_config_error([&] { daemon::Daemon d(c); }, "--control-curve-secret FILE", k);
+  c.control_endpoint = "tcp://127.0.0.1:*";
+  c.control_curve_secret = k.server_file;
+  expect_config_error([&] { daemon::Daemon d(c); }, "needs both", k);
+  c.control_curve_clients = k.clients;
+  ::chmod(k.server_file.c_str(), 0644);
+  expect_config_error([&] { daemon::Daemon d(c); }, "has mode 0644", k);
+}
+
+class CurveControl : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    keys_ = make_keys("curve-control");
+    log_ = std::make_shared<std::ostringstream>();
+    previous_ = spdlog::default_logger();
+    spdlog::set_default_logger(std::make_shared<spdlog::logger>(
+        "curve-test", std::make_shared<spdlog::sinks::ostream_sink_mt>(*log_)));
+    source_.set(zmq::sockopt::linger, 0);
+    source_.bind("tcp://127.0.0.1:*");
+    daemon::DaemonConfig c =
+        loopback_config(write_walk_library("curve-control"), {source_.get(zmq::sockopt::last_endpoint)});
+    c.control_curve_secret = keys_.server_file;
+    c.control_curve_clients = keys_.clients;
+    daemon_ = std::make_unique<RunningDaemon>(c);
+    sink_.set(zmq::sockopt::linger, 0);
+    sink_.set(zmq::sockopt::subscribe, "skeleton/");
+    sink_.connect((*daemon_)->pub_endpoint());
+    // alice is tracked, with the default style.
+    const std::string payload = skeleton_payload("alice", walk_library().skeleton);
+    const auto deadline = Clock::now() + 5s;
+    bool back = false;
+    while (!back && Clock::now() < deadline) {
+      ASSERT_TRUE(io::send_envelope(source_, io::skeleton_topic("alice"), payload));
+      auto m = receive(sink_, 100ms);
+      back = m && m->topic == "skeleton/alice";
+    }
+    ASSERT_TRUE(back);
+  }
+  void TearDown() override {
+    daemon_.reset();
+    spdlog::set_default_logger(previous_);
+    const std::string log = log_->str();
+    for (const std::string& key : {keys_.server.secret_z85, keys_.server.public_z85,
+                                   keys_.client.public_z85, keys_.client.secret_z85,
+                                   keys_.stranger.public_z85, keys_.stranger.secret_z85})
+      EXPECT_EQ(log.find(key), std::string::npos) << "key material in the log:\n" << log;
+  }
+
+  // A REQ socket to the control endpoint with the given client keys (none:
+  // no CURVE at all).
+  zmq::socket_t client(const daemon::CurveKeyPair* keys) {
+    zmq::socket_t s(context_, zmq::socket_type::req);
+    s.set(zmq::sockopt::linger, 0);
+    if (keys) {
+      s.set(zmq::sockopt::curve_serverkey, keys_.server.public_z85);
+      s.set(zmq::sockopt::curve_publickey, keys->public_z85);
+      s.set(zmq::sockopt::curve_secretkey, keys->secret_z85);
+    }
+    s.connect((*daemon_)->control_endpoint());
+    return s;
+  }
+
+  static v1::ControlRequest set_style(const std::string& style, float weight) {
+    v1::ControlRequest r;
+    r.set_version(io::kStreamProtocolVersion);
+    r.mutable_set_style()->set_subject("alice");
+    r.mutable_set_style()->set_style(style);
+    r.mutable_set_style()->set_weight(weight);
+    return r;
+  }
+
+  v1::SubjectStatus alice(zmq::socket_t& s) {
+    v1::ControlRequest list;
+    list.mutable_list();
+    const auto reply = request(s, list);
+    EXPECT_TRUE(reply.has_value());
+    if (reply)
+      for (const auto& st : reply->subjects())
+        if (st.subject() == "alice") return st;
+    ADD_FAILURE() << "alice is not tracked";
+    return {};
+  }
+
+  Keys keys_;
+  std::shared_ptr<std::ostringstream> log_;
+  std::shared_ptr<spdlog::logger> previous_;
+  zmq::context_t context_{1};
+  zmq::socket_t source_{context_, zmq::socket_type::pub};
+  zmq::socket_t sink_{context_, zmq::socket_type::sub};
+  std::unique_ptr<RunningDaemon> daemon_;
+};
+
+TEST_F(CurveControl, AnAllowedKeyIsAnsweredAStrangerIsNotAndChangesNothing) {
+  zmq::socket_t console = client(&keys_.client);
+  const auto ok = request(console, set_style("elderly", 0.75f));
+  ASSERT_TRUE(ok.has_value()) << "the allowed client got no answer";
+  EXPECT_TRUE(ok->ok()) << ok->error();
+  EXPECT_FLOAT_EQ(alice(console).target_weight(), 0.75f);
+  const std::uint64_t requests_before = request(console, stats_request())->stats().control_requests();
+
+  // A CURVE client with a key not in the folder, and one without CURVE.
+  zmq::socket_t stranger = client(&keys_.stranger);
+  EXPECT_FALSE(request(stranger, set_style("", 0.0f), 1500ms).has_value())
+      << "a client whose key is not allowed got an answer";
+  zmq::socket_t plain = client(nullptr);
+  EXPECT_FALSE(request(plain, set_style("", 0.0f), 500ms).has_value())
+      << "a client without CURVE got an answer";
+
+  const v1::SubjectStatus after = alice(console);
+  EXPECT_EQ(after.style(), "elderly");
+  EXPECT_FLOAT_EQ(after.target_weight(), 0.75f);
+  const v1::Stats st = request(console, stats_request())->stats();
+  // Only the console's own list and stats requests arrived.
+  EXPECT_EQ(st.control_requests(), requests_before + 2);
+  EXPECT_GE(st.control_clients_refused(), 1u);
+  EXPECT_NE(log_->str().find("refused a CURVE client"), std::string::npos) << log_->str();
+}
+
+// Optional CURVE on the stream: the source is a CURVE server the daemon
+// connects to with its input key pair; the output lets in only subscribers
+// whose key is allowed.
+TEST(CurveStream, InputsSpeakCurveAndTheOutputLetsInOnlyAllowedSubscribers) {
+  const Keys k = make_keys("curve-stream");  // server = output key, client = allowed subscriber
+  const daemon::CurveKeyPair source = daemon::write_key_pair(k.dir + "/source.key");
+  const daemon::CurveKeyPair input = daemon::write_key_pair(k.dir + "/input.key");
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.set(zmq::sockopt::curve_server, 1);
+  pub.set(zmq::sockopt::curve_secretkey, source.secret_z85);
+  pub.bind("tcp://127.0.0.1:*");
+  daemon::DaemonConfig c =
+      loopback_config(write_walk_library("curve-stream"), {pub.get(zmq::sockopt::last_endpoint)});
+  c.output_curve_secret = k.server_file;
+  c.output_curve_clients = k.clients;
+  c.input_curve_secret = k.dir + "/input.key";
+  c.input_curve_server = k.dir + "/source.key.pub";
+  RunningDaemon d(c);
+  const auto sink = [&](const daemon::CurveKeyPair* keys) {
+    zmq::socket_t s(ctx, zmq::socket_type::sub);
+    s.set(zmq::sockopt::linger, 0);
+    if (keys) {
+      s.set(zmq::sockopt::curve_serverkey, k.server.public_z85);
+      s.set(zmq::sockopt::curve_publickey, keys->public_z85);
+      s.set(zmq::sockopt::curve_secretkey, keys->secret_z85);
+    }
+    s.set(zmq::sockopt::subscribe, "");
+    s.connect(d->pub_endpoint());
+    return s;
+  };
+  zmq::socket_t allowed = sink(&k.client), stranger = sink(&k.stranger), plain = sink(nullptr);
+  const Motion m = walk(2, 0, 1.0, 11);
+  const std::string sk = skeleton_payload("alice", m.skeleton);
+  bool back = false;
+  for (const auto deadline = Clock::now() + 5s; !back && Clock::now() < deadline;) {
+    ASSERT_TRUE(io::send_envelope(pub, "skeleton/alice", sk));
+    auto msg = receive(allowed, 100ms);
+    back = msg && msg->topic == "skeleton/alice";
+  }
+  ASSERT_TRUE(back) << "nothing came through the CURVE input and output";
+  int frames = 0;
+  for (int i = 0; i < 20; ++i) {
+    ASSERT_TRUE(io::send_envelope(pub, "frame/alice",
+                                  frame_of(m, i, 1 + i, kEpochUs + i * 33333).SerializeAsString()));
+    auto msg = receive(allowed, 2s);
+    frames += msg && msg->topic == "frame/alice";
+  }
+  EXPECT_EQ(frames, 20);
+  EXPECT_FALSE(receive(stranger, 300ms).has_value()) << "a subscriber with another key got data";
+  EXPECT_FALSE(receive(plain, 300ms).has_value()) << "a subscriber without CURVE got data";
+  zmq::socket_t control(ctx, zmq::socket_type::req);
+  control.set(zmq::sockopt::linger, 0);
+  control.connect(d->control_endpoint());
+  const auto st = request(control, stats_request());
+  ASSERT_TRUE(st.has_value());
+  EXPECT_GE(st->stats().subscribers_refused(), 1u);
+  EXPECT_EQ(st->stats().control_clients_refused(), 0u);
+}
+
+}  // namespace
+}  // namespace restyle

@@ -1,0 +1,644 @@
+// SPDX-License-Identifier: MIT
+// Faults survived (issue 6): the source publisher dies and comes back, a
+// consumer reconnects, restyled itself is stopped with SIGTERM and started
+// again under a running source, a model reload meets a corrupt or
+// incompatible file, the recorder's folder vanishes or its disk fills, and a
+// soak (10 subjects at 20 Hz, as fast as the daemon takes them, an hour of
+// capture).
+#include <fcntl.h>
+#include <signal.h>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "live_fixture.hpp"
+#include "restyle/io/errors.hpp"
+#include "restyle/io/recording.hpp"
+#include "restyle/replay/recorder.hpp"
+
+#ifndef RESTYLED_BIN
+#error "RESTYLED_BIN (the path of the restyled executable) must be defined"
+#endif
+
+namespace restyle {
+namespace {
+
+using namespace live_test;
+namespace fs = std::filesystem;
+
+// A loopback TCP port nobody listens on right now.
+int free_port() {
+  zmq::context_t ctx(1);
+  zmq::socket_t s(ctx, zmq::socket_type::pub);
+  s.set(zmq::sockopt::linger, 0);
+  s.bind("tcp://127.0.0.1:*");
+  const std::string ep = s.get(zmq::sockopt::last_endpoint);
+  return std::stoi(ep.substr(ep.rfind(':') + 1));
+}
+
+std::string tcp(int port) { return "tcp://127.0.0.1:" + std::to_string(port); }
+
+// Binds, retrying while the port is still held by the socket before it.
+void bind_retrying(zmq::socket_t& s, const std::string& ep) {
+  const auto deadline = Clock::now() + 3s;
+  for (;;) {
+    try {
+      s.bind(ep);
+      return;
+    } catch (const zmq::error_t&) {
+      if (Clock::now() > deadline) throw;
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+}
+
+struct FrameOut {
+  v1::Frame frame;
+  bool ok = false;
+};
+
+// The output of one frame sent, or nothing within `timeout`.
+FrameOut next_frame(zmq::socket_t& sink, const std::string& subject,
+                    std::chrono::milliseconds timeout) {
+  const auto deadline = Clock::now() + timeout;
+  FrameOut out;
+  while (Clock::now() < deadline) {
+    auto m = receive(sink, 5ms);
+    if (!m || m->topic != io::frame_topic(subject)) continue;
+    out.ok = out.frame.ParseFromString(m->payload);
+    return out;
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------
+// The source publisher dies mid-stream and a new one binds the same address:
+// once with the frame counter carrying on, once (a new process) from 0.
+
+class SourceRestart : public ::testing::TestWithParam<bool> {};
+
+TEST_P(SourceRestart, ResumesWithinACycleAndFadesTheOffsetIn) {
+  const bool numbers_restart = GetParam();
+  const std::string ep = tcp(free_port());
+  const Motion m = walk(20, 30, 1.0, 5);
+  const int cycle = static_cast<int>(std::lround(kWalkCycleS * 30));
+  RunningDaemon d(loopback_config(write_walk_library("fault-source"), {ep}));
+  zmq::context_t ctx(1);
+  zmq::socket_t sink(ctx, zmq::socket_type::sub);
+  sink.set(zmq::sockopt::linger, 0);
+  sink.set(zmq::sockopt::subscribe, "");
+  sink.connect(d->pub_endpoint());
+
+  std::vector<v1::Frame> outs;  // by input row; empty frames for rows not sent
+  const auto stream = [&](zmq::socket_t& pub, int from, int to, std::uint64_t number_base) {
+    // Announce (the protocol: before the first frame), then frames in
+    // lockstep; frames sent before the daemon has connected are lost at the
+    // source, as PUB does, and do not come out.
+    const std::string sk = skeleton_payload("alice", m.skeleton);
+    for (int i = from; i < to; ++i) {
+      if (i == from || i % 30 == 0) {
+        ASSERT_TRUE(io::send_envelope(pub, "skeleton/alice", sk));
+      }
+      const v1::Frame f = frame_of(m, i, number_base + static_cast<std::uint64_t>(i - from),
+                                   kEpochUs + i * 33333);
+      ASSERT_TRUE(io::send_envelope(pub, "frame/alice", f.SerializeAsString()));
+      const FrameOut o = next_frame(sink, "alice", 100ms);
+      if (o.ok) outs[static_cast<std::size_t>(i)] = o.frame;
+    }
+  };
+  outs.resize(static_cast<std::size_t>(m.frame_count()));
+  const int die = 300, back = 330;  // 10 s of walk, then 1 s without a source
+  {
+    zmq::socket_t pub(ctx, zmq::socket_type::pub);
+    pub.set(zmq::sockopt::linger, 0);
+    bind_retrying(pub, ep);
+    stream(pub, 0, die, 1000);
+  }  // the source dies
+  ASSERT_EQ(outs[die - 1].status(), v1::FRAME_STATUS_RESTYLED) << "not restyling before the fault";
+  const float steady = outs[die - 1].weight();  // the weight applied once settled
+  ASSERT_GT(steady, 0.5f);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  bind_retrying(pub, ep);
+  stream(pub, back, m.frame_count(), numbers_restart ? 0 : 1000 + back);
+
+  int first_out = -1, first_restyled = -1;
+  for (int i = back; i < m.frame_count(); ++i) {
+    const v1::Frame& f = outs[static_cast<std::size_t>(i)];
+    if (f.frame_number() == 0 && f.capture_time_us() == 0) continue;  // lost at the source
+    if (first_out < 0) first_out = i;
+    if (f.status() == v1::FRAME_STATUS_RESTYLED) {
+      first_restyled = i;
+      break;
+    }
+  }
+  ASSERT_GE(first_out, back) << "nothing came out after the source came back";
+  EXPECT_LT(first_out - back, 15) << "the daemon took long to reconnect";
+  ASSERT_GE(first_restyled, 0) << "never restyled again";
+  std::printf("source restart (%s numbers): first frame out %d frames after the restart, "
+              "restyled again %d frames (%.2f cycles) later\n",
+              numbers_restart ? "restarted" : "continued", first_out - back,
+              first_restyled - first_out, (first_restyled - first_out) / double(cycle));
+  EXPECT_LE(first_restyled - first_out, cycle) << "not resumed within one cycle";
+  // Faded in: the weight climbs from near 0, no frame-to-frame step near a
+  // full offset, and no pass-through once it is back.
+  float prev = 0;
+  EXPECT_LT(outs[static_cast<std::size_t>(first_restyled)].weight(), 0.5f * steady);
+  for (int i = first_restyled; i < first_restyled + 30; ++i) {
+    const v1::Frame& f = outs[static_cast<std::size_t>(i)];
+    EXPECT_EQ(f.status(), v1::FRAME_STATUS_RESTYLED) << "frame " << i;
+    EXPECT_LE(f.weight() - prev, 0.35f * steady) << "the offset stepped in at frame " << i;
+    prev = f.weight();
+  }
+  EXPECT_GT(prev, 0.9f * steady) << "the offset did not fade fully back in";
+}
+
+INSTANTIATE_TEST_SUITE_P(Numbers, SourceRestart, ::testing::Values(false, true),
+                         [](const auto& p) { return p.param ? "FromZero" : "Continued"; });
+
+// ---------------------------------------------------------------------------
+// A consumer that reconnects gets the skeleton again, at once: the daemon
+// answers every new subscription with the skeletons it covers. Frames
+// published in the same input batch as the subscription arrived may reach it
+// first (libzmq takes the subscriber in before the daemon's poll sees the
+// subscription); a renderer ignores those, as docs/PROTOCOL.md section 4
+// says, so the bound asserted is that batch (256 messages), and the count is
+// printed.
+
+TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.bind("tcp://127.0.0.1:*");
+  RunningDaemon d(loopback_config(write_walk_library("fault-consumer"),
+                                  {pub.get(zmq::sockopt::last_endpoint)}));
+  const Motion m = walk(10, 0, 1.0, 6);
+  std::atomic<bool> done{false};
+  std::thread source([&] {
+    const std::string sk = skeleton_payload("alice", m.skeleton);
+    for (int i = 0; !done; ++i) {
+      if (i % 100 == 0) (void)io::send_envelope(pub, "skeleton/alice", sk);
+      const v1::Frame f = frame_of(m, i % m.frame_count(), static_cast<std::uint64_t>(i) + 1,
+                                   kEpochUs + i * 33333);
+      (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
+      std::this_thread::sleep_for(1ms);  // ~1000 frames a second
+    }
+  });
+  int frames_first = 0, rounds = 0, most_before = 0;
+  for (int r = 0; r < 20; ++r) {
+    for (const bool together : {false, true}) {
+      zmq::socket_t sink(ctx, zmq::socket_type::sub);
+      sink.set(zmq::sockopt::linger, 0);
+      if (together) {
+        sink.set(zmq::sockopt::subscribe, "");
+      } else {
+        sink.set(zmq::sockopt::subscribe, "skeleton/alice");
+        sink.set(zmq::sockopt::subscribe, "frame/alice");
+      }
+      sink.connect(d->pub_endpoint());
+      const auto t0 = Clock::now();
+      bool skeleton = false;
+      int before = 0;
+      while (!skeleton && Clock::now() < t0 + 2s) {
+        auto mm = receive(sink, 50ms);
+        if (!mm) continue;
+        skeleton = mm->topic == "skeleton/alice";
+        before += !skeleton;
+      }
+      ++rounds;
+      frames_first += before > 0;
+      most_before = std::max(most_before, before);
+      EXPECT_TRUE(skeleton) << "no skeleton within 2 s of reconnecting";
+      EXPECT_LE(before, 256) << "the skeleton came after more than one input batch of frames";
+    }
+  }
+  done = true;
+  source.join();
+  std::printf("consumer reconnect: %d reconnects, all got the skeleton; %d got frames before it "
+              "(at most %d)\n", rounds, frames_first, most_before);
+}
+
+// ---------------------------------------------------------------------------
+// restyled (the process) stopped with SIGTERM and started again.
+
+class Restyled {
+ public:
+  Restyled(const std::vector<std::string>& args, const std::string& log_path) {
+    std::vector<std::string> argv{RESTYLED_BIN};
+    argv.insert(argv.end(), args.begin(), args.end());
+    std::vector<char*> cargs;
+    for (auto& a : argv) cargs.push_back(const_cast<char*>(a.c_str()));
+    cargs.push_back(nullptr);
+    const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(fd, 1);
+      dup2(fd, 2);
+      prctl(PR_SET_PDEATHSIG, SIGKILL);
+      execv(cargs[0], cargs.data());
+      _exit(127);
+    }
+    ::close(fd);
+  }
+  ~Restyled() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      int st = 0;
+      waitpid(pid_, &st, 0);
+    }
+  }
+  // SIGTERM; the exit status, or -1 when it did not exit within `timeout`.
+  int terminate(std::chrono::milliseconds timeout) {
+    kill(pid_, SIGTERM);
+    const auto deadline = Clock::now() + timeout;
+    while (Clock::now() < deadline) {
+      int st = 0;
+      if (waitpid(pid_, &st, WNOHANG) == pid_) {
+        pid_ = -1;
+        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      }
+      std::this_thread::sleep_for(5ms);
+    }
+    return -1;
+  }
+  pid_t pid() const { return pid_; }
+  // Resident set size in KiB (from /proc), 0 when unknown.
+  long rss_kib() const {
+    std::ifstream in("/proc/" + std::to_string(pid_) + "/status");
+    std::string line;
+    while (std::getline(in, line))
+      if (line.rfind("VmRSS:", 0) == 0) return std::atol(line.c_str() + 6);
+    return 0;
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+TEST(RestyledRestart, SigtermExitsCleanlyAndConsumersRecoverByThemselves) {
+  const std::string dir = test::temp_dir("fault-restart");
+  const std::string model = dir + "/walk.rslib";
+  io::save_library(model, walk_library());
+  const std::string in = tcp(free_port()), out = tcp(free_port()), ctl = tcp(free_port());
+  const std::vector<std::string> args{"--model", model, "--sub", in, "--pub", out, "--control",
+                                      ctl, "--style", "elderly"};
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.bind(in);
+  const Motion m = walk(10, 0, 1.0, 7);
+  std::atomic<bool> done{false};
+  std::atomic<int> sent{0};
+  std::thread source([&] {  // a replay at 200 frames a second, skeleton every second
+    const std::string sk = skeleton_payload("alice", m.skeleton);
+    for (int i = 0; !done; ++i) {
+      if (i % 200 == 0) (void)io::send_envelope(pub, "skeleton/alice", sk);
+      const v1::Frame f = frame_of(m, i % m.frame_count(), static_cast<std::uint64_t>(i) + 1,
+                                   kEpochUs + i * 33333);
+      (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
+      ++sent;
+      std::this_thread::sleep_for(5ms);
+    }
+  });
+  zmq::socket_t sink(ctx, zmq::socket_type::sub);
+  sink.set(zmq::sockopt::linger, 0);
+  sink.set(zmq::sockopt::subscribe, "");
+  sink.connect(out);  // once, before the first daemon: it reconnects by itself
+
+  // Until the consumer holds the skeleton and `n` frames have come after it.
+  const auto receive_stream = [&](int n, std::chrono::seconds timeout) {
+    bool skeleton = false;
+    int frames = 0, restyled = 0;
+    const auto deadline = Clock::now() + timeout;
+    while (frames < n && Clock::now() < deadline) {
+      auto msg = receive(sink, 50ms);
+      if (!msg) continue;
+      if (msg->topic == "skeleton/alice") skeleton = true;
+      if (msg->topic == "frame/alice" && skeleton) {
+        ++frames;
+        v1::Frame f;
+        if (f.ParseFromString(msg->payload) && f.status() == v1::FRAME_STATUS_RESTYLED) ++restyled;
+      }
+    }
+    return std::make_pair(frames, restyled);
+  };
+  for (int round = 0; round < 2; ++round) {
+    Restyled d(args, dir + "/restyled.log");
+    const auto [frames, restyled] = receive_stream(400, 10s);
+    EXPECT_EQ(frames, 400) << "round " << round << ": the consumer did not recover\n"
+                           << read_text(dir + "/restyled.log");
+    EXPECT_GT(restyled, 100) << "round " << round << ": not restyling";
+    const auto t0 = Clock::now();
+    EXPECT_EQ(d.terminate(2s), 0) << "SIGTERM: not a clean exit within 2 s";
+    EXPECT_LT(Clock::now() - t0, 1s);
+    // Nothing comes while it is down.
+    while (receive(sink, 100ms)) {
+    }
+  }
+  done = true;
+  source.join();
+  const std::string log = read_text(dir + "/restyled.log");
+  EXPECT_EQ(log.find("AddressSanitizer"), std::string::npos) << log;
+  EXPECT_NE(log.find("stopping after"), std::string::npos) << log;
+}
+
+// ---------------------------------------------------------------------------
+// Reloads of bad files keep the old model serving; the reply and the log say why.
+
+TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
+  auto log = std::make_shared<std::ostringstream>();
+  const auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(std::make_shared<spdlog::logger>(
+      "fault-test", std::make_shared<spdlog::sinks::ostream_sink_mt>(*log)));
+  const std::string dir = test::temp_dir("fault-reload");
+  const std::string model = dir + "/walk.rslib";
+  io::save_library(model, walk_library());
+  const std::string good_bytes = io::encode_library(walk_library(), model);
+  std::vector<std::pair<std::string, std::string>> bad;  // path, what the error must say
+  const auto put = [&](const std::string& name, const std::string& bytes, const std::string& why) {
+    std::ofstream(dir + "/" + name, std::ios::binary) << bytes;
+    bad.emplace_back(dir + "/" + name, why);
+  };
+  put("truncated.rslib", good_bytes.substr(0, good_bytes.size() / 3), "truncated");
+  std::string flipped = good_bytes;
+  flipped[flipped.size() / 2] = static_cast<char>(flipped[flipped.size() / 2] ^ 0x55);
+  put("flipped.rslib", flipped, "CRC-32");
+  std::string newer = good_bytes;
+  newer[8] = 7;
+  put("newer.rslib", newer, "newer restyle");
+  put("not-a-library.rslib", "HIERARCHY\nROOT Hips\n", "not a restyle style library");
+  put("empty.rslib", "", "is empty");
+  bad.emplace_back(dir + "/missing.rslib", "cannot open");
+  bad.emplace_back(dir, "is a directory");
+  bad.emplace_back("/dev/zero", "is not a regular file");
+
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.bind("tcp://127.0.0.1:*");
+  {
+    RunningDaemon d(loopback_config(model, {pub.get(zmq::sockopt::last_endpoint)}));
+    zmq::socket_t sink(ctx, zmq::socket_type::sub);
+    sink.set(zmq::sockopt::linger, 0);
+    sink.set(zmq::sockopt::subscribe, "");
+    sink.connect(d->pub_endpoint());
+    zmq::socket_t control(ctx, zmq::socket_type::req);
+    control.set(zmq::sockopt::linger, 0);
+    control.connect(d->control_endpoint());
+    const Motion m = walk(20, 0, 1.0, 8);
+    int row = 0, lost = 0;
+    const auto pump = [&](int n) {  // n frames in lockstep; the restyled ones
+      int restyled = 0;
+      for (int k = 0; k < n; ++k, ++row) {
+        if (row % 30 == 0)
+          (void)io::send_envelope(pub, "skeleton/alice", skeleton_payload("alice", m.skeleton));
+        const v1::Frame f = frame_of(m, row, static_cast<std::uint64_t>(row) + 1, kEpochUs + row * 33333);
+        (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
+        const FrameOut o = next_frame(sink, "alice", row < 30 ? 100ms : 2000ms);
+        if (!o.ok && row >= 30) ++lost;
+        restyled += o.ok && o.frame.status() == v1::FRAME_STATUS_RESTYLED;
+      }
+      return restyled;
+    };
+    pump(150);  // connected and restyling
+    for (const auto& [path, why] : bad) {
+      SCOPED_TRACE(path);
+      v1::ControlRequest req;
+      req.mutable_reload()->set_path(path);
+      const auto reply = request(control, req);
+      ASSERT_TRUE(reply.has_value()) << "no reply to the reload of " << path;
+      EXPECT_FALSE(reply->ok());
+      EXPECT_NE(reply->error().find("reload failed, still serving " + model), std::string::npos)
+          << reply->error();
+      EXPECT_NE(reply->error().find(why), std::string::npos) << reply->error();
+      EXPECT_EQ(reply->model_path(), model);
+      EXPECT_NE(log->str().find(why), std::string::npos) << "the log does not say why";
+      EXPECT_EQ(pump(15), 15) << "frames stopped being restyled after a failed reload";
+    }
+    const auto st = request(control, stats_request());
+    ASSERT_TRUE(st.has_value());
+    EXPECT_EQ(st->stats().reload_failures(), bad.size());
+    EXPECT_EQ(st->stats().reloads(), 0u);
+    EXPECT_EQ(lost, 0) << "frames lost";
+    EXPECT_EQ(st->stats().frames_in(), st->stats().frames_out());
+  }
+  spdlog::set_default_logger(previous);
+}
+
+// ---------------------------------------------------------------------------
+// The recorder: its folder vanishes, or the disk fills while it writes.
+
+struct RecordRun {
+  replay::RecordSummary summary;
+  std::string error;
+};
+
+// Records subjects "a" (`frames_a` frames) and "b" (`frames_b`) into `out`
+// (a folder), calling `before_stop` once every frame is in.
+RecordRun record_two(const std::string& out, int frames_a, int frames_b,
+                     const std::function<void()>& before_stop) {
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.set(zmq::sockopt::sndhwm, 1000000);
+  pub.bind("tcp://127.0.0.1:*");
+  replay::RecordOptions o;
+  o.sub_endpoint = pub.get(zmq::sockopt::last_endpoint);
+  o.output = out + "/";
+  o.subjects = {"a", "b"};
+  o.format = replay::RecordFormat::kNative;
+  auto rec = std::make_unique<replay::Recorder>(o);
+  volatile std::sig_atomic_t stop = 0;
+  RecordRun result;
+  std::thread t([&] {
+    try {
+      result.summary = rec->run(stop);
+    } catch (const std::exception& e) {  // io::FileError, as recorder.hpp says, is one
+      result.error = e.what();
+    }
+  });
+  const Motion m = walk(std::max(frames_a, frames_b) / 30.0 + 0.1, 0, 1.0, 9);
+  const auto deadline = Clock::now() + 5s;
+  while (rec->subjects_ready() < 2 && Clock::now() < deadline) {
+    for (const char* s : {"a", "b"})
+      (void)io::send_envelope(pub, io::skeleton_topic(s), skeleton_payload(s, m.skeleton));
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(rec->subjects_ready(), 2);
+  for (int i = 0; i < std::max(frames_a, frames_b); ++i)
+    for (const auto& [s, n] : {std::pair<const char*, int>{"a", frames_a}, {"b", frames_b}})
+      if (i < n) {
+        v1::Frame f = frame_of(m, i, static_cast<std::uint64_t>(i) + 1, kEpochUs + i * 33333);
+        f.set_subject(s);
+        (void)io::send_envelope(pub, io::frame_topic(s), f.SerializeAsString());
+      }
+  const auto until = Clock::now() + 5s;
+  while (rec->frames_recorded() < static_cast<std::uint64_t>(frames_a + frames_b) &&
+         Clock::now() < until)
+    std::this_thread::sleep_for(10ms);
+  EXPECT_EQ(rec->frames_recorded(), static_cast<std::uint64_t>(frames_a + frames_b));
+  before_stop();
+  stop = 1;
+  t.join();
+  return result;
+}
+
+TEST(RecorderFault, FolderVanishesGivesAClearError) {
+  const std::string dir = test::temp_dir("fault-rec-vanish") + "/takes";
+  const RecordRun r = record_two(dir, 40, 40, [&] { fs::remove_all(dir); });
+  std::printf("folder vanished: %s\n", r.error.c_str());
+  ASSERT_FALSE(r.error.empty()) << "the recorder said nothing when its folder vanished";
+  EXPECT_NE(r.error.find(dir), std::string::npos) << r.error;
+  EXPECT_FALSE(fs::exists(dir)) << "the recorder silently made the folder again";
+}
+
+TEST(RecorderFault, DiskFullGivesAClearErrorAndClosedFilesStayValid) {
+  const std::string dir = test::temp_dir("fault-rec-full");
+  // A file size limit stands in for a full disk: writes past it fail (EFBIG)
+  // the way they fail with ENOSPC. SIGXFSZ would kill the process instead.
+  struct rlimit old {};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  const RecordRun r = record_two(dir, 20, 400, [&] {
+    struct rlimit small = old;
+    small.rlim_cur = 64 * 1024;  // "a" fits, "b" (~200 KB) does not
+    ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+  });
+  setrlimit(RLIMIT_FSIZE, &old);
+  std::signal(SIGXFSZ, old_handler);
+  std::printf("disk full: %s\n", r.error.c_str());
+  ASSERT_FALSE(r.error.empty()) << "the recorder said nothing when the disk filled";
+  EXPECT_NE(r.error.find("b.rsrec"), std::string::npos) << r.error;
+  // The file closed before the disk filled is whole; nothing half-written is left.
+  const io::Recording a = io::read_recording(dir + "/a.rsrec");
+  EXPECT_EQ(a.frame_count(), 20u);
+  for (const auto& e : fs::directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find("b.rsrec"), std::string::npos)
+        << "left behind: " << e.path();
+}
+
+// ---------------------------------------------------------------------------
+// The soak: 10 subjects at 20 Hz of capture time, as fast as restyled takes
+// them (the issue's `--speed max`), through the real process, in windows of
+// 10 rounds that must come out whole. The hour of capture by default (a few
+// seconds); RESTYLE_SOAK_CAPTURE_S sets another length.
+
+TEST(Soak, TenSubjectsRssFlatAndEveryFrameOut) {
+  const char* env = std::getenv("RESTYLE_SOAK_CAPTURE_S");
+  const double capture_s = env ? std::atof(env) : 3600.0;
+  const int subjects = 10, rate = 20;
+  const long frames_each = static_cast<long>(capture_s * rate);
+  const std::string dir = test::temp_dir("fault-soak");
+  const std::string model = dir + "/walk.rslib";
+  io::save_library(model, walk_library());
+  const std::string in = tcp(free_port()), out = tcp(free_port()), ctl = tcp(free_port());
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.bind(in);
+  Restyled d({"--model", model, "--sub", in, "--pub", out, "--control", ctl, "--style", "elderly",
+              "--log-level", "warn"},
+             dir + "/restyled.log");
+  zmq::socket_t sink(ctx, zmq::socket_type::sub);
+  sink.set(zmq::sockopt::linger, 0);
+  sink.set(zmq::sockopt::subscribe, "");
+  sink.connect(out);
+  std::vector<Motion> walks;
+  for (int s = 0; s < subjects; ++s)
+    walks.push_back(walk(12.0, 36.0 * s, 0.8 + 0.04 * s, 100 + static_cast<std::uint64_t>(s)));
+  const auto name = [](int s) { return "performer-" + std::to_string(s); };
+  // Connected, both ways: every skeleton announced comes back to the sink.
+  const auto deadline = Clock::now() + 10s;
+  std::set<std::string> seen;
+  while (static_cast<int>(seen.size()) < subjects && Clock::now() < deadline) {
+    for (int s = 0; s < subjects; ++s)
+      (void)io::send_envelope(pub, io::skeleton_topic(name(s)),
+                              skeleton_payload(name(s), walks[static_cast<std::size_t>(s)].skeleton));
+    auto mm = receive(sink, 100ms);
+    while (mm) {
+      seen.insert(mm->topic);
+      mm = receive(sink, 1ms);
+    }
+  }
+  ASSERT_EQ(static_cast<int>(seen.size()), subjects);
+  // Frames in windows of 10 rounds; each window must come out whole.
+  long received = 0, sent = 0, restyled = 0, rss_warm = 0, rss_max = 0;
+  std::vector<std::string> topics;
+  for (int s = 0; s < subjects; ++s) topics.push_back(io::frame_topic(name(s)));
+  const auto t0 = Clock::now();
+  for (long i = 0; i < frames_each; ++i) {
+    for (int s = 0; s < subjects; ++s) {
+      const Motion& w = walks[static_cast<std::size_t>(s)];
+      const v1::Frame f = frame_of(w, static_cast<int>(i % w.frame_count()),
+                                   static_cast<std::uint64_t>(i) + 1, kEpochUs + i * 50000);
+      ASSERT_TRUE(io::send_envelope(pub, topics[static_cast<std::size_t>(s)], f.SerializeAsString()));
+      ++sent;
+    }
+    if (i % 10 != 9 && i + 1 != frames_each) continue;
+    const auto until = Clock::now() + 5s;
+    while (received < sent && Clock::now() < until) {
+      auto mm = receive(sink, 20ms);
+      if (!mm || mm->topic.rfind("frame/", 0) != 0) continue;  // skeleton repeats
+      ++received;
+      v1::Frame f;
+      if (f.ParseFromString(mm->payload) && f.status() == v1::FRAME_STATUS_RESTYLED) ++restyled;
+    }
+    if (received != sent) {
+      zmq::socket_t c(ctx, zmq::socket_type::req);
+      c.set(zmq::sockopt::linger, 0);
+      c.connect(ctl);
+      const auto st = request(c, stats_request());
+      FAIL() << "frames lost at frame " << i << ": " << received << " of " << sent
+             << " came out; the daemon says "
+             << (st ? st->stats().ShortDebugString() : std::string("nothing"));
+    }
+    if (rss_warm == 0 && i >= frames_each / 10) rss_warm = d.rss_kib();
+    else if (rss_warm != 0 && i % 1000 == 999) rss_max = std::max(rss_max, d.rss_kib());
+  }
+  rss_max = std::max(rss_max, d.rss_kib());
+  const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+  zmq::socket_t control(ctx, zmq::socket_type::req);
+  control.set(zmq::sockopt::linger, 0);
+  control.connect(ctl);
+  const auto st = request(control, stats_request());
+  ASSERT_TRUE(st.has_value());
+  std::printf(
+      "soak: %d subjects x %ld frames (%.0f s of 20 Hz capture) in %.1f s: %ld in, %llu out "
+      "(daemon), %ld received, %ld restyled, %ld lost; RSS %ld KiB after warm-up, %ld KiB "
+      "max after\n",
+      subjects, frames_each, capture_s, wall, sent,
+      static_cast<unsigned long long>(st->stats().frames_out()), received, restyled,
+      sent - received, rss_warm, rss_max);
+  EXPECT_EQ(st->stats().frames_in(), static_cast<std::uint64_t>(sent));
+  EXPECT_EQ(st->stats().frames_out(), static_cast<std::uint64_t>(sent));
+  EXPECT_GT(restyled, sent / 2);
+#if defined(__SANITIZE_ADDRESS__)
+  // ASan keeps freed memory in quarantine (up to 256 MiB), so RSS grows by
+  // design there; LeakSanitizer checks leaks in that build instead.
+  std::printf("soak: ASan build, RSS not asserted\n");
+#else
+  EXPECT_LE(rss_max - rss_warm, 1024) << "RSS grew by more than 1 MiB";
+#endif
+  EXPECT_EQ(d.terminate(2s), 0);
+}
+
+}  // namespace
+}  // namespace restyle
