@@ -100,9 +100,11 @@ TEST(StyleOracle, RootTranslationAndHeadingJointsNeverChange) {
   const int end = s.joints[1].first_channel + static_cast<int>(s.joints[1].channels.size());
   EXPECT_EQ((out.values.leftCols(end) - in.values.leftCols(end)).cwiseAbs().maxCoeff(), 0.0);
   // Position channels of every joint stay.
-  for (int c = 0; c < s.channel_count(); ++c)
-    if (!is_rotation(s.channel_at(c)))
+  for (int c = 0; c < s.channel_count(); ++c) {
+    if (!is_rotation(s.channel_at(c))) {
       EXPECT_EQ((out.values.col(c) - in.values.col(c)).cwiseAbs().maxCoeff(), 0.0);
+    }
+  }
   EXPECT_EQ(out.skeleton.layout_id(), in.skeleton.layout_id());
   EXPECT_EQ(out.frame_time_s, in.frame_time_s);
 }
