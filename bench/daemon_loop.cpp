@@ -10,12 +10,13 @@
 // totals / FRAMES = instructions per frame of the whole daemon frame path.
 // Without valgrind it prints wall ns per frame. The payloads are built before
 // the loop; handle_input's own copy of topic and payload is counted.
+#include <unistd.h>
+
 #include <chrono>
-#include <ctime>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 #include "bench_support.hpp"
@@ -36,7 +37,8 @@ int main(int argc, char** argv) {
   const long frames = argc > 1 ? std::atol(argv[1]) : 10000;
   const int subjects = argc > 2 ? std::atoi(argv[2]) : 100;
   if (frames <= 0 || subjects <= 0) {
-    std::fprintf(stderr, "usage: restyle_daemon_loop [FRAMES] [SUBJECTS] [WARM_FRAMES_PER_SUBJECT]\n");
+    std::fprintf(stderr,
+                 "usage: restyle_daemon_loop [FRAMES] [SUBJECTS] [WARM_FRAMES_PER_SUBJECT]\n");
     return 2;
   }
   char tmpl[] = "/tmp/restyle-daemon-loop-XXXXXX";

@@ -63,8 +63,9 @@ int main(int argc, char** argv) {
       ->required();
   app.add_option("--pub", config.pub_endpoint, "Endpoint to bind for the restyled stream")
       ->capture_default_str();
-  app.add_option("--control", config.control_endpoint,
-                 "Endpoint to bind for control requests (any other than loopback or ipc:// needs CURVE)")
+  app.add_option(
+         "--control", config.control_endpoint,
+         "Endpoint to bind for control requests (any other than loopback or ipc:// needs CURVE)")
       ->capture_default_str();
   app.add_option("--control-curve-secret", config.control_curve_secret,
                  "CURVE on the control socket: the daemon's secret key file (mode 0600; "

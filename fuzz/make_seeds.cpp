@@ -41,7 +41,8 @@ std::string truncated_bvh(const std::string& text, int keep) {
   if (at == std::string::npos) return text;
   std::string out = text.substr(0, at + 1);
   std::size_t frames_end = text.find('\n', at + 1);
-  std::size_t time_end = frames_end == std::string::npos ? frames_end : text.find('\n', frames_end + 1);
+  std::size_t time_end =
+      frames_end == std::string::npos ? frames_end : text.find('\n', frames_end + 1);
   if (time_end == std::string::npos) return text;
   out += "Frames: " + std::to_string(keep) + (text[frames_end - 1] == '\r' ? "\r\n" : "\n");
   out += text.substr(frames_end + 1, time_end - frames_end);
@@ -84,10 +85,12 @@ std::string stream_seed(const Motion& a, const Motion& b, int frames, bool hosti
   const auto dt = static_cast<std::int64_t>(std::llround(a.frame_time_s * 1e6));
   for (int i = 0; i < frames; ++i) {
     const std::int64_t t = 1700000000000000 + i * dt;
-    out += fuzz::record(fuzz::kFrame, 0,
-                        frame_of(a, i % static_cast<int>(a.values.rows()), 100 + i, t).SerializeAsString());
-    out += fuzz::record(fuzz::kFrame, 1,
-                        frame_of(b, i % static_cast<int>(b.values.rows()), 7 + i, t).SerializeAsString());
+    out += fuzz::record(
+        fuzz::kFrame, 0,
+        frame_of(a, i % static_cast<int>(a.values.rows()), 100 + i, t).SerializeAsString());
+    out += fuzz::record(
+        fuzz::kFrame, 1,
+        frame_of(b, i % static_cast<int>(b.values.rows()), 7 + i, t).SerializeAsString());
     if (!hostile || i % 10 != 5) continue;
     v1::Frame bad = frame_of(a, 0, 100 + i, t + 1);
     bad.set_channels(3, std::numeric_limits<float>::quiet_NaN());
@@ -108,7 +111,9 @@ std::string stream_seed(const Motion& a, const Motion& b, int frames, bool hosti
   return out;
 }
 
-std::string control(const v1::ControlRequest& r) { return fuzz::record(0, 0, r.SerializeAsString()); }
+std::string control(const v1::ControlRequest& r) {
+  return fuzz::record(0, 0, r.SerializeAsString());
+}
 
 void control_seeds(const fs::path& dir, const Motion& m) {
   const auto frame = [&](int i) {
@@ -157,8 +162,10 @@ StyleLibrary tiny_library() {
     return j;
   };
   lib.skeleton.joints = {
-      joint("Hips", -1, {Channel::kXposition, Channel::kYposition, Channel::kZposition,
-                         Channel::kZrotation, Channel::kXrotation, Channel::kYrotation}, 0),
+      joint("Hips", -1,
+            {Channel::kXposition, Channel::kYposition, Channel::kZposition, Channel::kZrotation,
+             Channel::kXrotation, Channel::kYrotation},
+            0),
       joint("Spine", 0, {Channel::kZrotation, Channel::kXrotation, Channel::kYrotation}, 6),
       joint("Head", 1, {Channel::kXrotation, Channel::kYrotation, Channel::kZrotation}, 9)};
   lib.skeleton.joints[2].has_end_site = true;
@@ -203,11 +210,14 @@ io::Recording recording_of(const Motion& m, int frames) {
   io::Recording rec;
   rec.subject = "alice";
   rec.closed_us = 1700000001000000;
-  rec.messages.push_back({io::RecordKind::kSkeleton, 1700000000000000, skeleton_payload("alice", m.skeleton)});
+  rec.messages.push_back(
+      {io::RecordKind::kSkeleton, 1700000000000000, skeleton_payload("alice", m.skeleton)});
   for (int i = 0; i < frames; ++i) {
-    v1::Frame f = frame_of(m, i % static_cast<int>(m.values.rows()), 1 + i, 1700000000000000 + i * 33333);
+    v1::Frame f =
+        frame_of(m, i % static_cast<int>(m.values.rows()), 1 + i, 1700000000000000 + i * 33333);
     f.set_subject("alice");
-    rec.messages.push_back({io::RecordKind::kFrame, 1700000000000000 + i * 33333 + 900, f.SerializeAsString()});
+    rec.messages.push_back(
+        {io::RecordKind::kFrame, 1700000000000000 + i * 33333 + 900, f.SerializeAsString()});
   }
   v1::EndOfStream e;
   e.set_subject("alice");
@@ -251,15 +261,18 @@ int main(int argc, char** argv) {
   const StyleLibrary& lib = fuzz::synth_library();
   const std::string file = io::encode_library(lib, "synth.rslib");
   put(out / "library", "synth-file", std::string("\x01", 1) + file);
-  put(out / "library", "synth-payload", std::string("\x00", 1) + file.substr(io::kLibraryHeaderBytes));
+  put(out / "library", "synth-payload",
+      std::string("\x00", 1) + file.substr(io::kLibraryHeaderBytes));
   const std::string tiny_file = io::encode_library(tiny_library(), "tiny.rslib");
   put(out / "library", "tiny-file", std::string("\x01", 1) + tiny_file);
-  put(out / "library", "tiny-payload", std::string("\x00", 1) + tiny_file.substr(io::kLibraryHeaderBytes));
+  put(out / "library", "tiny-payload",
+      std::string("\x00", 1) + tiny_file.substr(io::kLibraryHeaderBytes));
 
   put(out / "stream", "synth-clean", stream_seed(walk, run, 60, false));
   put(out / "stream", "synth-hostile", stream_seed(walk, run, 60, true));
   for (std::size_t i = 0; i + 1 < clips.size() && i < 6; i += 2)
-    put(out / "stream", "real-" + std::to_string(i), stream_seed(clips[i], clips[i + 1], 90, i % 4 == 2));
+    put(out / "stream", "real-" + std::to_string(i),
+        stream_seed(clips[i], clips[i + 1], 90, i % 4 == 2));
 
   control_seeds(out / "control", walk);
 

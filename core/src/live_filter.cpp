@@ -243,20 +243,18 @@ inline float wrapped_sq(float x, float sc) {
 // Squared z-distances of `pose` to 8 * B consecutive rows of the channel-major
 // reference from row `start` on, over the Φ channels, summed in float, lane j
 // of block b being row start + 8 b + j. Compiled for AVX2 too, picked at run time.
-#define RESTYLE_POSE_TERM(acc, row)                      \
-  do {                                                   \
-    F8 r_;                                               \
-    RESTYLE_LOAD8(r_, row);                              \
-    const F8 x_ = p - r_;                                \
-    const F8 k_ = (x_ * kInvTurn + kRound) - kRound;     \
-    const F8 e_ = (x_ - k_ * 360.0f) * sc;               \
-    acc += e_ * e_;                                      \
+#define RESTYLE_POSE_TERM(acc, row)                  \
+  do {                                               \
+    F8 r_;                                           \
+    RESTYLE_LOAD8(r_, row);                          \
+    const F8 x_ = p - r_;                            \
+    const F8 k_ = (x_ * kInvTurn + kRound) - kRound; \
+    const F8 e_ = (x_ - k_ * 360.0f) * sc;           \
+    acc += e_ * e_;                                  \
   } while (0)
 
-__attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances24(const LiveModel& m,
-                                                                        const LiveAction& a,
-                                                                        const float* pose,
-                                                                        int start, float* out) {
+__attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances24(
+    const LiveModel& m, const LiveAction& a, const float* pose, int start, float* out) {
   const int* idx = m.phi_index.data();
   const int n = static_cast<int>(m.phi_index.size());
   const float* w = m.inv_std.data();
@@ -274,10 +272,8 @@ __attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances2
   RESTYLE_STORE8(out + 8, acc1);
   RESTYLE_STORE8(out + 16, acc2);
 }
-__attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances8(const LiveModel& m,
-                                                                       const LiveAction& a,
-                                                                       const float* pose, int start,
-                                                                       float* out) {
+__attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances8(
+    const LiveModel& m, const LiveAction& a, const float* pose, int start, float* out) {
   const int* idx = m.phi_index.data();
   const int n = static_cast<int>(m.phi_index.size());
   const float* w = m.inv_std.data();
@@ -391,7 +387,6 @@ double match_phase(const LiveModel& m, const LiveAction& a, const float* pose, d
   return wrap_phase(best_k + frac, rows);
 }
 
-
 // The per-channel passes of process(), eight (or four, in double) channels
 // at a time. Every lane does exactly the operations the scalar code did on
 // its channel, in the same order (no fused multiply-add in either clone), so
@@ -423,12 +418,9 @@ inline float wrap_step(float x) {
   const float k = (x * kInvTurn + kRound) - kRound;
   return x - k * 360.0f;
 }
-__attribute__((target_clones("avx2", "default"))) double unwrap_frame(const std::int32_t* angle,
-                                                                      const std::int32_t* phi,
-                                                                      const float* inv_std,
-                                                                      const float* in,
-                                                                      const float* prev,
-                                                                      float* unwrapped, int n) {
+__attribute__((target_clones("avx2", "default"))) double unwrap_frame(
+    const std::int32_t* angle, const std::int32_t* phi, const float* inv_std, const float* in,
+    const float* prev, float* unwrapped, int n) {
   const I8 abs_mask = I8{} + 0x7fffffff;
   F8 phi_sum = {};
   int c = 0;
@@ -658,23 +650,23 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     if (other && t.locked && !first && ((s.frames + static_cast<std::int64_t>(ai)) & 1) != 0) {
       t.phase = predicted;
     } else {
-    double dist = 0;
-    const double measured = match_phase(m, a, s.unwrapped.data(), predicted,
-                                        t.locked ? a.samples_per_step / 3 : 0, dist);
-    if (!t.locked || first) {
-      t.phase = measured;
-      t.locked = true;
-      t.match = dist;
-    } else {
-      const double e = phase_diff(measured, predicted, rows);
-      // Gains of a critically damped tracker with a time constant of about
-      // a quarter step: the phase follows the pose without its jitter.
-      const double alpha = 0.35, beta = 0.04;
-      t.phase = wrap_phase(predicted + alpha * e, rows);
-      if (dt > 0)
-        t.rate = std::clamp(t.rate + beta * e / dt, 0.5 * nominal_rate, 2.0 * nominal_rate);
-      t.match += (other ? 0.36 : 0.2) * (dist - t.match);
-    }
+      double dist = 0;
+      const double measured = match_phase(m, a, s.unwrapped.data(), predicted,
+                                          t.locked ? a.samples_per_step / 3 : 0, dist);
+      if (!t.locked || first) {
+        t.phase = measured;
+        t.locked = true;
+        t.match = dist;
+      } else {
+        const double e = phase_diff(measured, predicted, rows);
+        // Gains of a critically damped tracker with a time constant of about
+        // a quarter step: the phase follows the pose without its jitter.
+        const double alpha = 0.35, beta = 0.04;
+        t.phase = wrap_phase(predicted + alpha * e, rows);
+        if (dt > 0)
+          t.rate = std::clamp(t.rate + beta * e / dt, 0.5 * nominal_rate, 2.0 * nominal_rate);
+        t.match += (other ? 0.36 : 0.2) * (dist - t.match);
+      }
     }
     if (t.match < best_match) {
       best_match = t.match;
@@ -697,9 +689,8 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       if (a.steps_per_cycle == 2) {
         // The pose nearest the boundary in time: ~delay/dt frames back.
         const int back = std::clamp(static_cast<int>(std::lround(delay / dt)), 0, 3);
-        const float* pose =
-            s.pose_ring.data() +
-            static_cast<size_t>((s.pose_head + back) & 3) * static_cast<size_t>(C);
+        const float* pose = s.pose_ring.data() +
+                            static_cast<size_t>((s.pose_head + back) & 3) * static_cast<size_t>(C);
         double score = 0;
         for (int c = 0; c < C; ++c)
           if (m.phi_channels[static_cast<size_t>(c)])
@@ -798,8 +789,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     const float g = t.blend * s.confidence * s.weight * bypass_gain;
     const int now = s.style_of_action[ai], before = s.prev_style_of_action[ai];
     if (now >= 0)
-      add_cycle(a.gamma[static_cast<size_t>(now)].data(), rows, C, ph, g * s.style_blend,
-                target);
+      add_cycle(a.gamma[static_cast<size_t>(now)].data(), rows, C, ph, g * s.style_blend, target);
     if (before >= 0 && s.style_blend < 1)
       add_cycle(a.gamma[static_cast<size_t>(before)].data(), rows, C, ph, g * (1 - s.style_blend),
                 target);
@@ -814,8 +804,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   float target_peak = 0, offset_peak = 0;
   bool finite = true;
   if (dt > 0) {
-    finite = offset_lowpass(s.offset_coef, target, z0, z1, offset, C,
-                            target_peak, offset_peak);
+    finite = offset_lowpass(s.offset_coef, target, z0, z1, offset, C, target_peak, offset_peak);
   } else {
     // First frame: start the filter at rest on the current target.
     const Biquad f = butter2_lowpass(o.offset_cutoff_hz, 30.0);

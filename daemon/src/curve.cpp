@@ -40,7 +40,8 @@ bool z85_key(std::string_view s) {
 
 std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
+    s.remove_suffix(1);
   return s;
 }
 
@@ -137,7 +138,8 @@ CurveKeyPair read_secret_key_file(const std::string& path) {
   const KeyFile k = parse_key_file(path, f.fd);
   const std::string secret = !k.secret_z85.empty() ? k.secret_z85 : k.bare_z85;
   if (secret.empty()) fail(path, "holds no secret key");
-  if (!k.secret_z85.empty() && !k.bare_z85.empty()) fail(path, "holds a bare key line and a secret-key line");
+  if (!k.secret_z85.empty() && !k.bare_z85.empty())
+    fail(path, "holds a bare key line and a secret-key line");
   char pub[kZ85Chars + 1];
   if (zmq_curve_public(pub, secret.c_str()) != 0)
     fail(path, std::string("cannot derive the public key: ") + zmq_strerror(zmq_errno()));
@@ -184,7 +186,8 @@ std::string read_public_key_file(const std::string& path) {
   struct stat st {};
   Fd f{open_checked(path, 0022, "so group or others may change whom the daemon trusts", &st)};
   const KeyFile k = parse_key_file(path, f.fd);
-  if (!k.secret_z85.empty()) fail(path, "holds a secret key; give the other side's public key only");
+  if (!k.secret_z85.empty())
+    fail(path, "holds a secret key; give the other side's public key only");
   if (!k.public_z85.empty() && !k.bare_z85.empty()) fail(path, "holds two public keys");
   const std::string z85 = !k.public_z85.empty() ? k.public_z85 : k.bare_z85;
   if (z85.empty()) fail(path, "holds no public key");
@@ -214,11 +217,12 @@ CurveKeyPair write_key_pair(const std::string& path) {
   };
   write(path,
         "# restyled CURVE key pair: keep this file private (mode 0600).\n"
-        "public-key = \"" + k.public_z85 + "\"\nsecret-key = \"" + k.secret_z85 + "\"\n",
+        "public-key = \"" +
+            k.public_z85 + "\"\nsecret-key = \"" + k.secret_z85 + "\"\n",
         0600);
   write(path + ".pub",
-        "# restyled CURVE public key: give it to the other side.\npublic-key = \"" +
-            k.public_z85 + "\"\n",
+        "# restyled CURVE public key: give it to the other side.\npublic-key = \"" + k.public_z85 +
+            "\"\n",
         0644);
   return k;
 }

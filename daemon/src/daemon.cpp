@@ -1,7 +1,9 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/daemon/daemon.hpp"
 
+#include <google/protobuf/stubs/logging.h>
 #include <spdlog/spdlog.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <array>
@@ -12,9 +14,6 @@
 #include <mutex>
 #include <unordered_map>
 #include <zmq.hpp>
-
-#include <google/protobuf/stubs/logging.h>
-#include <sys/stat.h>
 
 #include "restyle/core/live_filter.hpp"
 #include "restyle/daemon/curve.hpp"

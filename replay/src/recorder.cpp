@@ -28,7 +28,7 @@ constexpr auto kPollTimeout = std::chrono::milliseconds(100);
 // A jump in frame numbers larger than this is not filled in a BVH (it would
 // be a new take numbered far away, not lost frames); it is still reported.
 constexpr std::uint64_t kMaxHeldRows = 100000;
-constexpr int kBatch = 1024;  // messages handled between two looks at the stop conditions
+constexpr int kBatch = 1024;         // messages handled between two looks at the stop conditions
 constexpr int kMaxStyleChanges = 8;  // listed in the summary; more are counted
 
 std::int64_t wall_us() {

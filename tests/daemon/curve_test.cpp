@@ -3,6 +3,8 @@
 // permissions, a client whose key is allowed gets answers, one whose key is
 // not (or who speaks no CURVE at all) gets no answer and changes nothing, and
 // no key material reaches the log or an error message.
+#include "restyle/daemon/curve.hpp"
+
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
 #include <sys/stat.h>
@@ -12,7 +14,6 @@
 #include <sstream>
 
 #include "live_fixture.hpp"
-#include "restyle/daemon/curve.hpp"
 
 namespace restyle {
 namespace {
@@ -52,8 +53,8 @@ void expect_config_error(const std::function<void()>& f, const std::string& frag
   } catch (const daemon::ConfigError& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find(fragment), std::string::npos) << what;
-    for (const std::string& key : {k.server.secret_z85, k.server.public_z85, k.client.public_z85,
-                                   k.client.secret_z85})
+    for (const std::string& key :
+         {k.server.secret_z85, k.server.public_z85, k.client.public_z85, k.client.secret_z85})
       EXPECT_EQ(what.find(key), std::string::npos) << "key material in: " << what;
   }
 }
@@ -94,8 +95,8 @@ TEST(CurveKeys, LooseOrWrongKeyFilesAreRefusedWithoutShowingTheKey) {
   ::chmod((k.clients + "/console.pub").c_str(), 0644);
 
   write_text(k.clients + "/oops.key",
-             "public-key = \"" + k.client.public_z85 + "\"\nsecret-key = \"" +
-                 k.client.secret_z85 + "\"\n",
+             "public-key = \"" + k.client.public_z85 + "\"\nsecret-key = \"" + k.client.secret_z85 +
+                 "\"\n",
              0600);
   expect_config_error([&] { daemon::read_client_keys(k.clients); }, "holds a secret key", k);
   ::unlink((k.clients + "/oops.key").c_str());
@@ -106,11 +107,11 @@ TEST(CurveKeys, LooseOrWrongKeyFilesAreRefusedWithoutShowingTheKey) {
   const std::string empty = k.dir + "/empty";
   ::mkdir(empty.c_str(), 0755);
   expect_config_error([&] { daemon::read_client_keys(empty); }, "holds no key", k);
-  expect_config_error([&] { daemon::read_secret_key_file(k.dir + "/missing.key"); },
-                      "cannot open", k);
+  expect_config_error([&] { daemon::read_secret_key_file(k.dir + "/missing.key"); }, "cannot open",
+                      k);
   write_text(k.dir + "/mismatch.key",
-             "public-key = \"" + k.client.public_z85 + "\"\nsecret-key = \"" +
-                 k.server.secret_z85 + "\"\n",
+             "public-key = \"" + k.client.public_z85 + "\"\nsecret-key = \"" + k.server.secret_z85 +
+                 "\"\n",
              0600);
   expect_config_error([&] { daemon::read_secret_key_file(k.dir + "/mismatch.key"); },
                       "does not belong", k);
@@ -124,7 +125,8 @@ TEST(CurveStartup, NonLoopbackControlNeedsCurveAndBothFiles) {
   EXPECT_FALSE(daemon::control_needs_curve("tcp://127.0.0.1:5571"));
   EXPECT_FALSE(daemon::control_needs_curve("ipc:///run/restyled.ctl"));
   const Keys k = make_keys("curve-startup");
-  daemon::DaemonConfig c = loopback_config(write_walk_library("curve-startup"), {"tcp://127.0.0.1:1"});
+  daemon::DaemonConfig c =
+      loopback_config(write_walk_library("curve-startup"), {"tcp://127.0.0.1:1"});
   c.control_endpoint = "tcp://*:0";
   expect_config_error([&] { daemon::Daemon d(c); }, "--control-curve-secret FILE", k);
   c.control_endpoint = "tcp://127.0.0.1:*";
@@ -145,8 +147,8 @@ class CurveControl : public ::testing::Test {
         "curve-test", std::make_shared<spdlog::sinks::ostream_sink_mt>(*log_)));
     source_.set(zmq::sockopt::linger, 0);
     source_.bind("tcp://127.0.0.1:*");
-    daemon::DaemonConfig c =
-        loopback_config(write_walk_library("curve-control"), {source_.get(zmq::sockopt::last_endpoint)});
+    daemon::DaemonConfig c = loopback_config(write_walk_library("curve-control"),
+                                             {source_.get(zmq::sockopt::last_endpoint)});
     c.control_curve_secret = keys_.server_file;
     c.control_curve_clients = keys_.clients;
     daemon_ = std::make_unique<RunningDaemon>(c);
@@ -168,9 +170,9 @@ class CurveControl : public ::testing::Test {
     daemon_.reset();
     spdlog::set_default_logger(previous_);
     const std::string log = log_->str();
-    for (const std::string& key : {keys_.server.secret_z85, keys_.server.public_z85,
-                                   keys_.client.public_z85, keys_.client.secret_z85,
-                                   keys_.stranger.public_z85, keys_.stranger.secret_z85})
+    for (const std::string& key :
+         {keys_.server.secret_z85, keys_.server.public_z85, keys_.client.public_z85,
+          keys_.client.secret_z85, keys_.stranger.public_z85, keys_.stranger.secret_z85})
       EXPECT_EQ(log.find(key), std::string::npos) << "key material in the log:\n" << log;
   }
 
@@ -224,7 +226,8 @@ TEST_F(CurveControl, AnAllowedKeyIsAnsweredAStrangerIsNotAndChangesNothing) {
   ASSERT_TRUE(ok.has_value()) << "the allowed client got no answer";
   EXPECT_TRUE(ok->ok()) << ok->error();
   EXPECT_FLOAT_EQ(alice(console).target_weight(), 0.75f);
-  const std::uint64_t requests_before = request(console, stats_request())->stats().control_requests();
+  const std::uint64_t requests_before =
+      request(console, stats_request())->stats().control_requests();
 
   // A CURVE client with a key not in the folder, and one without CURVE.
   zmq::socket_t stranger = client(&keys_.stranger);

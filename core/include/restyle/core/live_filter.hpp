@@ -71,7 +71,7 @@ struct LiveModel {
   std::vector<char> angle_channels;
   std::vector<std::int32_t> angle_lanes;  // angle_channels as -1 / 0, for the vectorised passes
   std::vector<std::int32_t> phi_lanes;    // -1 on the Φ channels that are angles (the Φ sum)
-  std::vector<float> inv_std;  // 1 / std of each channel (Φ normalisation)
+  std::vector<float> inv_std;             // 1 / std of each channel (Φ normalisation)
   std::vector<LiveAction> actions;
   LiveOptions options;
 

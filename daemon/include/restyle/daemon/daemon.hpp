@@ -61,7 +61,9 @@ bool is_loopback_endpoint(std::string_view endpoint);
 
 // True when a control socket bound to `endpoint` must use CURVE: any address
 // that is not loopback, ipc:// or inproc://.
-inline bool control_needs_curve(std::string_view endpoint) { return !is_loopback_endpoint(endpoint); }
+inline bool control_needs_curve(std::string_view endpoint) {
+  return !is_loopback_endpoint(endpoint);
+}
 
 // The live filter service: subscribes to capture streams, restyles every
 // subject's frames with the shared model, republishes them, and answers
