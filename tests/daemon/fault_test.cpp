@@ -110,8 +110,8 @@ TEST_P(SourceRestart, ResumesWithinACycleAndFadesTheOffsetIn) {
       if (i == from || i % 30 == 0) {
         ASSERT_TRUE(io::send_envelope(pub, "skeleton/alice", sk));
       }
-      const v1::Frame f = frame_of(m, i, number_base + static_cast<std::uint64_t>(i - from),
-                                   kEpochUs + i * 33333);
+      const v1::Frame f =
+          frame_of(m, i, number_base + static_cast<std::uint64_t>(i - from), kEpochUs + i * 33333);
       ASSERT_TRUE(io::send_envelope(pub, "frame/alice", f.SerializeAsString()));
       const FrameOut o = next_frame(sink, "alice", 100ms);
       if (o.ok) outs[static_cast<std::size_t>(i)] = o.frame;
@@ -146,10 +146,11 @@ TEST_P(SourceRestart, ResumesWithinACycleAndFadesTheOffsetIn) {
   ASSERT_GE(first_out, back) << "nothing came out after the source came back";
   EXPECT_LT(first_out - back, 15) << "the daemon took long to reconnect";
   ASSERT_GE(first_restyled, 0) << "never restyled again";
-  std::printf("source restart (%s numbers): first frame out %d frames after the restart, "
-              "restyled again %d frames (%.2f cycles) later\n",
-              numbers_restart ? "restarted" : "continued", first_out - back,
-              first_restyled - first_out, (first_restyled - first_out) / double(cycle));
+  std::printf(
+      "source restart (%s numbers): first frame out %d frames after the restart, "
+      "restyled again %d frames (%.2f cycles) later\n",
+      numbers_restart ? "restarted" : "continued", first_out - back, first_restyled - first_out,
+      (first_restyled - first_out) / double(cycle));
   EXPECT_LE(first_restyled - first_out, cycle) << "not resumed within one cycle";
   // Faded in: the weight climbs from near 0, no frame-to-frame step near a
   // full offset, and no pass-through once it is back.
@@ -189,8 +190,8 @@ TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
     const std::string sk = skeleton_payload("alice", m.skeleton);
     for (int i = 0; !done; ++i) {
       if (i % 100 == 0) (void)io::send_envelope(pub, "skeleton/alice", sk);
-      const v1::Frame f = frame_of(m, i % m.frame_count(), static_cast<std::uint64_t>(i) + 1,
-                                   kEpochUs + i * 33333);
+      const v1::Frame f =
+          frame_of(m, i % m.frame_count(), static_cast<std::uint64_t>(i) + 1, kEpochUs + i * 33333);
       (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
       std::this_thread::sleep_for(1ms);  // ~1000 frames a second
     }
@@ -225,8 +226,10 @@ TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
   }
   done = true;
   source.join();
-  std::printf("consumer reconnect: %d reconnects, all got the skeleton; %d got frames before it "
-              "(at most %d)\n", rounds, frames_first, most_before);
+  std::printf(
+      "consumer reconnect: %d reconnects, all got the skeleton; %d got frames before it "
+      "(at most %d)\n",
+      rounds, frames_first, most_before);
 }
 
 // ---------------------------------------------------------------------------
@@ -298,8 +301,8 @@ TEST(RestyledRestart, SigtermExitsCleanlyAndConsumersRecoverByThemselves) {
   const std::string model = dir + "/walk.rslib";
   io::save_library(model, walk_library());
   const std::string in = tcp(free_port()), out = tcp(free_port()), ctl = tcp(free_port());
-  const std::vector<std::string> args{"--model", model, "--sub", in, "--pub", out, "--control",
-                                      ctl, "--style", "elderly"};
+  const std::vector<std::string> args{"--model", model,       "--sub", in,        "--pub",
+                                      out,       "--control", ctl,     "--style", "elderly"};
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
   pub.set(zmq::sockopt::linger, 0);
@@ -311,8 +314,8 @@ TEST(RestyledRestart, SigtermExitsCleanlyAndConsumersRecoverByThemselves) {
     const std::string sk = skeleton_payload("alice", m.skeleton);
     for (int i = 0; !done; ++i) {
       if (i % 200 == 0) (void)io::send_envelope(pub, "skeleton/alice", sk);
-      const v1::Frame f = frame_of(m, i % m.frame_count(), static_cast<std::uint64_t>(i) + 1,
-                                   kEpochUs + i * 33333);
+      const v1::Frame f =
+          frame_of(m, i % m.frame_count(), static_cast<std::uint64_t>(i) + 1, kEpochUs + i * 33333);
       (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
       ++sent;
       std::this_thread::sleep_for(5ms);
@@ -410,7 +413,8 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
       for (int k = 0; k < n; ++k, ++row) {
         if (row % 30 == 0)
           (void)io::send_envelope(pub, "skeleton/alice", skeleton_payload("alice", m.skeleton));
-        const v1::Frame f = frame_of(m, row, static_cast<std::uint64_t>(row) + 1, kEpochUs + row * 33333);
+        const v1::Frame f =
+            frame_of(m, row, static_cast<std::uint64_t>(row) + 1, kEpochUs + row * 33333);
         (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
         const FrameOut o = next_frame(sink, "alice", row < 30 ? 100ms : 2000ms);
         if (!o.ok && row >= 30) ++lost;
@@ -570,8 +574,9 @@ TEST(Soak, TenSubjectsRssFlatAndEveryFrameOut) {
   std::set<std::string> seen;
   while (static_cast<int>(seen.size()) < subjects && Clock::now() < deadline) {
     for (int s = 0; s < subjects; ++s)
-      (void)io::send_envelope(pub, io::skeleton_topic(name(s)),
-                              skeleton_payload(name(s), walks[static_cast<std::size_t>(s)].skeleton));
+      (void)io::send_envelope(
+          pub, io::skeleton_topic(name(s)),
+          skeleton_payload(name(s), walks[static_cast<std::size_t>(s)].skeleton));
     auto mm = receive(sink, 100ms);
     while (mm) {
       seen.insert(mm->topic);
@@ -589,7 +594,8 @@ TEST(Soak, TenSubjectsRssFlatAndEveryFrameOut) {
       const Motion& w = walks[static_cast<std::size_t>(s)];
       const v1::Frame f = frame_of(w, static_cast<int>(i % w.frame_count()),
                                    static_cast<std::uint64_t>(i) + 1, kEpochUs + i * 50000);
-      ASSERT_TRUE(io::send_envelope(pub, topics[static_cast<std::size_t>(s)], f.SerializeAsString()));
+      ASSERT_TRUE(
+          io::send_envelope(pub, topics[static_cast<std::size_t>(s)], f.SerializeAsString()));
       ++sent;
     }
     if (i % 10 != 9 && i + 1 != frames_each) continue;
@@ -610,8 +616,10 @@ TEST(Soak, TenSubjectsRssFlatAndEveryFrameOut) {
              << " came out; the daemon says "
              << (st ? st->stats().ShortDebugString() : std::string("nothing"));
     }
-    if (rss_warm == 0 && i >= frames_each / 10) rss_warm = d.rss_kib();
-    else if (rss_warm != 0 && i % 1000 == 999) rss_max = std::max(rss_max, d.rss_kib());
+    if (rss_warm == 0 && i >= frames_each / 10)
+      rss_warm = d.rss_kib();
+    else if (rss_warm != 0 && i % 1000 == 999)
+      rss_max = std::max(rss_max, d.rss_kib());
   }
   rss_max = std::max(rss_max, d.rss_kib());
   const double wall = std::chrono::duration<double>(Clock::now() - t0).count();

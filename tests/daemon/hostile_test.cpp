@@ -57,7 +57,7 @@ Out out_of(const v1::Frame& f) {
 }
 
 struct RunResult {
-  std::vector<Out> alice, bob;    // the good frames' outputs, in order
+  std::vector<Out> alice, bob;                // the good frames' outputs, in order
   std::map<int, std::uint64_t> reasons_seen;  // pass_reason of every frame out
   std::uint64_t frames_out_seen = 0;
   std::uint64_t decodable_frames_sent = 0;
@@ -157,24 +157,24 @@ class MatrixRun {
   // Every bad kind once; the good performers' topics carry most of them.
   void batch(const Motion& a, int i, std::uint64_t n, std::int64_t t) {
     const std::string junk("\xff\xff\xff\xff\x0f", 5);
-    send(good_, io::frame_topic("alice"), junk);     // undecodable_frame
-    send(good_, io::skeleton_topic("bob"), junk);    // undecodable_skeleton
-    send(good_, io::eos_topic("alice"), junk);       // undecodable_eos
+    send(good_, io::frame_topic("alice"), junk);                // undecodable_frame
+    send(good_, io::skeleton_topic("bob"), junk);               // undecodable_skeleton
+    send(good_, io::eos_topic("alice"), junk);                  // undecodable_eos
     send_frame(good_, "mallory", frame_of(a, i, n, t), false);  // unknown_skeleton: none announced
     v1::Frame f = frame_of(a, i, n + 1, t + 1);
     f.set_skeleton_id(f.skeleton_id() ^ 1);
-    send_frame(good_, "alice", f, false);            // unknown_skeleton: another layout
+    send_frame(good_, "alice", f, false);  // unknown_skeleton: another layout
     f = frame_of(a, i, n + 1, t + 1);
     f.mutable_channels()->Truncate(5);
-    send_frame(good_, "alice", f, false);            // channel_count
+    send_frame(good_, "alice", f, false);  // channel_count
     f = frame_of(a, i, n + 2, t + 2);
     f.set_channels(7, std::numeric_limits<float>::quiet_NaN());
     f.set_channels(8, -std::numeric_limits<float>::infinity());
-    send_frame(good_, "alice", f, false);            // bad_values
-    send_frame(good_, "alice", frame_of(a, i, n + 2, t + 3), false);  // frame_number: repeated
-    send_frame(good_, "bob", frame_of(a, i, n - 5, t + 3), false);    // frame_number: backwards
+    send_frame(good_, "alice", f, false);                                // bad_values
+    send_frame(good_, "alice", frame_of(a, i, n + 2, t + 3), false);     // frame_number: repeated
+    send_frame(good_, "bob", frame_of(a, i, n - 5, t + 3), false);       // frame_number: backwards
     send_frame(good_, "alice", frame_of(a, i, n + 3, t - 1000), false);  // time_backwards
-    send(good_, io::frame_topic("alice"), "");      // zero-length payload: channel_count
+    send(good_, io::frame_topic("alice"), "");  // zero-length payload: channel_count
     ++result_.decodable_frames_sent;
     ++expected_;
     pending_["alice"].push_back(false);
@@ -186,7 +186,7 @@ class MatrixRun {
     io::skeleton_to_proto(a.skeleton, bad.mutable_skeleton());
     bad.mutable_skeleton()->mutable_joints(3)->set_parent(9);  // skeletons_rejected
     send(good_, io::skeleton_topic("mallory"), bad.SerializeAsString());
-    for (int k = 0; k < kFloodPerBatch; ++k)                 // the flood
+    for (int k = 0; k < kFloodPerBatch; ++k)  // the flood
       send_frame(good_, "flood-" + std::to_string(flood_++), frame_of(a, i, n, t), false);
   }
 
@@ -247,7 +247,7 @@ class MatrixRun {
   zmq::socket_t control_{context_, zmq::socket_type::req};
   std::unique_ptr<RunningDaemon> daemon_;
   std::map<std::string, std::deque<bool>> pending_;  // per performer: is the next output good?
-  std::uint64_t expected_ = 1;                        // the probe of the handshake
+  std::uint64_t expected_ = 1;                       // the probe of the handshake
   int flood_ = 0;
   RunResult result_;
 };
@@ -295,8 +295,7 @@ TEST(HostileInput, GoodSubjectsAreUntouchedAndEveryBadKindIsCounted) {
     EXPECT_EQ(r->stats.frames_out(), r->frames_out_seen);
     EXPECT_EQ(r->frames_out_seen, r->decodable_frames_sent + 1);  // + the probe
     EXPECT_EQ(r->stats.frames_in(), r->stats.frames_out() + r->stats.frames_dropped());
-    EXPECT_EQ(r->stats.frames_out(),
-              r->stats.frames_restyled() + r->stats.frames_passed_through());
+    EXPECT_EQ(r->stats.frames_out(), r->stats.frames_restyled() + r->stats.frames_passed_through());
     std::uint64_t seen_passed = 0;
     for (const auto& [reason, n] : r->reasons_seen)
       if (reason != v1::PASS_REASON_NONE) seen_passed += n;
@@ -335,12 +334,12 @@ TEST(HostileInput, GoodSubjectsAreUntouchedAndEveryBadKindIsCounted) {
       "hostile matrix: %llu bad messages and frames survived (%llu frames in, %llu out, %llu "
       "dropped, %llu subjects evicted, %llu oversized connections dropped); %d good frames "
       "identical to the clean run, 0 lost\n",
-      static_cast<unsigned long long>(h.frames_in() - clean.stats.frames_in() +
-                                      count(h.dropped(), "undecodable_skeleton") +
-                                      count(h.dropped(), "undecodable_eos") +
-                                      count(h.dropped(), "bad_envelope") +
-                                      count(h.dropped(), "oversized") + h.skeletons_rejected()),
-      static_cast<unsigned long long>(h.frames_in()), static_cast<unsigned long long>(h.frames_out()),
+      static_cast<unsigned long long>(
+          h.frames_in() - clean.stats.frames_in() + count(h.dropped(), "undecodable_skeleton") +
+          count(h.dropped(), "undecodable_eos") + count(h.dropped(), "bad_envelope") +
+          count(h.dropped(), "oversized") + h.skeletons_rejected()),
+      static_cast<unsigned long long>(h.frames_in()),
+      static_cast<unsigned long long>(h.frames_out()),
       static_cast<unsigned long long>(h.frames_dropped()),
       static_cast<unsigned long long>(h.subjects_evicted()),
       static_cast<unsigned long long>(count(h.dropped(), "oversized")), 2 * kSteps);

@@ -7,12 +7,12 @@
 #include <fstream>
 #include <sstream>
 
+#include "daemon/live_fixture.hpp"
 #include "restyle/daemon/daemon.hpp"
 #include "restyle/io/bvh.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
-#include "daemon/live_fixture.hpp"
 #include "support/test_support.hpp"
 
 namespace restyle {
