@@ -19,6 +19,7 @@
 #include <thread>
 #include <zmq.hpp>
 
+#include "daemon/control_request.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
@@ -361,17 +362,7 @@ class DaemonTest : public ::testing::Test {
   }
 
   v1::ControlReply request(const v1::ControlRequest& req) {
-    control_.send(zmq::buffer(req.SerializeAsString()), zmq::send_flags::none);
-    zmq::pollitem_t item{control_.handle(), 0, ZMQ_POLLIN, 0};
-    v1::ControlReply reply;
-    if (zmq::poll(&item, 1, 3s) <= 0) {
-      ADD_FAILURE() << "no control reply";
-      return reply;
-    }
-    zmq::message_t m;
-    (void)control_.recv(m);
-    EXPECT_TRUE(reply.ParseFromArray(m.data(), static_cast<int>(m.size())));
-    return reply;
+    return test::control_request(control_, req, 3s);
   }
 
   v1::Stats stats() {

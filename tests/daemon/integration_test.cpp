@@ -42,6 +42,7 @@
 #include <vector>
 #include <zmq.hpp>
 
+#include "daemon/control_request.hpp"
 #include "restyle/core/live_filter.hpp"
 #include "restyle/core/synth.hpp"
 #include "restyle/core/train.hpp"
@@ -397,17 +398,7 @@ class RestyledProcess : public ::testing::Test {
   }
 
   v1::ControlReply request(const v1::ControlRequest& req) {
-    control_.send(zmq::buffer(req.SerializeAsString()), zmq::send_flags::none);
-    zmq::pollitem_t item{control_.handle(), 0, ZMQ_POLLIN, 0};
-    v1::ControlReply reply;
-    if (zmq::poll(&item, 1, 5s) <= 0) {
-      ADD_FAILURE() << "no control reply";
-      return reply;
-    }
-    zmq::message_t m;
-    (void)control_.recv(m);
-    EXPECT_TRUE(reply.ParseFromArray(m.data(), static_cast<int>(m.size())));
-    return reply;
+    return test::control_request(control_, req, 5s);
   }
   void set_style(const std::string& subject, const std::string& style, float ramp_s) {
     v1::ControlRequest req;

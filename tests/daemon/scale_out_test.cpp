@@ -17,6 +17,7 @@
 #include <vector>
 #include <zmq.hpp>
 
+#include "daemon/control_request.hpp"
 #include "restyle/daemon/daemon.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
@@ -133,17 +134,7 @@ struct Served {
     v1::ControlRequest req;
     req.set_version(io::kStreamProtocolVersion);
     req.mutable_stats();
-    control.send(zmq::buffer(req.SerializeAsString()), zmq::send_flags::none);
-    zmq::pollitem_t item{control.handle(), 0, ZMQ_POLLIN, 0};
-    v1::ControlReply reply;
-    if (zmq::poll(&item, 1, 3s) <= 0) {
-      ADD_FAILURE() << "no control reply";
-      return reply;
-    }
-    zmq::message_t m;
-    (void)control.recv(m);
-    EXPECT_TRUE(reply.ParseFromArray(m.data(), static_cast<int>(m.size())));
-    return reply;
+    return test::control_request(control, req, 3s);
   }
 };
 
