@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -17,6 +18,7 @@
 #include "restyle/core/synth.hpp"
 #include "restyle/core/train.hpp"
 #include "restyle/io/bvh.hpp"
+#include "restyle/io/frame_wire.hpp"
 #include "restyle/io/stream.hpp"
 
 namespace restyle::bench {
@@ -149,6 +151,68 @@ void BM_FrameEncode(benchmark::State& state) {
   state.counters["message_bytes"] = static_cast<double>(buffer.size());
 }
 
+// The same frame through restyle::io::scan_frame (io/frame_wire.hpp): the
+// fields found in place, channels copied out as the daemon would.
+void BM_FrameScan(benchmark::State& state) {
+  std::string bytes;
+  io::serialize_into(input_frame(), bytes);
+  std::vector<float> channels(static_cast<std::size_t>(bandai_case().channels));
+  io::FrameView view;
+  const std::uint64_t a0 = allocations();
+  for (auto _ : state) {
+    const bool ok = io::scan_frame(bytes, view);
+    std::memcpy(channels.data(), view.channels, 4 * static_cast<std::size_t>(view.channel_count));
+    benchmark::DoNotOptimize(ok);
+    benchmark::DoNotOptimize(channels.data());
+  }
+  const std::uint64_t allocs = allocations() - a0;
+  state.SetBytesProcessed(state.iterations() * static_cast<std::int64_t>(bytes.size()));
+  state.counters["message_bytes"] = static_cast<double>(bytes.size());
+  state.counters["allocs_per_frame"] =
+      static_cast<double>(allocs) / static_cast<double>(state.iterations());
+}
+
+// BM_FrameEncode's output frame through restyle::io::encode_frame, into a
+// buffer reused the way io::serialize_into reuses its string.
+void BM_FrameEncodeWire(benchmark::State& state) {
+  const v1::Frame m = [] {
+    v1::Frame f = input_frame();
+    fill_daemon_fields(f);
+    return f;
+  }();
+  io::FrameOut out;
+  out.version = m.version();
+  out.subject = m.subject();
+  out.skeleton_id = m.skeleton_id();
+  out.frame_number = m.frame_number();
+  out.capture_time_us = m.capture_time_us();
+  out.timecode = m.timecode();
+  out.channels = m.channels().data();
+  out.channel_count = m.channels_size();
+  out.timecode_rate = m.timecode_rate();
+  out.style = m.style();
+  out.weight = m.weight();
+  out.action = m.action();
+  out.phase = m.phase();
+  out.processing_latency_us = m.processing_latency_us();
+  out.status = m.status();
+  out.pass_reason = m.pass_reason();
+  std::string buffer(io::encoded_frame_size(out), '\0');
+  buffer.reserve(2 * buffer.size());  // frame_number's varint grows as it counts
+  const std::uint64_t a0 = allocations();
+  for (auto _ : state) {
+    ++out.frame_number;
+    buffer.resize(io::encoded_frame_size(out));
+    io::encode_frame(out, reinterpret_cast<unsigned char*>(buffer.data()));
+    benchmark::DoNotOptimize(buffer.data());
+  }
+  const std::uint64_t allocs = allocations() - a0;
+  state.SetBytesProcessed(state.iterations() * static_cast<std::int64_t>(buffer.size()));
+  state.counters["message_bytes"] = static_cast<double>(buffer.size());
+  state.counters["allocs_per_frame"] =
+      static_cast<double>(allocs) / static_cast<double>(state.iterations());
+}
+
 // What the daemon does with every frame apart from the filter: decode,
 // copy to the output message, set its fields, encode.
 void BM_FrameDecodeCopyEncode(benchmark::State& state) {
@@ -222,6 +286,8 @@ BENCHMARK(BM_Process_Cmu31);
 BENCHMARK(BM_FrameDecode);
 BENCHMARK(BM_FrameEncode);
 BENCHMARK(BM_FrameDecodeCopyEncode);
+BENCHMARK(BM_FrameScan);
+BENCHMARK(BM_FrameEncodeWire);
 BENCHMARK(BM_TrainStylePair)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_BvhParse_Synth60s)->Unit(benchmark::kMillisecond);
 

@@ -28,6 +28,7 @@ restyle_add_fuzzer(fuzz_stream fuzz_stream.cpp)
 restyle_add_fuzzer(fuzz_library fuzz_library.cpp)
 restyle_add_fuzzer(fuzz_control fuzz_control.cpp)
 restyle_add_fuzzer(fuzz_recording fuzz_recording.cpp)
+restyle_add_fuzzer(fuzz_frame_wire fuzz_frame_wire.cpp)
 
 # The seed corpora, written at fuzz time from the real takes and the walker.
 add_executable(restyle_fuzz_seeds make_seeds.cpp)

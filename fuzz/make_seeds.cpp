@@ -274,6 +274,26 @@ int main(int argc, char** argv) {
     put(out / "stream", "real-" + std::to_string(i),
         stream_seed(clips[i], clips[i + 1], 90, i % 4 == 2));
 
+  // fuzz_frame_wire: single Frame payloads, plain and with every field set.
+  for (int i = 0; i < 3; ++i) {
+    v1::Frame f = frame_of(i == 2 ? run : walk, 10 * i, 100 + i, 1700000000000000 + i * 33333);
+    if (i > 0) {
+      f.set_subject("alice");
+      f.set_timecode("10:02:13;07.1");
+      f.set_timecode_rate(30);
+    }
+    if (i == 2) {
+      f.set_style("elderly");
+      f.set_weight(0.5f);
+      f.set_action("walk");
+      f.set_phase(0.25f);
+      f.set_processing_latency_us(12);
+      f.set_status(v1::FRAME_STATUS_RESTYLED);
+      f.set_pass_reason(v1::PASS_REASON_NONE);
+    }
+    put(out / "frame_wire", "frame-" + std::to_string(i), f.SerializeAsString());
+  }
+
   control_seeds(out / "control", walk);
 
   put(out / "recording", "synth", io::encode_recording(recording_of(walk, 30), "synth.rsrec"));

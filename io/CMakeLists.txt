@@ -6,6 +6,7 @@ add_library(restyle_io
   src/bvh.cpp
   src/stream.cpp
   src/recording.cpp
+  src/frame_wire.cpp
 )
 add_library(restyle::io ALIAS restyle_io)
 target_include_directories(restyle_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -29,6 +29,7 @@ target_link_libraries(daemon_test PRIVATE restyle_daemon)
 restyle_add_test(core_segmentation_test core/segmentation_test.cpp core/score_test.cpp)
 
 restyle_add_test(io_model_file_test io/model_file_test.cpp)
+restyle_add_test(io_frame_wire_test io/frame_wire_test.cpp support/alloc_counter.cpp)
 restyle_add_test(core_synth_test core/synth_test.cpp)
 restyle_add_test(core_train_test core/train_test.cpp)
 restyle_add_test(core_live_filter_test core/live_filter_test.cpp support/alloc_counter.cpp)
