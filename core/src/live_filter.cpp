@@ -568,6 +568,31 @@ void fill_coef(const Biquad& f, double* coef) {
 
 bool all_finite(const float* values, int count) noexcept { return finite8(values, count); }
 
+namespace {
+// Every 64-byte line of [p, p + bytes), for writing (kWrite = 1) or reading.
+template <int kWrite>
+void prefetch_lines(const void* p, size_t bytes) noexcept {
+  const char* b = static_cast<const char*>(p);
+  for (size_t i = 0; i < bytes; i += 64) __builtin_prefetch(b + i, kWrite, 3);
+  if (bytes > 0) __builtin_prefetch(b + bytes - 1, kWrite, 3);
+}
+}  // namespace
+
+void prefetch_state(const LiveModel& m, const SubjectState& s) noexcept {
+  const size_t c = static_cast<size_t>(m.channels);
+  prefetch_lines<1>(&s, sizeof(SubjectState));
+  prefetch_lines<1>(s.prev_in.data(), s.prev_in.size() * sizeof(float));
+  prefetch_lines<1>(s.unwrapped.data(), s.unwrapped.size() * sizeof(float));
+  prefetch_lines<1>(s.lp_state.data(), s.lp_state.size() * sizeof(float));
+  // Only the ring slot the next frame overwrites.
+  if (s.pose_ring.size() >= 4 * c)
+    prefetch_lines<1>(s.pose_ring.data() + static_cast<size_t>((s.pose_head + 3) & 3) * c,
+                      c * sizeof(float));
+  prefetch_lines<1>(s.tracks.data(), s.tracks.size() * sizeof(ActionTrack));
+  prefetch_lines<0>(s.style_of_action.data(), s.style_of_action.size() * sizeof(int));
+  prefetch_lines<0>(s.prev_style_of_action.data(), s.prev_style_of_action.size() * sizeof(int));
+}
+
 FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_time_us,
                     const float* in, float* out) noexcept {
   FrameResult r;

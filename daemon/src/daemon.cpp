@@ -18,6 +18,7 @@
 #include "restyle/core/live_filter.hpp"
 #include "restyle/daemon/curve.hpp"
 #include "restyle/io/errors.hpp"
+#include "restyle/io/frame_wire.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
 
@@ -259,16 +260,28 @@ struct Daemon::Impl {
   void on_input();
   void on_message(int parts);  // topic_msg and payload_msg hold one input message
   void on_frame(std::string_view subject, const zmq::message_t& payload, Clock::time_point t0);
-  v1::PassReason check_frame(Subject& s) noexcept;
+  // A decoded input frame: the fields the daemon reads, its channels in an
+  // aligned buffer that process() restyles in place.
+  struct FrameIn {
+    bool plain = false;  // read by io::scan_frame (else parsed into `in`)
+    std::uint64_t skeleton_id = 0;
+    std::uint64_t frame_number = 0;
+    std::int64_t capture_time_us = 0;
+    float* channels = nullptr;
+    int channel_count = 0;
+  };
+  bool decode_frame(const zmq::message_t& payload, FrameIn& f) noexcept;
+  v1::PassReason check_frame(Subject& s, const FrameIn& f) noexcept;
   void on_skeleton(std::string_view subject, const zmq::message_t& payload);
   void on_eos(std::string_view subject, const zmq::message_t& payload);
   void on_monitor();
+  void prefetch_for(const zmq::message_t& topic, const zmq::message_t& payload) noexcept;
   void drop(Drop why, std::string_view subject);
   Subject* find(std::string_view name);
   Subject& subject(std::string_view name, Clock::time_point now);
   // Output.
   void on_subscription();
-  void publish(const std::string& topic, const std::string& payload);
+  void publish(const std::string& topic, std::string_view payload);
   void announce_all();
   // Control.
   void on_control();
@@ -307,6 +320,7 @@ struct Daemon::Impl {
 
   // Reused per message: the realtime path allocates nothing once warm.
   zmq::message_t topic_msg, payload_msg;
+  zmq::message_t next_topic_msg, next_payload_msg;  // read ahead, see on_input()
   // A frame is decoded straight into the output message and restyled in
   // place (process() allows in == out): no copy of the input per frame.
   v1::Frame out;
@@ -314,6 +328,11 @@ struct Daemon::Impl {
   v1::SkeletonUpdate skeleton_msg;
   v1::EndOfStream eos_msg;
   std::string out_buffer;
+  // The plain-encoding path (io/frame_wire.hpp): the input as scanned, its
+  // channels copied out aligned, and the encoded output.
+  io::FrameView view;
+  std::vector<float> channel_buffer;
+  std::vector<unsigned char> wire_buffer;
 
   // Counters (read by the control `stats` request on the same thread).
   Clock::time_point started = Clock::now();
@@ -459,6 +478,8 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   subjects.reserve(static_cast<std::size_t>(config.max_subjects));
   by_name.reserve(static_cast<std::size_t>(config.max_subjects));
   out_buffer.reserve(64 * 1024);
+  channel_buffer.resize(1024);
+  wire_buffer.resize(64 * 1024);
   spdlog::info("restyled: model {} ({} actions, {} styles), output {}, control {}", model->path,
                model->live.actions.size(), model->styles.size(), pub_endpoint, control_endpoint);
 }
@@ -507,12 +528,36 @@ void Daemon::Impl::drop(Drop why, std::string_view subject) {
 
 void Daemon::Impl::on_input() {
   // Bounded: at most this many messages before the control socket and the
-  // housekeeping get a turn.
-  for (int n = 0; n < 256; ++n) {
-    const int parts = io::recv_envelope(sub, topic_msg, payload_msg);
-    if (parts == 0) return;
+  // housekeeping get a turn. One message is read ahead: while the current one
+  // is handled, the next frame's payload and subject state are on their way
+  // into the cache (with a thousand subjects, each frame's state is otherwise
+  // a string of cache misses; docs/BENCHMARKS.md).
+  constexpr int kBatch = 256;
+  int parts = io::recv_envelope(sub, topic_msg, payload_msg);
+  for (int n = 0; parts != 0; ++n) {
+    const int next_parts =
+        n + 1 < kBatch ? io::recv_envelope(sub, next_topic_msg, next_payload_msg) : 0;
+    if (next_parts == 2) prefetch_for(next_topic_msg, next_payload_msg);
     on_message(parts);
+    if (next_parts == 0) return;
+    topic_msg.swap(next_topic_msg);
+    payload_msg.swap(next_payload_msg);
+    parts = next_parts;
   }
+}
+
+void Daemon::Impl::prefetch_for(const zmq::message_t& topic_part,
+                                const zmq::message_t& payload_part) noexcept {
+  const char* p = static_cast<const char*>(payload_part.data());
+  for (std::size_t i = 0; i < payload_part.size(); i += 64) __builtin_prefetch(p + i, 0, 3);
+  const io::Topic topic = io::parse_topic(topic_part.to_string_view());
+  if (topic.kind != io::TopicKind::kFrame) return;
+  const auto it = by_name.find(topic.subject);
+  if (it == by_name.end()) return;
+  const Subject* s = it->second;
+  for (std::size_t i = 0; i < sizeof(Subject); i += 64)
+    __builtin_prefetch(reinterpret_cast<const char*>(s) + i, 1, 3);
+  prefetch_state(model->live, s->state);
 }
 
 void Daemon::Impl::on_message(int parts) {
@@ -537,63 +582,86 @@ void Daemon::Impl::on_message(int parts) {
   }
 }
 
-// Decides whether the filter may see this frame; runs the filter when it may.
-// `out` already holds a copy of `in`.
-v1::PassReason Daemon::Impl::check_frame(Subject& s) noexcept {
-  const auto n = static_cast<int>(in.channels_size());
-  if (!s.has_skeleton || (in.skeleton_id() != 0 && in.skeleton_id() != s.skeleton_id))
+// Decides whether the filter may see this frame; runs the filter when it may,
+// in place on f.channels.
+v1::PassReason Daemon::Impl::check_frame(Subject& s, const FrameIn& f) noexcept {
+  const int n = f.channel_count;
+  if (!s.has_skeleton || (f.skeleton_id != 0 && f.skeleton_id != s.skeleton_id))
     return v1::PASS_REASON_UNKNOWN_SKELETON;
   if (n != s.channels) return v1::PASS_REASON_CHANNEL_COUNT;
   // A source that restarted (a new process) counts from 0 again; after a gap
   // in capture time the filter takes for a new take anyway (max_gap_s), the
   // numbers may restart too (found by tests/daemon/fault_test.cpp).
-  if (s.has_frame && in.frame_number() <= s.last_frame_number &&
-      !(s.has_time && in.capture_time_us() - s.last_capture_time_us >
+  if (s.has_frame && f.frame_number <= s.last_frame_number &&
+      !(s.has_time && f.capture_time_us - s.last_capture_time_us >
                           static_cast<std::int64_t>(model->live.options.max_gap_s * 1e6)))
     return v1::PASS_REASON_FRAME_NUMBER;
   s.has_frame = true;
-  s.last_frame_number = in.frame_number();
+  s.last_frame_number = f.frame_number;
   if (!s.matches) return v1::PASS_REASON_SKELETON_MISMATCH;
   // The filter guards both of these too; checking here keeps the daemon's
   // counts exact whatever filter is linked.
-  if (!all_finite(in.channels().data(), n)) return v1::PASS_REASON_BAD_VALUES;
-  if (s.has_time && in.capture_time_us() <= s.last_capture_time_us)
+  if (!all_finite(f.channels, n)) return v1::PASS_REASON_BAD_VALUES;
+  if (s.has_time && f.capture_time_us <= s.last_capture_time_us)
     return v1::PASS_REASON_TIME_BACKWARDS;
   s.has_time = true;
-  s.last_capture_time_us = in.capture_time_us();
-  s.last = process(model->live, s.state, in.capture_time_us(), in.channels().data(),
-                   out.mutable_channels()->mutable_data());
+  s.last_capture_time_us = f.capture_time_us;
+  s.last = process(model->live, s.state, f.capture_time_us, f.channels, f.channels);
   if (s.last.status == FrameStatus::kRestyled) return v1::PASS_REASON_NONE;
   return to_wire(s.last.reason);
+}
+
+bool Daemon::Impl::decode_frame(const zmq::message_t& payload, FrameIn& f) noexcept {
+  const std::string_view bytes(static_cast<const char*>(payload.data()), payload.size());
+  // The plain encoding every protobuf writer produces is read in place
+  // (io/frame_wire.hpp); anything else goes through protobuf's own parser,
+  // which decides whether it is a Frame at all.
+  f.plain = io::scan_frame(bytes, view);
+  if (f.plain) {
+    const auto n = static_cast<std::size_t>(view.channel_count);
+    if (n > channel_buffer.size()) {
+      // Grows only for a frame larger than every one before (bounded by the
+      // input's message size limit); never once a subject is warm.
+      try {
+        channel_buffer.resize(n);
+      } catch (const std::bad_alloc&) {
+        return false;
+      }
+    }
+    if (n > 0) std::memcpy(channel_buffer.data(), view.channels, n * sizeof(float));
+    f.skeleton_id = view.skeleton_id;
+    f.frame_number = view.frame_number;
+    f.capture_time_us = view.capture_time_us;
+    f.channels = channel_buffer.data();
+    f.channel_count = view.channel_count;
+    return true;
+  }
+  if (!in.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) return false;
+  f.skeleton_id = in.skeleton_id();
+  f.frame_number = in.frame_number();
+  f.capture_time_us = in.capture_time_us();
+  f.channels = in.mutable_channels()->mutable_data();
+  f.channel_count = in.channels_size();
+  return true;
 }
 
 void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload,
                             Clock::time_point t0) {
   ++frames_in;
-  if (!in.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+  FrameIn f;
+  if (!decode_frame(payload, f)) {
     drop(Drop::kUndecodableFrame, name);
     return;
   }
   Subject& s = subject(name, t0);
   s.last_heard = t0;
   ++s.frames_in;
-  // `out` is `in` (decoded in place, reusing its buffers: no allocation once warm).
-  out.set_version(io::kStreamProtocolVersion);
-  out.set_subject(name.data(), name.size());
 
-  const v1::PassReason reason = check_frame(s);
+  const v1::PassReason reason = check_frame(s, f);
   const bool restyled = reason == v1::PASS_REASON_NONE;
-  out.set_status(restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH);
-  out.set_pass_reason(reason);
-  out.set_style(s.state.style);
   const bool ran = restyled || reason <= v1::PASS_REASON_NO_STYLE;
-  out.set_weight(ran && restyled ? s.last.weight : 0.0f);
   const int action = ran ? s.last.action : -1;
-  if (action >= 0 && action < static_cast<int>(model->live.actions.size()))
-    out.set_action(model->live.actions[static_cast<std::size_t>(action)].name);
-  else
-    out.clear_action();
-  out.set_phase(ran ? s.last.phase : 0.0f);
+  const bool has_action = action >= 0 && action < static_cast<int>(model->live.actions.size());
   if (restyled) {
     ++frames_restyled;
     ++s.frames_restyled;
@@ -607,21 +675,70 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
         reason == v1::PASS_REASON_TIME_BACKWARDS)
       if (pass_log[static_cast<std::size_t>(reason)].allow(t0, &suppressed))
         spdlog::warn("subject '{}' frame {} passed through unchanged: {} ({} more since)", name,
-                     in.frame_number(), pass_name(reason), suppressed);
+                     f.frame_number, pass_name(reason), suppressed);
   }
-  const auto processing_us =
-      std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count();
-  out.set_processing_latency_us(static_cast<std::uint32_t>(processing_us));
-  if (!io::serialize_into(out, out_buffer)) {
-    // Cannot happen for a message that parsed; counted rather than assumed.
-    drop(Drop::kUndecodableFrame, name);
-    return;
+  const auto processing_us = static_cast<std::uint32_t>(
+      std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count());
+
+  std::string_view bytes;
+  if (f.plain) {
+    // The output written directly: the same bytes protobuf would write for
+    // these fields (tests/io/frame_wire_test.cpp), without its machinery.
+    io::FrameOut o;
+    o.version = io::kStreamProtocolVersion;
+    o.subject = name;
+    o.skeleton_id = f.skeleton_id;
+    o.frame_number = f.frame_number;
+    o.capture_time_us = f.capture_time_us;
+    o.timecode = view.timecode;
+    o.channels = f.channels;
+    o.channel_count = f.channel_count;
+    o.timecode_rate = view.timecode_rate;
+    o.style = s.state.style;
+    o.weight = ran && restyled ? s.last.weight : 0.0f;
+    if (has_action) o.action = model->live.actions[static_cast<std::size_t>(action)].name;
+    o.phase = ran ? s.last.phase : 0.0f;
+    o.processing_latency_us = processing_us;
+    o.status = restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH;
+    o.pass_reason = reason;
+    const std::size_t size = io::encoded_frame_size(o);
+    if (size > wire_buffer.size()) {
+      try {
+        wire_buffer.resize(std::max(size, 2 * wire_buffer.size()));
+      } catch (const std::bad_alloc&) {
+        drop(Drop::kUndecodableFrame, name);
+        return;
+      }
+    }
+    io::encode_frame(o, wire_buffer.data());
+    bytes = std::string_view(reinterpret_cast<const char*>(wire_buffer.data()), size);
+  } else {
+    // `out` is `in`, decoded in place and restyled in place (its unknown
+    // fields, if any, go out again as protobuf keeps them).
+    out.set_version(io::kStreamProtocolVersion);
+    out.set_subject(name.data(), name.size());
+    out.set_status(restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH);
+    out.set_pass_reason(reason);
+    out.set_style(s.state.style);
+    out.set_weight(ran && restyled ? s.last.weight : 0.0f);
+    if (has_action)
+      out.set_action(model->live.actions[static_cast<std::size_t>(action)].name);
+    else
+      out.clear_action();
+    out.set_phase(ran ? s.last.phase : 0.0f);
+    out.set_processing_latency_us(processing_us);
+    if (!io::serialize_into(out, out_buffer)) {
+      // Cannot happen for a message that parsed; counted rather than assumed.
+      drop(Drop::kUndecodableFrame, name);
+      return;
+    }
+    bytes = out_buffer;
   }
-  publish(s.frame_topic, out_buffer);
+  publish(s.frame_topic, bytes);
   ++frames_out;
   processing.record(static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count()));
-  const std::int64_t age_us = wall_us() - in.capture_time_us();
+  const std::int64_t age_us = wall_us() - f.capture_time_us;
   if (age_us >= 0 && age_us < std::int64_t{3600} * 1000000)
     capture_to_publish.record(static_cast<std::uint64_t>(age_us));
 }
@@ -729,7 +846,7 @@ void Daemon::Impl::on_monitor() {
   }
 }
 
-void Daemon::Impl::publish(const std::string& topic, const std::string& payload) {
+void Daemon::Impl::publish(const std::string& topic, std::string_view payload) {
   // XPUB never blocks: past the HWM of a slow subscriber libzmq drops for it.
   (void)io::send_envelope(pub, topic, payload);
 }

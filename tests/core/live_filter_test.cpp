@@ -193,6 +193,7 @@ TEST_F(LiveFilter, NoAllocationPerFrameAfterWarmUp) {
     std::memcpy(in.data(), clip.frame(i % clip.frames()), sizeof(float) * in.size());
     if (i % 997 == 500)
       in[40] = std::numeric_limits<float>::quiet_NaN();  // a bad frame now and then
+    prefetch_state(model(), state);  // what the daemon calls ahead of each frame
     const FrameResult r = process(model(), state, t, in.data(), out.data());
     restyled += r.status == FrameStatus::kRestyled ? 1 : 0;
     t += kFrameUs;  // time keeps running while the clip loops

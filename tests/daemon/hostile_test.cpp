@@ -67,9 +67,29 @@ struct RunResult {
   std::uint64_t max_tracked = 0;      // the most seen in a list reply
 };
 
+// The performers' frames in the plain encoding every protobuf writer gives,
+// which the daemon reads in place (io/frame_wire.hpp), or in encodings only
+// protobuf's own parser takes (a field repeated, the channels unpacked).
+enum class Encoding { kPlain, kOther };
+
+std::string encode(const v1::Frame& f, Encoding e, int n) {
+  if (e == Encoding::kPlain) return f.SerializeAsString();
+  if (n % 2 == 0) return f.SerializeAsString() + std::string("\x08\x01", 2);  // version again
+  v1::Frame g = f;
+  g.clear_channels();
+  std::string bytes = g.SerializeAsString();
+  for (float v : f.channels()) {  // field 7 as one fixed32 record per value
+    char rec[5] = {0x3d};
+    std::memcpy(rec + 1, &v, sizeof v);
+    bytes.append(rec, sizeof rec);
+  }
+  return bytes;
+}
+
 class MatrixRun {
  public:
-  MatrixRun(const std::string& model, bool hostile) : hostile_(hostile) {
+  MatrixRun(const std::string& model, bool hostile, Encoding encoding = Encoding::kPlain)
+      : hostile_(hostile), encoding_(encoding) {
     for (zmq::socket_t* s : {&good_, &evil_}) {
       s->set(zmq::sockopt::linger, 0);
       s->set(zmq::sockopt::sndhwm, 100000);
@@ -148,7 +168,8 @@ class MatrixRun {
   }
 
   void send_frame(zmq::socket_t& s, const std::string& subject, const v1::Frame& f, bool good) {
-    send(s, io::frame_topic(subject), f.SerializeAsString());
+    send(s, io::frame_topic(subject),
+         good ? encode(f, encoding_, encoded_++) : f.SerializeAsString());
     ++result_.decodable_frames_sent;
     ++expected_;
     if (subject == "alice" || subject == "bob") pending_[subject].push_back(good);
@@ -240,6 +261,8 @@ class MatrixRun {
   }
 
   bool hostile_;
+  Encoding encoding_;
+  int encoded_ = 0;
   zmq::context_t context_{1};
   zmq::socket_t good_{context_, zmq::socket_type::pub};
   zmq::socket_t evil_{context_, zmq::socket_type::pub};
@@ -256,21 +279,15 @@ std::uint64_t delta(const RunResult& h, const RunResult& c, const std::string& r
   return count(h.stats.passed_through(), reason) - count(c.stats.passed_through(), reason);
 }
 
-TEST(HostileInput, GoodSubjectsAreUntouchedAndEveryBadKindIsCounted) {
-  const std::string model = write_walk_library("hostile");
-  const RunResult clean = MatrixRun(model, false).go();
-  ASSERT_FALSE(::testing::Test::HasFailure());
-  const RunResult hostile = MatrixRun(model, true).go();
-  ASSERT_FALSE(::testing::Test::HasFailure());
-
-  // The performers: every good frame came out, value for value.
+// The performers' outputs of two runs, value for value, bit for bit.
+void expect_same_performers(const RunResult& clean, const RunResult& other_run) {
   ASSERT_EQ(clean.alice.size(), static_cast<std::size_t>(kSteps));
   ASSERT_EQ(clean.bob.size(), static_cast<std::size_t>(kSteps));
-  ASSERT_EQ(hostile.alice.size(), clean.alice.size());
-  ASSERT_EQ(hostile.bob.size(), clean.bob.size());
+  ASSERT_EQ(other_run.alice.size(), clean.alice.size());
+  ASSERT_EQ(other_run.bob.size(), clean.bob.size());
   int restyled = 0;
   for (const auto* pair : {&clean.alice, &clean.bob}) {
-    const auto& other = pair == &clean.alice ? hostile.alice : hostile.bob;
+    const auto& other = pair == &clean.alice ? other_run.alice : other_run.bob;
     for (std::size_t i = 0; i < pair->size(); ++i) {
       const Out& c = (*pair)[i];
       const Out& h = other[i];
@@ -289,6 +306,18 @@ TEST(HostileInput, GoodSubjectsAreUntouchedAndEveryBadKindIsCounted) {
   }
   // The comparison means something only if the filter was at work.
   EXPECT_GT(restyled, kSteps) << "fewer than half the performers' frames were restyled";
+}
+
+TEST(HostileInput, GoodSubjectsAreUntouchedAndEveryBadKindIsCounted) {
+  const std::string model = write_walk_library("hostile");
+  const RunResult clean = MatrixRun(model, false).go();
+  ASSERT_FALSE(::testing::Test::HasFailure());
+  const RunResult hostile = MatrixRun(model, true).go();
+  ASSERT_FALSE(::testing::Test::HasFailure());
+
+  // The performers: every good frame came out, value for value.
+  expect_same_performers(clean, hostile);
+  if (::testing::Test::HasFailure()) return;
 
   // One in, one out, nothing lost, and the books balance, in both runs.
   for (const RunResult* r : {&clean, &hostile}) {
@@ -343,6 +372,18 @@ TEST(HostileInput, GoodSubjectsAreUntouchedAndEveryBadKindIsCounted) {
       static_cast<unsigned long long>(h.frames_dropped()),
       static_cast<unsigned long long>(h.subjects_evicted()),
       static_cast<unsigned long long>(count(h.dropped(), "oversized")), 2 * kSteps);
+}
+
+// The daemon reads the plain encoding in place and hands any other to
+// protobuf's parser: the same frames in other encodings give the same output.
+TEST(HostileInput, OtherEncodingsOfTheGoodFramesGiveTheSameOutput) {
+  const std::string model = write_walk_library("hostile-encodings");
+  const RunResult plain = MatrixRun(model, false).go();
+  ASSERT_FALSE(::testing::Test::HasFailure());
+  const RunResult other = MatrixRun(model, false, Encoding::kOther).go();
+  ASSERT_FALSE(::testing::Test::HasFailure());
+  expect_same_performers(plain, other);
+  EXPECT_EQ(other.stats.frames_dropped(), 0u);
 }
 
 }  // namespace

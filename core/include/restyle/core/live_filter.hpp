@@ -156,6 +156,12 @@ bool set_style(const LiveModel& model, SubjectState& state, const std::string& s
 // True when none of `count` values is NaN or Inf (vectorised; what process() checks first).
 bool all_finite(const float* values, int count) noexcept;
 
+// A hint, with no effect on any result: asks the CPU to start bringing the
+// parts of `state` the next process() reads and writes into the cache. A
+// daemon serving a thousand subjects calls it for the next queued frame's
+// subject while it restyles the current one (docs/BENCHMARKS.md).
+void prefetch_state(const LiveModel& model, const SubjectState& state) noexcept;
+
 // Restyles one frame. `in` and `out` hold model.channels values (may alias).
 // Never throws, never allocates, never writes NaN.
 FrameResult process(const LiveModel& model, SubjectState& state, std::int64_t capture_time_us,
