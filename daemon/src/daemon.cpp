@@ -321,6 +321,7 @@ struct Daemon::Impl {
   // Reused per message: the realtime path allocates nothing once warm.
   zmq::message_t topic_msg, payload_msg;
   zmq::message_t next_topic_msg, next_payload_msg;  // read ahead, see on_input()
+  zmq::message_t subscription_msg;                  // see on_subscription()
   // A frame is decoded straight into the output message and restyled in
   // place (process() allows in == out): no copy of the input per frame.
   v1::Frame out;
@@ -734,6 +735,14 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
     }
     bytes = out_buffer;
   }
+  // libzmq takes a new subscriber in, and applies its subscription, when it
+  // processes the socket's commands: a send does that first, at most once a
+  // millisecond, and a frame could then reach the newcomer before its
+  // skeleton. A receive on the XPUB (on_subscription) does it just the same,
+  // and resets that clock: done right before the send, the send finds
+  // nothing left to process, and any newcomer is answered first
+  // (docs/RELIABILITY.md, consumer reconnect). Nothing to read costs little.
+  on_subscription();
   publish(s.frame_topic, bytes);
   ++frames_out;
   processing.record(static_cast<std::uint64_t>(
@@ -857,7 +866,9 @@ void Daemon::Impl::announce_all() {
 }
 
 void Daemon::Impl::on_subscription() {
-  zmq::message_t msg;
+  // A message kept between calls: a look with nothing to read (before every
+  // frame, see on_frame) neither makes nor frees one.
+  zmq::message_t& msg = subscription_msg;
   while (pub.recv(msg, zmq::recv_flags::dontwait)) {
     const std::string_view m = msg.to_string_view();
     if (m.empty() || m[0] != 1) continue;  // 1 = subscribe, 0 = unsubscribe
@@ -1152,8 +1163,12 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
   while (!stop) {
     try {
       zmq::poll(items.data(), items.size(), kPollTimeout);
-      if (items[0].revents & ZMQ_POLLIN) on_input();
+      // Subscriptions before input. zmq::poll has just let libzmq take any
+      // new subscriber in (its subscription is already applied): answered
+      // first, it has its skeleton before the next frame goes out
+      // (docs/RELIABILITY.md, consumer reconnect).
       if (items[1].revents & ZMQ_POLLIN) on_subscription();
+      if (items[0].revents & ZMQ_POLLIN) on_input();
       if (items[2].revents & ZMQ_POLLIN) on_control();
       if (items[3].revents & ZMQ_POLLIN) on_monitor();
       if (items[4].revents & ZMQ_POLLIN) on_zap();

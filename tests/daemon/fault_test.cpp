@@ -169,13 +169,15 @@ INSTANTIATE_TEST_SUITE_P(Numbers, SourceRestart, ::testing::Values(false, true),
                          [](const auto& p) { return p.param ? "FromZero" : "Continued"; });
 
 // ---------------------------------------------------------------------------
-// A consumer that reconnects gets the skeleton again, at once: the daemon
-// answers every new subscription with the skeletons it covers. Frames
-// published in the same input batch as the subscription arrived may reach it
-// first (libzmq takes the subscriber in before the daemon's poll sees the
-// subscription); a renderer ignores those, as docs/PROTOCOL.md section 4
-// says, so the bound asserted is that batch (256 messages), and the count is
-// printed.
+// A consumer that reconnects gets the skeleton again, at once, and before
+// any frame: the daemon answers every new subscription with the skeletons it
+// covers, before input on every turn of its loop and, right before each
+// frame it sends, by a receive on the XPUB that leaves libzmq nothing to
+// take in during the send (daemon.cpp, on_frame). Asserted for every
+// reconnect, with one subscription to everything and with skeleton/alice +
+// frame/alice, under bursts of frames (the daemon often mid-batch). The count
+// is printed. The rounds start once the daemon holds the skeleton (before
+// that its frames pass through with no skeleton to send).
 
 TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
   zmq::context_t ctx(1);
@@ -193,9 +195,26 @@ TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
       const v1::Frame f =
           frame_of(m, i % m.frame_count(), static_cast<std::uint64_t>(i) + 1, kEpochUs + i * 33333);
       (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
-      std::this_thread::sleep_for(1ms);  // ~1000 frames a second
+      // Bursts of 16 frames a millisecond: the daemon is often in the middle
+      // of a batch when a subscriber comes in, which is when libzmq could
+      // take the subscriber in during a send.
+      if (i % 16 == 15) std::this_thread::sleep_for(1ms);
     }
   });
+  bool held = false;
+  {
+    zmq::socket_t probe(ctx, zmq::socket_type::sub);
+    probe.set(zmq::sockopt::linger, 0);
+    probe.set(zmq::sockopt::subscribe, "skeleton/alice");
+    probe.connect(d->pub_endpoint());
+    for (const auto t0 = Clock::now(); !held && Clock::now() < t0 + 5s;)
+      if (auto mm = receive(probe, 50ms)) held = mm->topic == "skeleton/alice";
+  }
+  if (!held) {
+    done = true;
+    source.join();
+    FAIL() << "the daemon never had the skeleton";
+  }
   int frames_first = 0, rounds = 0, most_before = 0;
   for (int r = 0; r < 20; ++r) {
     for (const bool together : {false, true}) {
@@ -221,7 +240,8 @@ TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
       frames_first += before > 0;
       most_before = std::max(most_before, before);
       EXPECT_TRUE(skeleton) << "no skeleton within 2 s of reconnecting";
-      EXPECT_LE(before, 256) << "the skeleton came after more than one input batch of frames";
+      EXPECT_EQ(before, 0) << "frames came before the skeleton (round " << r
+                           << (together ? ", one subscription)" : ", two subscriptions)");
     }
   }
   done = true;
