@@ -29,6 +29,7 @@
 // they also get SIGTERM if this program dies).
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <sched.h>
 #include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -90,12 +91,15 @@ struct Options {
   std::string only;  // "", "restyled" or "forwarder"
   std::string work_dir;
   bool keep_logs = false;
+  int child_rt_priority = 0;  // SCHED_FIFO priority of both targets, 0 = normal scheduling
 };
 
 // ---------------------------------------------------------------------------
 // Child processes.
 
 std::vector<pid_t> g_children;
+
+int g_child_rt_priority = 0;  // Options::child_rt_priority, for spawn()
 
 pid_t spawn(const std::vector<std::string>& args, const std::string& log_path) {
   std::vector<char*> argv;
@@ -111,6 +115,16 @@ pid_t spawn(const std::vector<std::string>& args, const std::string& log_path) {
     if (::getppid() != parent) ::_exit(127);
     ::dup2(log, 1);
     ::dup2(log, 2);
+    if (g_child_rt_priority > 0) {
+      // The target and every thread it starts (libzmq's I/O thread inherits
+      // the policy) run SCHED_FIFO: a wake-up no longer waits for a core.
+      sched_param sp{};
+      sp.sched_priority = g_child_rt_priority;
+      if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
+        std::perror("load: SCHED_FIFO for the target (needs root or CAP_SYS_NICE)");
+        ::_exit(126);
+      }
+    }
     ::execv(argv[0], argv.data());
     ::_exit(127);
   }
@@ -653,7 +667,13 @@ int main(int argc, char** argv) {
   app.add_option("--only", opt.only, "Run one target only (profiling)")
       ->check(CLI::IsMember({"restyled", "forwarder"}));
   app.add_flag("--keep-logs", opt.keep_logs, "Keep the work folder with the children's logs");
+  app.add_option("--child-rt-priority", opt.child_rt_priority,
+                 "Run both targets (restyled and the forwarder alike) SCHED_FIFO at this "
+                 "priority, 1-99 (needs root or CAP_SYS_NICE); 0 = normal scheduling")
+      ->check(CLI::Range(0, 99))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  g_child_rt_priority = opt.child_rt_priority;
   if (opt.subjects < 1 || opt.rounds < 1 || opt.window < 1 || opt.hwm < 1 ||
       (opt.rate_hz <= 0 && opt.flat_seconds <= 0)) {
     std::fprintf(stderr, "load: nothing to run with these options\n");

@@ -177,8 +177,9 @@ INSTANTIATE_TEST_SUITE_P(Numbers, SourceRestart, ::testing::Values(false, true),
 // that look and the send is left: one frame at most can come first (measured:
 // 1 reconnect in about 2,300). Asserted for every reconnect, with one
 // subscription to everything and with skeleton/alice + frame/alice, under
-// bursts of frames (the daemon often mid-batch). The count is printed. The rounds start once the
-// daemon holds the skeleton (before that its frames pass through with no skeleton to send).
+// bursts of frames (the daemon often mid-batch). The count is printed. The
+// rounds start once the daemon holds the skeleton (before that its frames
+// pass through with no skeleton to send).
 
 TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
   zmq::context_t ctx(1);
