@@ -113,11 +113,10 @@ pid_t spawn(const std::vector<std::string>& args, const std::string& log_path) {
   if (pid == 0) {
     ::prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (::getppid() != parent) ::_exit(127);
-    ::dup2(log, 1);
-    ::dup2(log, 2);
     if (g_child_rt_priority > 0) {
       // The target and every thread it starts (libzmq's I/O thread inherits
       // the policy) run SCHED_FIFO: a wake-up no longer waits for a core.
+      // Before the dup2s, so that a refusal is told on this terminal.
       sched_param sp{};
       sp.sched_priority = g_child_rt_priority;
       if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
@@ -125,6 +124,8 @@ pid_t spawn(const std::vector<std::string>& args, const std::string& log_path) {
         ::_exit(126);
       }
     }
+    ::dup2(log, 1);
+    ::dup2(log, 2);
     ::execv(argv[0], argv.data());
     ::_exit(127);
   }

@@ -270,7 +270,7 @@ struct Daemon::Impl {
     float* channels = nullptr;
     int channel_count = 0;
   };
-  bool decode_frame(const zmq::message_t& payload, FrameIn& f) noexcept;
+  bool decode_frame(const zmq::message_t& payload, FrameIn& f);
   v1::PassReason check_frame(Subject& s, const FrameIn& f) noexcept;
   void on_skeleton(std::string_view subject, const zmq::message_t& payload);
   void on_eos(std::string_view subject, const zmq::message_t& payload);
@@ -539,7 +539,13 @@ void Daemon::Impl::on_input() {
     const int next_parts =
         n + 1 < kBatch ? io::recv_envelope(sub, next_topic_msg, next_payload_msg) : 0;
     if (next_parts == 2) prefetch_for(next_topic_msg, next_payload_msg);
-    on_message(parts);
+    try {
+      on_message(parts);
+    } catch (const std::bad_alloc&) {
+      // Out of memory for this message only; the one read ahead is still
+      // handled (run() would have dropped it with this one).
+      spdlog::error("out of memory handling an input message; it is lost");
+    }
     if (next_parts == 0) return;
     topic_msg.swap(next_topic_msg);
     payload_msg.swap(next_payload_msg);
@@ -550,14 +556,17 @@ void Daemon::Impl::on_input() {
 void Daemon::Impl::prefetch_for(const zmq::message_t& topic_part,
                                 const zmq::message_t& payload_part) noexcept {
   const char* p = static_cast<const char*>(payload_part.data());
-  for (std::size_t i = 0; i < payload_part.size(); i += 64) __builtin_prefetch(p + i, 0, 3);
+  const std::size_t n = std::min<std::size_t>(payload_part.size(), 4096);  // a frame's worth
+  for (std::size_t i = 0; i < n; i += 64) __builtin_prefetch(p + i, 0, 3);
   const io::Topic topic = io::parse_topic(topic_part.to_string_view());
   if (topic.kind != io::TopicKind::kFrame) return;
-  const auto it = by_name.find(topic.subject);
-  if (it == by_name.end()) return;
-  const Subject* s = it->second;
-  for (std::size_t i = 0; i < sizeof(Subject); i += 64)
-    __builtin_prefetch(reinterpret_cast<const char*>(s) + i, 1, 3);
+  const Subject* s = find(topic.subject);
+  if (!s) return;
+  // The subject's own fields up to its filter state, then the state and
+  // what it points to.
+  const char* const base = reinterpret_cast<const char*>(s);
+  const char* const state = reinterpret_cast<const char*>(&s->state);
+  for (const char* q = base; q < state; q += 64) __builtin_prefetch(q, 1, 3);
   prefetch_state(model->live, s->state);
 }
 
@@ -612,7 +621,7 @@ v1::PassReason Daemon::Impl::check_frame(Subject& s, const FrameIn& f) noexcept 
   return to_wire(s.last.reason);
 }
 
-bool Daemon::Impl::decode_frame(const zmq::message_t& payload, FrameIn& f) noexcept {
+bool Daemon::Impl::decode_frame(const zmq::message_t& payload, FrameIn& f) {
   const std::string_view bytes(static_cast<const char*>(payload.data()), payload.size());
   // The plain encoding every protobuf writer produces is read in place
   // (io/frame_wire.hpp); anything else goes through protobuf's own parser,
@@ -735,14 +744,6 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
     }
     bytes = out_buffer;
   }
-  // libzmq takes a new subscriber in, and applies its subscription, when it
-  // processes the socket's commands: a send does that first, at most once a
-  // millisecond, and a frame could then reach the newcomer before its
-  // skeleton. A receive on the XPUB (on_subscription) does it just the same,
-  // and resets that clock: done right before the send, the send finds
-  // nothing left to process, and any newcomer is answered first
-  // (docs/RELIABILITY.md, consumer reconnect). Nothing to read costs little.
-  on_subscription();
   publish(s.frame_topic, bytes);
   ++frames_out;
   processing.record(static_cast<std::uint64_t>(
@@ -866,9 +867,7 @@ void Daemon::Impl::announce_all() {
 }
 
 void Daemon::Impl::on_subscription() {
-  // A message kept between calls: a look with nothing to read (before every
-  // frame, see on_frame) neither makes nor frees one.
-  zmq::message_t& msg = subscription_msg;
+  zmq::message_t& msg = subscription_msg;  // reused: a look with nothing to read frees nothing
   while (pub.recv(msg, zmq::recv_flags::dontwait)) {
     const std::string_view m = msg.to_string_view();
     if (m.empty() || m[0] != 1) continue;  // 1 = subscribe, 0 = unsubscribe

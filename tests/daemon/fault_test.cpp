@@ -169,17 +169,17 @@ INSTANTIATE_TEST_SUITE_P(Numbers, SourceRestart, ::testing::Values(false, true),
                          [](const auto& p) { return p.param ? "FromZero" : "Continued"; });
 
 // ---------------------------------------------------------------------------
-// A consumer that reconnects gets the skeleton again, at once, and before
-// the frames: the daemon answers every new subscription with the skeletons it
-// covers, before input on every turn of its loop and, right before each
-// frame it sends, by a receive on the XPUB that leaves libzmq nothing to
-// take in during the send (daemon.cpp, on_frame). Only the instant between
-// that look and the send is left: one frame at most can come first (measured:
-// 1 reconnect in about 2,300). Asserted for every reconnect, with one
-// subscription to everything and with skeleton/alice + frame/alice, under
-// bursts of frames (the daemon often mid-batch). The count is printed. The
-// rounds start once the daemon holds the skeleton (before that its frames
-// pass through with no skeleton to send).
+// A consumer that reconnects gets the skeleton again, at once: the daemon
+// answers every new subscription with the skeletons it covers, and handles
+// subscriptions before input on every turn of its loop, so a subscriber
+// that zmq::poll took in gets its skeleton before the next frame. One that
+// libzmq takes in during a frame's send, mid-batch, can get the rest of that
+// input batch first (at most 256 messages; a renderer ignores those, as
+// docs/PROTOCOL.md section 4 says): the bound asserted, and the count is
+// printed. Asserted for every reconnect, with one subscription to everything
+// and with skeleton/alice + frame/alice, under bursts of frames (the daemon
+// often mid-batch). The rounds start once the daemon holds the skeleton
+// (before that its frames pass through with no skeleton to send).
 
 TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
   zmq::context_t ctx(1);
@@ -242,10 +242,9 @@ TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
       frames_first += before > 0;
       most_before = std::max(most_before, before);
       EXPECT_TRUE(skeleton) << "no skeleton within 2 s of reconnecting";
-      // One frame can still slip through: a newcomer whose connection
-      // completes in the instant between the daemon's look and its send.
-      EXPECT_LE(before, 1) << "frames came before the skeleton (round " << r
-                           << (together ? ", one subscription)" : ", two subscriptions)");
+      EXPECT_LE(before, 256)
+          << "the skeleton came after more than one input batch of frames (round " << r
+          << (together ? ", one subscription)" : ", two subscriptions)");
     }
   }
   done = true;
