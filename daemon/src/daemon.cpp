@@ -690,13 +690,22 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
   const auto processing_us = static_cast<std::uint32_t>(
       std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count());
 
+  // What the daemon writes over the input, for both encoders.
+  io::FrameOut o;
+  o.version = io::kStreamProtocolVersion;
+  o.subject = name;
+  o.style = s.state.style;
+  o.weight = ran && restyled ? s.last.weight : 0.0f;
+  if (has_action) o.action = model->live.actions[static_cast<std::size_t>(action)].name;
+  o.phase = ran ? s.last.phase : 0.0f;
+  o.processing_latency_us = processing_us;
+  o.status = restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH;
+  o.pass_reason = reason;
+
   std::string_view bytes;
   if (f.plain) {
     // The output written directly: the same bytes protobuf would write for
     // these fields (tests/io/frame_wire_test.cpp), without its machinery.
-    io::FrameOut o;
-    o.version = io::kStreamProtocolVersion;
-    o.subject = name;
     o.skeleton_id = f.skeleton_id;
     o.frame_number = f.frame_number;
     o.capture_time_us = f.capture_time_us;
@@ -704,13 +713,6 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
     o.channels = f.channels;
     o.channel_count = f.channel_count;
     o.timecode_rate = view.timecode_rate;
-    o.style = s.state.style;
-    o.weight = ran && restyled ? s.last.weight : 0.0f;
-    if (has_action) o.action = model->live.actions[static_cast<std::size_t>(action)].name;
-    o.phase = ran ? s.last.phase : 0.0f;
-    o.processing_latency_us = processing_us;
-    o.status = restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH;
-    o.pass_reason = reason;
     const std::size_t size = io::encoded_frame_size(o);
     if (size > wire_buffer.size()) {
       try {
@@ -725,18 +727,15 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
   } else {
     // `out` is `in`, decoded in place and restyled in place (its unknown
     // fields, if any, go out again as protobuf keeps them).
-    out.set_version(io::kStreamProtocolVersion);
-    out.set_subject(name.data(), name.size());
-    out.set_status(restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH);
-    out.set_pass_reason(reason);
-    out.set_style(s.state.style);
-    out.set_weight(ran && restyled ? s.last.weight : 0.0f);
-    if (has_action)
-      out.set_action(model->live.actions[static_cast<std::size_t>(action)].name);
-    else
-      out.clear_action();
-    out.set_phase(ran ? s.last.phase : 0.0f);
-    out.set_processing_latency_us(processing_us);
+    out.set_version(o.version);
+    out.set_subject(o.subject.data(), o.subject.size());
+    out.set_status(static_cast<v1::FrameStatus>(o.status));
+    out.set_pass_reason(static_cast<v1::PassReason>(o.pass_reason));
+    out.set_style(o.style.data(), o.style.size());
+    out.set_weight(o.weight);
+    out.set_action(o.action.data(), o.action.size());  // "" = none, as clear_action()
+    out.set_phase(o.phase);
+    out.set_processing_latency_us(o.processing_latency_us);
     if (!io::serialize_into(out, out_buffer)) {
       // Cannot happen for a message that parsed; counted rather than assumed.
       drop(Drop::kUndecodableFrame, name);
