@@ -282,6 +282,8 @@ struct Daemon::Impl {
   // Output.
   void on_subscription();
   void publish(const std::string& topic, std::string_view payload);
+  zmq::message_t* queue_frame(const std::string& topic, std::int64_t capture_time_us);
+  void send_queued() noexcept;
   void announce_all();
   // Control.
   void on_control();
@@ -333,7 +335,18 @@ struct Daemon::Impl {
   // channels copied out aligned, and the encoded output.
   io::FrameView view;
   std::vector<float> channel_buffer;
-  std::vector<unsigned char> wire_buffer;
+  // Restyled frames wait here until the input batch they came in is done (or
+  // kSendBatch wait), then go to libzmq back to back. Sent one at a time, a
+  // few microseconds apart, each one woke libzmq's I/O thread and became a
+  // TCP write of its own; sent together they share one wake-up and one write,
+  // which is most of the throughput the daemon had lost against the bare
+  // forwarder (docs/BENCHMARKS.md, stop 10). Anything else published (a
+  // skeleton, an end of stream) sends the queue first, so every subject's
+  // messages keep their order.
+  static constexpr int kSendBatch = 32;
+  std::array<zmq::message_t, kSendBatch> queued_topic, queued_payload;
+  std::array<std::int64_t, kSendBatch> queued_capture_us{};
+  int queued = 0;
 
   // Counters (read by the control `stats` request on the same thread).
   Clock::time_point started = Clock::now();
@@ -480,7 +493,6 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   by_name.reserve(static_cast<std::size_t>(config.max_subjects));
   out_buffer.reserve(64 * 1024);
   channel_buffer.resize(1024);
-  wire_buffer.resize(64 * 1024);
   spdlog::info("restyled: model {} ({} actions, {} styles), output {}, control {}", model->path,
                model->live.actions.size(), model->styles.size(), pub_endpoint, control_endpoint);
 }
@@ -546,11 +558,12 @@ void Daemon::Impl::on_input() {
       // handled (run() would have dropped it with this one).
       spdlog::error("out of memory handling an input message; it is lost");
     }
-    if (next_parts == 0) return;
+    if (next_parts == 0) break;
     topic_msg.swap(next_topic_msg);
     payload_msg.swap(next_payload_msg);
     parts = next_parts;
   }
+  send_queued();
 }
 
 void Daemon::Impl::prefetch_for(const zmq::message_t& topic_part,
@@ -702,54 +715,81 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
   o.status = restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH;
   o.pass_reason = reason;
 
-  std::string_view bytes;
-  if (f.plain) {
-    // The output written directly: the same bytes protobuf would write for
-    // these fields (tests/io/frame_wire_test.cpp), without its machinery.
-    o.skeleton_id = f.skeleton_id;
-    o.frame_number = f.frame_number;
-    o.capture_time_us = f.capture_time_us;
-    o.timecode = view.timecode;
-    o.channels = f.channels;
-    o.channel_count = f.channel_count;
-    o.timecode_rate = view.timecode_rate;
-    const std::size_t size = io::encoded_frame_size(o);
-    if (size > wire_buffer.size()) {
-      try {
-        wire_buffer.resize(std::max(size, 2 * wire_buffer.size()));
-      } catch (const std::bad_alloc&) {
+  // Encoded straight into the message libzmq will send (no copy).
+  zmq::message_t* msg = nullptr;
+  try {
+    msg = queue_frame(s.frame_topic, f.capture_time_us);
+    if (f.plain) {
+      // The output written directly: the same bytes protobuf would write for
+      // these fields (tests/io/frame_wire_test.cpp), without its machinery.
+      o.skeleton_id = f.skeleton_id;
+      o.frame_number = f.frame_number;
+      o.capture_time_us = f.capture_time_us;
+      o.timecode = view.timecode;
+      o.channels = f.channels;
+      o.channel_count = f.channel_count;
+      o.timecode_rate = view.timecode_rate;
+      msg->rebuild(io::encoded_frame_size(o));
+      io::encode_frame(o, static_cast<unsigned char*>(msg->data()));
+    } else {
+      // `out` is `in`, decoded in place and restyled in place (its unknown
+      // fields, if any, go out again as protobuf keeps them).
+      out.set_version(o.version);
+      out.set_subject(o.subject.data(), o.subject.size());
+      out.set_status(static_cast<v1::FrameStatus>(o.status));
+      out.set_pass_reason(static_cast<v1::PassReason>(o.pass_reason));
+      out.set_style(o.style.data(), o.style.size());
+      out.set_weight(o.weight);
+      out.set_action(o.action.data(), o.action.size());  // "" = none, as clear_action()
+      out.set_phase(o.phase);
+      out.set_processing_latency_us(o.processing_latency_us);
+      if (!io::serialize_into(out, out_buffer)) {
+        // Cannot happen for a message that parsed; counted rather than assumed.
+        --queued;
         drop(Drop::kUndecodableFrame, name);
         return;
       }
+      msg->rebuild(out_buffer.data(), out_buffer.size());
     }
-    io::encode_frame(o, wire_buffer.data());
-    bytes = std::string_view(reinterpret_cast<const char*>(wire_buffer.data()), size);
-  } else {
-    // `out` is `in`, decoded in place and restyled in place (its unknown
-    // fields, if any, go out again as protobuf keeps them).
-    out.set_version(o.version);
-    out.set_subject(o.subject.data(), o.subject.size());
-    out.set_status(static_cast<v1::FrameStatus>(o.status));
-    out.set_pass_reason(static_cast<v1::PassReason>(o.pass_reason));
-    out.set_style(o.style.data(), o.style.size());
-    out.set_weight(o.weight);
-    out.set_action(o.action.data(), o.action.size());  // "" = none, as clear_action()
-    out.set_phase(o.phase);
-    out.set_processing_latency_us(o.processing_latency_us);
-    if (!io::serialize_into(out, out_buffer)) {
-      // Cannot happen for a message that parsed; counted rather than assumed.
-      drop(Drop::kUndecodableFrame, name);
+  } catch (const zmq::error_t&) {
+    // libzmq could not allocate the message (ENOMEM): this frame is lost,
+    // counted; the ones queued before it are not.
+    if (msg) --queued;
+    drop(Drop::kUndecodableFrame, name);
+    return;
+  }
+  processing.record(processing_us);  // the same reading the frame carries
+}
+
+zmq::message_t* Daemon::Impl::queue_frame(const std::string& topic, std::int64_t capture_time_us) {
+  if (queued == kSendBatch) send_queued();
+  const auto k = static_cast<std::size_t>(queued);
+  queued_topic[k].rebuild(topic.data(), topic.size());  // may throw: then nothing is queued
+  queued_capture_us[k] = capture_time_us;
+  ++queued;
+  return &queued_payload[k];
+}
+
+void Daemon::Impl::send_queued() noexcept {
+  if (queued == 0) return;
+  const int n = queued;
+  queued = 0;
+  const std::int64_t now_us = wall_us();  // one clock reading for the whole batch
+  for (int i = 0; i < n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    try {
+      // XPUB never blocks: past the HWM of a slow subscriber libzmq drops for it.
+      (void)io::send_envelope(pub, queued_topic[k], queued_payload[k]);
+    } catch (const zmq::error_t& e) {
+      // Only a terminating context gets here (ETERM); the rest are lost with it.
+      spdlog::warn("output: {} restyled frame(s) not sent: {}", n - i, e.what());
       return;
     }
-    bytes = out_buffer;
+    ++frames_out;
+    const std::int64_t age_us = now_us - queued_capture_us[k];
+    if (age_us >= 0 && age_us < std::int64_t{3600} * 1000000)
+      capture_to_publish.record(static_cast<std::uint64_t>(age_us));
   }
-  publish(s.frame_topic, bytes);
-  ++frames_out;
-  processing.record(static_cast<std::uint64_t>(
-      std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count()));
-  const std::int64_t age_us = wall_us() - f.capture_time_us;
-  if (age_us >= 0 && age_us < std::int64_t{3600} * 1000000)
-    capture_to_publish.record(static_cast<std::uint64_t>(age_us));
 }
 
 void Daemon::Impl::on_skeleton(std::string_view name, const zmq::message_t& payload) {
@@ -856,6 +896,7 @@ void Daemon::Impl::on_monitor() {
 }
 
 void Daemon::Impl::publish(const std::string& topic, std::string_view payload) {
+  send_queued();  // the frames before this message go out before it
   // XPUB never blocks: past the HWM of a slow subscriber libzmq drops for it.
   (void)io::send_envelope(pub, topic, payload);
 }
@@ -1175,6 +1216,7 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
       if (e.num() == ETERM) return;
       spdlog::error("socket error: {}", e.what());
     }
+    send_queued();  // after an exception out of on_input(): nothing waits past this turn
     const Clock::time_point now = Clock::now();
     if (now - last_announce >= std::chrono::duration<double>(config.skeleton_repeat_s)) {
       announce_all();
@@ -1225,6 +1267,7 @@ void Daemon::handle_input(std::string_view topic, std::string_view payload) {
   impl_->topic_msg.rebuild(topic.data(), topic.size());
   impl_->payload_msg.rebuild(payload.data(), payload.size());
   impl_->on_message(2);
+  impl_->send_queued();  // a call publishes its output, as before
 }
 
 std::string Daemon::handle_control(std::string_view request) {

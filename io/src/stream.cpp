@@ -155,6 +155,11 @@ bool send_envelope(zmq::socket_t& socket, std::string_view topic, std::string_vi
       .has_value();
 }
 
+bool send_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t& payload) {
+  if (!socket.send(topic, zmq::send_flags::sndmore | zmq::send_flags::dontwait)) return false;
+  return socket.send(payload, zmq::send_flags::dontwait).has_value();  // as above
+}
+
 int recv_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t& payload) {
   if (!socket.recv(topic, zmq::recv_flags::dontwait)) return 0;
   int parts = 1;

@@ -64,6 +64,9 @@ bool serialize_into(const google::protobuf::MessageLite& m, std::string& buffer)
 // Sends [topic, payload] without blocking. False when the socket would block
 // (a PUB/XPUB never does: past its HWM it drops). zmq::error_t on a real error.
 bool send_envelope(zmq::socket_t& socket, std::string_view topic, std::string_view payload);
+// The same with messages already built: their contents are handed to libzmq
+// without a copy (both are left empty once sent).
+bool send_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t& payload);
 
 // Receives one multipart message without blocking into `topic` and `payload`
 // (their buffers are reused by libzmq). Returns the number of parts, 0 when
