@@ -439,6 +439,62 @@ TEST_F(DaemonTest, TwoSubjectsEachFrameInGivesOneOut) {
   EXPECT_LE(st.processing().p50_us(), st.processing().p999_us());
 }
 
+// Restyled frames leave in batches (daemon.cpp, kSendBatch); a skeleton
+// announcement published in the middle of a batch must still come out after
+// the frames that came in before it and before the ones after it.
+TEST_F(DaemonTest, ASkeletonChangeInsideABurstKeepsItsPlaceAmongTheFrames) {
+  start();
+  announce("alice");
+  Skeleton changed = test_skeleton();
+  changed.joints[2].end_site = {0, 7, 0};  // new bytes: the daemon announces it again
+  const std::string update = skeleton_update("alice", changed).SerializeAsString();
+  const std::uint64_t n = 40;  // frames on either side, more than one send batch
+  for (int round = 0; round < 3; ++round) {
+    const std::uint64_t base = 1000 * static_cast<std::uint64_t>(round + 1);
+    const auto time_of = [&](std::uint64_t k) {
+      return 1000000 + static_cast<std::int64_t>(base + k) * 33333;
+    };
+    for (std::uint64_t k = 0; k < n; ++k) send_frame(frame("alice", base + k, time_of(k)));
+    // Alternately the changed skeleton and the original one: each is new.
+    send(io::skeleton_topic("alice"),
+         round % 2 == 0 ? update : skeleton_update("alice", test_skeleton()).SerializeAsString());
+    for (std::uint64_t k = n; k < 2 * n; ++k) send_frame(frame("alice", base + k, time_of(k)));
+
+    // What came out, in order: frame numbers, and -1 for the new skeleton.
+    const double expected_y = round % 2 == 0 ? 7 : 5;
+    std::vector<std::int64_t> seen;
+    std::size_t frames = 0;
+    const auto deadline = Clock::now() + 5s;
+    while (frames < 2 * n && Clock::now() < deadline) {
+      auto m = receive(sink_, 50ms);
+      if (!m) continue;
+      if (m->topic == io::frame_topic("alice")) {
+        v1::Frame f;
+        ASSERT_TRUE(f.ParseFromString(m->payload));
+        seen.push_back(static_cast<std::int64_t>(f.frame_number() - base));
+        ++frames;
+      } else if (m->topic == io::skeleton_topic("alice")) {
+        v1::SkeletonUpdate u;
+        ASSERT_TRUE(u.ParseFromString(m->payload));
+        const Skeleton got = io::skeleton_from_proto(u.skeleton());
+        // The once-a-second repeat of the old skeleton may come anywhere.
+        if (got.joints.size() == 3 && got.joints[2].end_site.y() == expected_y) seen.push_back(-1);
+      }
+    }
+    ASSERT_EQ(frames, 2 * n) << "round " << round;
+    std::vector<std::int64_t> want;
+    for (std::uint64_t k = 0; k < 2 * n; ++k) {
+      if (k == n) want.push_back(-1);
+      want.push_back(static_cast<std::int64_t>(k));
+    }
+    // Only the first sight of the new skeleton counts (a repeat may follow).
+    const auto first = std::find(seen.begin(), seen.end(), -1);
+    ASSERT_NE(first, seen.end()) << "round " << round << ": the new skeleton never came out";
+    seen.erase(std::remove(first + 1, seen.end(), -1), seen.end());
+    EXPECT_EQ(seen, want) << "round " << round;
+  }
+}
+
 TEST_F(DaemonTest, FramePathAllocatesNothingOnceWarm) {
   start();
   announce("alice");
