@@ -17,6 +17,7 @@
 
 #include "restyle/core/live_filter.hpp"
 #include "restyle/daemon/curve.hpp"
+#include "restyle/daemon/name_index.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/frame_wire.hpp"
 #include "restyle/io/model_file.hpp"
@@ -313,8 +314,8 @@ struct Daemon::Impl {
   std::string pub_endpoint, control_endpoint;
 
   std::vector<std::unique_ptr<Subject>> subjects;
-  std::unordered_map<std::string_view, Subject*> by_name;  // keys view Subject::name
-  Clock::time_point oldest_heard{};                        // see forget_idle()
+  NameIndex<Subject> by_name;        // keys view Subject::name
+  Clock::time_point oldest_heard{};  // see forget_idle()
   bool has_oldest_heard = false;
   std::string default_style;
   float default_weight = 1.0f;
@@ -490,7 +491,6 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   control_endpoint = control.get(zmq::sockopt::last_endpoint);
 
   subjects.reserve(static_cast<std::size_t>(config.max_subjects));
-  by_name.reserve(static_cast<std::size_t>(config.max_subjects));
   out_buffer.reserve(64 * 1024);
   channel_buffer.resize(1024);
   spdlog::info("restyled: model {} ({} actions, {} styles), output {}, control {}", model->path,
@@ -500,8 +500,7 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
 Subject* Daemon::Impl::find(std::string_view name) {
   // By name (the key views the Subject's own name): a frame of any of a
   // thousand subjects finds its state without a scan (docs/BENCHMARKS.md).
-  const auto it = by_name.find(name);
-  return it == by_name.end() ? nullptr : it->second;
+  return by_name.find(name);
 }
 
 Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
@@ -525,7 +524,7 @@ Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
   s->state.bypass = default_bypass;
   s->last_heard = now;
   spdlog::info("subject '{}' appeared", name);
-  by_name.emplace(s->name, s.get());
+  by_name.insert(s->name, s.get());
   subjects.push_back(std::move(s));
   return *subjects.back();
 }
@@ -573,7 +572,9 @@ void Daemon::Impl::prefetch_for(const zmq::message_t& topic_part,
   for (std::size_t i = 0; i < n; i += 64) __builtin_prefetch(p + i, 0, 3);
   const io::Topic topic = io::parse_topic(topic_part.to_string_view());
   if (topic.kind != io::TopicKind::kFrame) return;
-  const Subject* s = find(topic.subject);
+  // A guess from the hash alone: comparing the name would wait for it to
+  // come from memory, the very miss this is meant to hide.
+  const Subject* s = by_name.guess(NameIndex<Subject>::hash(topic.subject));
   if (!s) return;
   // The subject's own fields up to its filter state, then the state and
   // what it points to.
