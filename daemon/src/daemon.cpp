@@ -1234,14 +1234,17 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
   // reached the input connections but that libzmq's I/O thread has not
   // queued yet count too: the queue can be empty for a moment between two
   // reads of the connection, so draining goes on until the inputs have been
-  // quiet for 20 ms (tests/daemon/integration_test.cpp, SIGTERM).
+  // quiet for 150 ms (tests/daemon/integration_test.cpp, SIGTERM). A burst
+  // that filled the TCP window while restyled was stopped can stall for about
+  // 50 ms halfway (seen in 2 of 40 runs; a 20 ms wait lost half the burst in
+  // 3-4 runs of 100), then comes in whole.
   try {
-    const auto deadline = Clock::now() + std::chrono::milliseconds(300);
+    const auto deadline = Clock::now() + std::chrono::milliseconds(700);
     zmq::pollitem_t input{sub.handle(), 0, ZMQ_POLLIN, 0};
     while (Clock::now() < deadline) {
       int ready = 0;
       try {
-        ready = zmq::poll(&input, 1, std::chrono::milliseconds(20));
+        ready = zmq::poll(&input, 1, std::chrono::milliseconds(150));
       } catch (const zmq::error_t& e) {
         if (e.num() == EINTR) continue;  // another signal: keep draining
         throw;
