@@ -635,7 +635,10 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   std::memcpy(s.pose_ring.data() + static_cast<size_t>(s.pose_head) * static_cast<size_t>(C),
               s.unwrapped.data(), sizeof(float) * static_cast<size_t>(C));
 
-  if (dt > 0 && dt != s.coef_dt) {
+  // Designed again only when the interval has moved by more than 1 %: a
+  // capture clock's jitter would otherwise cost two tan() a frame, for
+  // cutoffs that move by less than 1 % (docs/BENCHMARKS.md, stop 10).
+  if (dt > 0 && std::abs(dt - s.coef_dt) > 0.01 * dt) {
     fill_coef(butter2_lowpass(o.phi_smooth_hz, 1.0 / dt), s.phi_coef);
     fill_coef(butter2_lowpass(o.offset_cutoff_hz, 1.0 / dt), s.offset_coef);
     s.coef_dt = dt;

@@ -405,6 +405,91 @@ TEST_F(LiveFilter, RestylesNormalWalkTowardsElderly) {
   EXPECT_EQ(walk_frames, s.frames() - first_step);
 }
 
+// A capture clock's jitter: intervals off by up to 0.5 % reuse the low-pass
+// design of the first (live_filter.cpp redesigns past 1 %). The jitter itself
+// moves the output (the phase tracker integrates the stamped intervals):
+// measured 0.186 deg at most from the steady clock's, 0.181 with a redesign
+// every frame. A 25 % slower rate from halfway is followed: the rms to the
+// elderly truth stays 0.47 deg (0.48 before the change).
+TEST_F(LiveFilter, ClockJitterAndARateChangeRestyleAsTheSteadyClockWould) {
+  const Motion in = synth("walk", "normal", 0, 0.3, 12, 1.0);
+  const Stream steady = stream_of(in);
+  Stream jittered = steady;
+  std::uint64_t x = 12345;
+  for (int i = 1; i < jittered.frames(); ++i) {
+    x = x * 6364136223846793005ull + 1442695040888963407ull;
+    const double u = static_cast<double>(x >> 11) / 9007199254740992.0;  // [0, 1)
+    jittered.time_us[static_cast<size_t>(i)] +=
+        static_cast<std::int64_t>((2 * u - 1) * 0.005 * kFrameUs / 2);  // +-0.25 % each side
+  }
+  SubjectState a = fresh("elderly"), b = fresh("elderly");
+  const Filtered r0 = run_stream(model(), a, steady);
+  const Filtered r1 = run_stream(model(), b, jittered);
+  float worst = 0;
+  int restyled = 0;
+  for (int i = 0; i < steady.frames(); ++i) {
+    restyled += r1.result[static_cast<size_t>(i)].status == FrameStatus::kRestyled;
+    for (int c = 0; c < steady.channels; ++c)
+      worst = std::max(worst, std::fabs(r1.out.frame(i)[c] - r0.out.frame(i)[c]));
+  }
+  std::printf("[ jitter  ] largest difference from the steady clock: %.4f deg\n", worst);
+  EXPECT_LT(worst, 0.25f);
+  EXPECT_GT(restyled, steady.frames() * 3 / 4);
+
+  // The same walk sampled 25 % slower from halfway: the stamps say so, and
+  // the output must stay as close to the walk's elderly truth as before.
+  const Motion truth = synth("walk", "elderly", 0, 0.3, 12, 1.0);
+  Stream slower = steady;
+  const int half = slower.frames() / 2;
+  for (int i = half; i < slower.frames(); ++i)
+    slower.time_us[static_cast<size_t>(i)] =
+        slower.time_us[static_cast<size_t>(half)] + (i - half) * kFrameUs * 5 / 4;
+  // Values: the motion at the stamped times, blended linearly from the
+  // 30 fps clip.
+  const auto sample = [&](const Motion& m, double t_s, int c) {
+    const double f = t_s * kFps;
+    const int k = std::min(static_cast<int>(f), m.frame_count() - 2);
+    const double w = f - k;
+    return (1 - w) * m.values(k, c) + w * m.values(k + 1, c);
+  };
+  int frames = 0;
+  for (int i = 0; i < slower.frames(); ++i) {
+    const double t_s = static_cast<double>(slower.time_us[static_cast<size_t>(i)]) * 1e-6;
+    if (t_s * kFps >= in.frame_count() - 1) break;
+    for (int c = 0; c < slower.channels; ++c)
+      slower.frame(i)[c] = static_cast<float>(sample(in, t_s, c));
+    frames = i + 1;
+  }
+  slower.values.resize(static_cast<size_t>(frames) * slower.channels);
+  slower.time_us.resize(static_cast<size_t>(frames));
+  SubjectState s = fresh("elderly");
+  const Filtered r2 = run_stream(model(), s, slower);
+  const std::vector<char>& mask = library_->find_action("walk")->find_offset("elderly")->mask;
+  double err[2] = {0, 0}, base[2] = {0, 0};
+  int n[2] = {0, 0};
+  for (int i = 45; i < frames; ++i) {
+    const int part = i < half + 45 ? 0 : 1;  // the second part after its settling
+    if (part == 0 && i >= half) continue;
+    const double t_s = static_cast<double>(slower.time_us[static_cast<size_t>(i)]) * 1e-6;
+    for (int c = 0; c < slower.channels; ++c) {
+      if (!mask[static_cast<size_t>(c)]) continue;
+      const double e = wrap_deg(r2.out.frame(i)[c] - sample(truth, t_s, c));
+      const double e0 = wrap_deg(slower.frame(i)[c] - sample(truth, t_s, c));
+      err[part] += e * e;
+      base[part] += e0 * e0;
+      ++n[part];
+    }
+  }
+  for (int p = 0; p < 2; ++p)
+    err[p] = std::sqrt(err[p] / n[p]), base[p] = std::sqrt(base[p] / n[p]);
+  std::printf(
+      "[ jitter  ] rms to the elderly truth: %.3f deg at 30 fps, %.3f deg at 24 fps "
+      "(input %.3f, %.3f)\n",
+      err[0], err[1], base[0], base[1]);
+  EXPECT_LT(err[1], 0.5 * base[1]);
+  EXPECT_LT(err[1], 2 * err[0] + 0.2);
+}
+
 TEST_F(LiveFilter, RecognisesWalkRunWalk) {
   // walk 6 s, run 4 s, walk 6 s, continuous time; each part starts at the
   // phase the previous one ended at, as a performer changing gait would.

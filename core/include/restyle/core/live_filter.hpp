@@ -137,8 +137,8 @@ struct SubjectState {
   double last_boundary_phi = 0;
   int last_parity = -1;
   int boundaries = 0;  // boundaries confirmed since the last reset
-  // The two low-passes' coefficients for the last frame interval (b0 b1 b2 a1 a2),
-  // recomputed only when the interval changes.
+  // The two low-passes' coefficients (b0 b1 b2 a1 a2) for the interval
+  // coef_dt, recomputed only when the interval moves by more than 1 %.
   double coef_dt = 0;
   double phi_coef[5] = {0, 0, 0, 0, 0};
   double offset_coef[5] = {0, 0, 0, 0, 0};
