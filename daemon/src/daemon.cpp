@@ -202,7 +202,7 @@ std::unique_ptr<Model> load_model(const std::string& path) {
 
 struct Subject {
   std::string name;
-  std::string frame_topic, skeleton_topic, eos_topic;
+  std::string skeleton_topic;
   // The announced skeleton.
   bool has_skeleton = false;
   Skeleton skeleton;
@@ -260,7 +260,9 @@ struct Daemon::Impl {
   // Input.
   void on_input();
   void on_message(int parts);  // topic_msg and payload_msg hold one input message
-  void on_frame(std::string_view subject, const zmq::message_t& payload, Clock::time_point t0);
+  // `topic` is the input's whole topic part, `subject` the name in it.
+  void on_frame(std::string_view subject, zmq::message_t& topic, const zmq::message_t& payload,
+                Clock::time_point t0);
   // A decoded input frame: the fields the daemon reads, its channels in an
   // aligned buffer that process() restyles in place.
   struct FrameIn {
@@ -283,7 +285,7 @@ struct Daemon::Impl {
   // Output.
   void on_subscription();
   void publish(const std::string& topic, std::string_view payload);
-  zmq::message_t* queue_frame(const std::string& topic, std::int64_t capture_time_us);
+  zmq::message_t* queue_frame(zmq::message_t& topic, std::int64_t capture_time_us);
   void send_queued() noexcept;
   void announce_all();
   // Control.
@@ -516,9 +518,7 @@ Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
   }
   auto s = std::make_unique<Subject>();
   s->name = std::string(name);
-  s->frame_topic = io::frame_topic(name);
   s->skeleton_topic = io::skeleton_topic(name);
-  s->eos_topic = io::eos_topic(name);
   s->state = make_subject_state(model->live);
   set_style(model->live, s->state, default_style, default_weight, 0.0f);
   s->state.bypass = default_bypass;
@@ -593,7 +593,7 @@ void Daemon::Impl::on_message(int parts) {
   }
   switch (topic.kind) {
     case io::TopicKind::kFrame:
-      on_frame(topic.subject, payload_msg, t0);
+      on_frame(topic.subject, topic_msg, payload_msg, t0);
       break;
     case io::TopicKind::kSkeleton:
       on_skeleton(topic.subject, payload_msg);
@@ -669,8 +669,8 @@ bool Daemon::Impl::decode_frame(const zmq::message_t& payload, FrameIn& f) {
   return true;
 }
 
-void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload,
-                            Clock::time_point t0) {
+void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
+                            const zmq::message_t& payload, Clock::time_point t0) {
   ++frames_in;
   FrameIn f;
   if (!decode_frame(payload, f)) {
@@ -719,7 +719,9 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
   // Encoded straight into the message libzmq will send (no copy).
   zmq::message_t* msg = nullptr;
   try {
-    msg = queue_frame(s.frame_topic, f.capture_time_us);
+    // The output's topic is the input's ("frame/" + subject), already in
+    // the cache.
+    msg = queue_frame(topic, f.capture_time_us);
     if (f.plain) {
       // The output written directly: the same bytes protobuf would write for
       // these fields (tests/io/frame_wire_test.cpp), without its machinery.
@@ -762,10 +764,10 @@ void Daemon::Impl::on_frame(std::string_view name, const zmq::message_t& payload
   processing.record(processing_us);  // the same reading the frame carries
 }
 
-zmq::message_t* Daemon::Impl::queue_frame(const std::string& topic, std::int64_t capture_time_us) {
+zmq::message_t* Daemon::Impl::queue_frame(zmq::message_t& topic, std::int64_t capture_time_us) {
   if (queued == kSendBatch) send_queued();
   const auto k = static_cast<std::size_t>(queued);
-  queued_topic[k].rebuild(topic.data(), topic.size());  // may throw: then nothing is queued
+  queued_topic[k].copy(topic);  // may throw: then nothing is queued
   queued_capture_us[k] = capture_time_us;
   ++queued;
   return &queued_payload[k];
