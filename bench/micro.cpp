@@ -94,6 +94,53 @@ void run_process(benchmark::State& state, const Case& k) {
   state.counters["state_bytes"] = static_cast<double>(subject_state_bytes(s));
 }
 
+// A thousand subjects, their frames round-robin as a busy daemon sees them:
+// each frame's state was last touched a thousand frames ago and has left the
+// near caches. Arg 1 prefetches the next subject's state during the current
+// frame, as restyled's read-ahead does (prefetch_state); arg 0 does not.
+// Against BM_Process_Bandai22 (one hot subject) in the same run this is the
+// price of the state's cache misses.
+void BM_Process_Bandai22_1000Subjects(benchmark::State& state) {
+  const Case& k = bandai_case();
+  const bool prefetch = state.range(0) != 0;
+  constexpr int kSubjects = 1000;
+  std::vector<SubjectState> subjects;
+  subjects.reserve(kSubjects);
+  for (int n = 0; n < kSubjects; ++n) {
+    subjects.push_back(make_subject_state(k.model));
+    set_style(k.model, subjects.back(), "elderly", 1.0f, 0.0f);
+  }
+  std::vector<float> out(static_cast<std::size_t>(k.channels));
+  std::int64_t t = 1'700'000'000'000'000;
+  int i = 0, who = 0, restyled = 0;
+  const auto step = [&] {
+    // Every subject at its own point of the clip.
+    const int f = (i + 37 * who) % k.count;
+    const float* in = k.frames.data() + static_cast<std::size_t>(f) * k.channels;
+    const int next = who + 1 == kSubjects ? 0 : who + 1;
+    if (prefetch) prefetch_state(k.model, subjects[static_cast<std::size_t>(next)]);
+    const FrameResult r =
+        process(k.model, subjects[static_cast<std::size_t>(who)], t, in, out.data());
+    restyled += r.status == FrameStatus::kRestyled ? 1 : 0;
+    who = next;
+    if (who == 0) {
+      t += k.frame_us;
+      if (++i == k.count) i = 0;
+    }
+  };
+  for (int w = 0; w < 2 * k.count * kSubjects; ++w) step();  // all of them warm
+  restyled = 0;
+  const std::uint64_t a0 = allocations();
+  for (auto _ : state) {
+    step();
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["allocs_per_frame"] = static_cast<double>(allocations() - a0) / n;
+  state.counters["restyled_share"] = restyled / n;
+}
+
 void BM_Process_Bandai22(benchmark::State& state) { run_process(state, bandai_case()); }
 void BM_Process_Cmu31(benchmark::State& state) { run_process(state, cmu_case()); }
 
@@ -282,6 +329,7 @@ std::string read_text(const std::string& path) {
 using namespace restyle::bench;
 
 BENCHMARK(BM_Process_Bandai22);
+BENCHMARK(BM_Process_Bandai22_1000Subjects)->Arg(0)->Arg(1);
 BENCHMARK(BM_Process_Cmu31);
 BENCHMARK(BM_FrameDecode);
 BENCHMARK(BM_FrameEncode);
