@@ -287,7 +287,7 @@ struct Daemon::Impl {
   void publish(const std::string& topic, std::string_view payload);
   zmq::message_t* queue_frame(zmq::message_t& topic, std::int64_t capture_time_us);
   void send_queued() noexcept;
-  void announce_all();
+  void announce_due(Clock::time_point now);
   // Control.
   void on_control();
   void on_zap();  // a ZAP request: is this CURVE client's key allowed?
@@ -353,7 +353,10 @@ struct Daemon::Impl {
 
   // Counters (read by the control `stats` request on the same thread).
   Clock::time_point started = Clock::now();
+  // The periodic repeat of every skeleton (announce_due()).
   Clock::time_point last_announce{};
+  double announce_credit = 0;     // subjects due, fractional
+  std::size_t announce_next = 0;  // where in `subjects` the repeat goes on
   std::uint64_t frames_in = 0, frames_out = 0, frames_restyled = 0, frames_passed = 0;
   std::array<std::uint64_t, kPassReasons> passed_by{};
   std::array<std::uint64_t, static_cast<std::size_t>(Drop::kCount)> dropped_by{};
@@ -904,9 +907,20 @@ void Daemon::Impl::publish(const std::string& topic, std::string_view payload) {
   (void)io::send_envelope(pub, topic, payload);
 }
 
-void Daemon::Impl::announce_all() {
-  for (auto& s : subjects)
-    if (s->has_skeleton) publish(s->skeleton_topic, s->announce);
+void Daemon::Impl::announce_due(Clock::time_point now) {
+  // Every skeleton again once per skeleton_repeat_s, spread evenly over the
+  // period rather than all at once: with a thousand subjects "all at once"
+  // was about a megabyte in one burst every second, in front of the frames
+  // that came in behind it (docs/BENCHMARKS.md, stop 10).
+  const double n = static_cast<double>(subjects.size());
+  const double elapsed = std::chrono::duration<double>(now - last_announce).count();
+  last_announce = now;
+  announce_credit = std::min(n, announce_credit + n * elapsed / config.skeleton_repeat_s);
+  for (; announce_credit >= 1; announce_credit -= 1) {
+    if (announce_next >= subjects.size()) announce_next = 0;
+    const Subject& s = *subjects[announce_next++];
+    if (s.has_skeleton) publish(s.skeleton_topic, s.announce);
+  }
 }
 
 void Daemon::Impl::on_subscription() {
@@ -1221,10 +1235,7 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
     }
     send_queued();  // after an exception out of on_input(): nothing waits past this turn
     const Clock::time_point now = Clock::now();
-    if (now - last_announce >= std::chrono::duration<double>(config.skeleton_repeat_s)) {
-      announce_all();
-      last_announce = now;
-    }
+    announce_due(now);
     forget_idle(now);
     if (reload_gen && *reload_gen != seen_gen) {
       seen_gen = *reload_gen;

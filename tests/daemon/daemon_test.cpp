@@ -14,6 +14,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <map>
 #include <new>
 #include <optional>
 #include <thread>
@@ -493,6 +494,37 @@ TEST_F(DaemonTest, ASkeletonChangeInsideABurstKeepsItsPlaceAmongTheFrames) {
     seen.erase(std::remove(first + 1, seen.end(), -1), seen.end());
     EXPECT_EQ(seen, want) << "round " << round;
   }
+}
+
+// The periodic repeat of every skeleton is spread over its period: with 30
+// subjects and a 0.3 s repeat, about 10 come out every 100 ms, never the
+// whole set in one burst (it was, before; a thousand subjects made that a
+// megabyte in front of the frames behind it).
+TEST_F(DaemonTest, SkeletonRepeatsAreSpreadOverThePeriod) {
+  start([](daemon::DaemonConfig& c) { c.skeleton_repeat_s = 0.3; });
+  const int n = 30;
+  for (int k = 0; k < n; ++k) announce("s" + std::to_string(k));
+  while (receive(sink_, 100ms)) {
+  }
+  std::map<std::string, int> per_subject;
+  std::map<long, int> per_slot;  // 50 ms slots
+  const auto t0 = Clock::now();
+  while (Clock::now() - t0 < 900ms) {
+    auto m = receive(sink_, 20ms);
+    if (!m || m->topic.rfind("skeleton/", 0) != 0) continue;
+    ++per_subject[m->topic];
+    ++per_slot[static_cast<long>((Clock::now() - t0) / 50ms)];
+  }
+  ASSERT_EQ(per_subject.size(), static_cast<std::size_t>(n)) << "every subject repeated";
+  int fewest = 1 << 30, most = 0, busiest = 0;
+  for (const auto& [topic, count] : per_subject)
+    fewest = std::min(fewest, count), most = std::max(most, count);
+  for (const auto& [slot, count] : per_slot) busiest = std::max(busiest, count);
+  std::printf("[ repeat  ] each subject %d to %d times in 0.9 s; at most %d in one 50 ms slot\n",
+              fewest, most, busiest);
+  EXPECT_GE(fewest, 2);
+  EXPECT_LE(most, 4);
+  EXPECT_LE(busiest, n / 2);
 }
 
 TEST_F(DaemonTest, FramePathAllocatesNothingOnceWarm) {
