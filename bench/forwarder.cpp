@@ -1,12 +1,16 @@
 // SPDX-License-Identifier: MIT
 // The baseline of the load generator: a bare SUB -> XPUB forwarder with the
-// sockets, options, topics and receive/send calls of restyled
+// sockets, options, topics and receive calls of restyled
 // (daemon/src/daemon.cpp) and nothing else: no decoding, no filter, no
-// re-encoding. Every [topic, payload] message received is sent on unchanged.
+// re-encoding. Every [topic, payload] message received is sent on unchanged,
+// at once (--send-batch 1, the default) or, as restyled does, held until N
+// have come or the input batch ends (--send-batch N). With no work between
+// messages holding them gains nothing (docs/BENCHMARKS.md, stop 10), so the
+// baseline sends at once.
 //
 //   forwarder --sub tcp://127.0.0.1:5560 [--sub ...] [--pub tcp://127.0.0.1:5570]
 //             [--subjects PREFIX ...] [--sub-hwm 1000] [--pub-hwm 1000]
-//             [--max-message-bytes 1048576]
+//             [--max-message-bytes 1048576] [--send-batch 1]
 // SIGINT/SIGTERM end it (exit 0).
 #include <CLI/CLI.hpp>
 #include <array>
@@ -31,7 +35,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> subs;
   std::vector<std::string> prefixes;
   std::string pub_endpoint = "tcp://127.0.0.1:5570";
-  int sub_hwm = 1000, pub_hwm = 1000;
+  int sub_hwm = 1000, pub_hwm = 1000, send_batch = 1;
   std::int64_t max_message_bytes = 1 << 20;
   CLI::App app{"forwarder: restyled's sockets with nothing in between (the benchmark baseline)",
                "forwarder"};
@@ -42,6 +46,10 @@ int main(int argc, char** argv) {
   app.add_option("--pub-hwm", pub_hwm, "Send high-water mark")->capture_default_str();
   app.add_option("--max-message-bytes", max_message_bytes, "ZMQ_MAXMSGSIZE of the input")
       ->capture_default_str();
+  app.add_option("--send-batch", send_batch,
+                 "Hold up to N messages and send them together, as restyled does (1 = at once)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 256));
   CLI11_PARSE(app, argc, argv);
 
   struct sigaction sa {};
@@ -69,6 +77,14 @@ int main(int argc, char** argv) {
     pub.bind(pub_endpoint);
 
     zmq::message_t topic, payload, subscription;
+    std::vector<zmq::message_t> held_topic(static_cast<std::size_t>(send_batch)),
+        held_payload(static_cast<std::size_t>(send_batch));
+    std::size_t held = 0;
+    const auto send_held = [&] {
+      for (std::size_t i = 0; i < held; ++i)
+        (void)restyle::io::send_envelope(pub, held_topic[i], held_payload[i]);
+      held = 0;
+    };
     std::array<zmq::pollitem_t, 2> items = {
         {{sub.handle(), 0, ZMQ_POLLIN, 0}, {pub.handle(), 0, ZMQ_POLLIN, 0}}};
     std::uint64_t forwarded = 0;
@@ -81,9 +97,17 @@ int main(int argc, char** argv) {
             const int parts = restyle::io::recv_envelope(sub, topic, payload);
             if (parts == 0) break;
             if (parts != 2) continue;
-            (void)restyle::io::send_envelope(pub, topic.to_string_view(), payload.to_string_view());
             ++forwarded;
+            if (send_batch == 1) {
+              (void)restyle::io::send_envelope(pub, topic.to_string_view(),
+                                               payload.to_string_view());
+              continue;
+            }
+            held_topic[held].move(topic);
+            held_payload[held].move(payload);
+            if (++held == held_topic.size()) send_held();
           }
+          send_held();
         }
         // Subscriptions are read (XPUB queues them) and ignored.
         if (items[1].revents & ZMQ_POLLIN)

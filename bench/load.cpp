@@ -91,7 +91,8 @@ struct Options {
   std::string only;  // "", "restyled" or "forwarder"
   std::string work_dir;
   bool keep_logs = false;
-  int child_rt_priority = 0;  // SCHED_FIFO priority of both targets, 0 = normal scheduling
+  int child_rt_priority = 0;     // SCHED_FIFO priority of both targets, 0 = normal scheduling
+  int forwarder_send_batch = 1;  // the forwarder's --send-batch
 };
 
 // ---------------------------------------------------------------------------
@@ -405,8 +406,17 @@ PhaseResult run_phase(const Options& opt, const Source& src, const std::string& 
             "--log-level",
             "warn"};
   } else {
-    args = {opt.forwarder, "--sub", tcp(in_port), "--pub", tcp(out_port),
-            "--sub-hwm",   hwm,     "--pub-hwm",  hwm};
+    args = {opt.forwarder,
+            "--sub",
+            tcp(in_port),
+            "--pub",
+            tcp(out_port),
+            "--sub-hwm",
+            hwm,
+            "--pub-hwm",
+            hwm,
+            "--send-batch",
+            std::to_string(opt.forwarder_send_batch)};
   }
   const std::string log = opt.work_dir + "/" + target + "-" + (flat ? "flat" : "paced") + "-" +
                           std::to_string(round) + ".log";
@@ -668,6 +678,11 @@ int main(int argc, char** argv) {
   app.add_option("--only", opt.only, "Run one target only (profiling)")
       ->check(CLI::IsMember({"restyled", "forwarder"}));
   app.add_flag("--keep-logs", opt.keep_logs, "Keep the work folder with the children's logs");
+  app.add_option("--forwarder-send-batch", opt.forwarder_send_batch,
+                 "The forwarder holds up to N messages and sends them together, as restyled "
+                 "does (1 = each at once, the baseline)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 256));
   app.add_option("--child-rt-priority", opt.child_rt_priority,
                  "Run both targets (restyled and the forwarder alike) SCHED_FIFO at this "
                  "priority, 1-99 (needs root or CAP_SYS_NICE); 0 = normal scheduling")
