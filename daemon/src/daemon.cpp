@@ -285,7 +285,7 @@ struct Daemon::Impl {
   // Output.
   void on_subscription();
   void publish(const std::string& topic, std::string_view payload);
-  zmq::message_t* queue_frame(zmq::message_t& topic, std::int64_t capture_time_us);
+  void queue_frame(zmq::message_t& topic, zmq::message_t& payload, std::int64_t capture_time_us);
   void send_queued() noexcept;
   void announce_due(Clock::time_point now);
   // Control.
@@ -548,6 +548,12 @@ void Daemon::Impl::on_input() {
   // into the cache (with a thousand subjects, each frame's state is otherwise
   // a string of cache misses; docs/BENCHMARKS.md).
   constexpr int kBatch = 256;
+  // The held frames go out however this returns (an EINTR or another
+  // zmq::error_t out of a receive included).
+  struct SendOnExit {
+    Impl& d;
+    ~SendOnExit() { d.send_queued(); }
+  } send_on_exit{*this};
   int parts = io::recv_envelope(sub, topic_msg, payload_msg);
   for (int n = 0; parts != 0; ++n) {
     const int next_parts =
@@ -565,7 +571,6 @@ void Daemon::Impl::on_input() {
     payload_msg.swap(next_payload_msg);
     parts = next_parts;
   }
-  send_queued();
 }
 
 void Daemon::Impl::prefetch_for(const zmq::message_t& topic_part,
@@ -719,15 +724,14 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
   o.status = restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH;
   o.pass_reason = reason;
 
-  // Encoded straight into the message libzmq will send (no copy).
-  zmq::message_t* msg = nullptr;
+  // The message libzmq will send is built aside and queued only once whole:
+  // a failure (libzmq's ENOMEM, or protobuf's bad_alloc) loses this frame
+  // alone, counted, and leaves no half-built message in the queue.
   try {
-    // The output's topic is the input's ("frame/" + subject), already in
-    // the cache.
-    msg = queue_frame(topic, f.capture_time_us);
     if (f.plain) {
-      // The output written directly: the same bytes protobuf would write for
-      // these fields (tests/io/frame_wire_test.cpp), without its machinery.
+      // The output written directly, straight into the message: the same
+      // bytes protobuf would write for these fields
+      // (tests/io/frame_wire_test.cpp), without its machinery.
       o.skeleton_id = f.skeleton_id;
       o.frame_number = f.frame_number;
       o.capture_time_us = f.capture_time_us;
@@ -735,8 +739,9 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
       o.channels = f.channels;
       o.channel_count = f.channel_count;
       o.timecode_rate = view.timecode_rate;
-      msg->rebuild(io::encoded_frame_size(o));
-      io::encode_frame(o, static_cast<unsigned char*>(msg->data()));
+      zmq::message_t payload_part(io::encoded_frame_size(o));
+      io::encode_frame(o, static_cast<unsigned char*>(payload_part.data()));
+      queue_frame(topic, payload_part, f.capture_time_us);
     } else {
       // `out` is `in`, decoded in place and restyled in place (its unknown
       // fields, if any, go out again as protobuf keeps them).
@@ -751,29 +756,34 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
       out.set_processing_latency_us(o.processing_latency_us);
       if (!io::serialize_into(out, out_buffer)) {
         // Cannot happen for a message that parsed; counted rather than assumed.
-        --queued;
         drop(Drop::kUndecodableFrame, name);
         return;
       }
-      msg->rebuild(out_buffer.data(), out_buffer.size());
+      zmq::message_t payload_part(out_buffer.data(), out_buffer.size());
+      queue_frame(topic, payload_part, f.capture_time_us);
     }
   } catch (const zmq::error_t&) {
-    // libzmq could not allocate the message (ENOMEM): this frame is lost,
-    // counted; the ones queued before it are not.
-    if (msg) --queued;
+    drop(Drop::kUndecodableFrame, name);
+    return;
+  } catch (const std::bad_alloc&) {
     drop(Drop::kUndecodableFrame, name);
     return;
   }
   processing.record(processing_us);  // the same reading the frame carries
 }
 
-zmq::message_t* Daemon::Impl::queue_frame(zmq::message_t& topic, std::int64_t capture_time_us) {
+void Daemon::Impl::queue_frame(zmq::message_t& topic, zmq::message_t& payload,
+                               std::int64_t capture_time_us) {
+  // The output's topic is the input's ("frame/" + subject), already in the
+  // cache: a short one is copied inline, a long one shares its buffer.
+  zmq::message_t topic_part;
+  topic_part.copy(topic);
   if (queued == kSendBatch) send_queued();
   const auto k = static_cast<std::size_t>(queued);
-  queued_topic[k].copy(topic);  // may throw: then nothing is queued
+  queued_topic[k].swap(topic_part);
+  queued_payload[k].swap(payload);
   queued_capture_us[k] = capture_time_us;
   ++queued;
-  return &queued_payload[k];
 }
 
 void Daemon::Impl::send_queued() noexcept {
@@ -1233,7 +1243,6 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
       if (e.num() == ETERM) return;
       spdlog::error("socket error: {}", e.what());
     }
-    send_queued();  // after an exception out of on_input(): nothing waits past this turn
     const Clock::time_point now = Clock::now();
     announce_due(now);
     forget_idle(now);
@@ -1257,7 +1266,11 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
     while (Clock::now() < deadline) {
       int ready = 0;
       try {
-        ready = zmq::poll(&input, 1, std::chrono::milliseconds(150));
+        const auto left =
+            std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+        ready = zmq::poll(
+            &input, 1,
+            std::clamp(left, std::chrono::milliseconds(0), std::chrono::milliseconds(150)));
       } catch (const zmq::error_t& e) {
         if (e.num() == EINTR) continue;  // another signal: keep draining
         throw;
