@@ -63,6 +63,24 @@ const Case& cmu_case() {
   return c;
 }
 
+// The timed part shared by the process() benchmarks: `step` restyles one
+// frame and counts it in `restyled`; after the warm-up, frames are timed one
+// per iteration, with allocations and the restyled share as counters.
+template <typename Step>
+void time_frames(benchmark::State& state, Step& step, int& restyled,
+                 const std::vector<float>& out) {
+  restyled = 0;
+  const std::uint64_t a0 = allocations();
+  for (auto _ : state) {
+    step();
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["allocs_per_frame"] = static_cast<double>(allocations() - a0) / n;
+  state.counters["restyled_share"] = restyled / n;
+}
+
 // One frame of a subject walking: the clip loops while time runs on, as a
 // performer walking for minutes would.
 void run_process(benchmark::State& state, const Case& k) {
@@ -80,16 +98,7 @@ void run_process(benchmark::State& state, const Case& k) {
     if (++i == k.count) i = 0;
   };
   for (int w = 0; w < 2 * k.count; ++w) step();  // warm: locked on, restyling
-  restyled = 0;
-  const std::uint64_t a0 = allocations();
-  for (auto _ : state) {
-    step();
-    benchmark::DoNotOptimize(out.data());
-    benchmark::ClobberMemory();
-  }
-  const double n = static_cast<double>(state.iterations());
-  state.counters["allocs_per_frame"] = static_cast<double>(allocations() - a0) / n;
-  state.counters["restyled_share"] = restyled / n;
+  time_frames(state, step, restyled, out);
   state.counters["channels"] = k.channels;
   state.counters["state_bytes"] = static_cast<double>(subject_state_bytes(s));
 }
@@ -129,16 +138,7 @@ void BM_Process_Bandai22_1000Subjects(benchmark::State& state) {
     }
   };
   for (int w = 0; w < 2 * k.count * kSubjects; ++w) step();  // all of them warm
-  restyled = 0;
-  const std::uint64_t a0 = allocations();
-  for (auto _ : state) {
-    step();
-    benchmark::DoNotOptimize(out.data());
-    benchmark::ClobberMemory();
-  }
-  const double n = static_cast<double>(state.iterations());
-  state.counters["allocs_per_frame"] = static_cast<double>(allocations() - a0) / n;
-  state.counters["restyled_share"] = restyled / n;
+  time_frames(state, step, restyled, out);
 }
 
 void BM_Process_Bandai22(benchmark::State& state) { run_process(state, bandai_case()); }
