@@ -12,7 +12,6 @@
 #include <cmath>
 #include <cstring>
 #include <mutex>
-#include <unordered_map>
 #include <zmq.hpp>
 
 #include "restyle/core/live_filter.hpp"
@@ -1261,16 +1260,14 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
   // 50 ms halfway (seen in 2 of 40 runs; a 20 ms wait lost half the burst in
   // 3-4 runs of 100), then comes in whole.
   try {
-    const auto deadline = Clock::now() + std::chrono::milliseconds(700);
+    using std::chrono::milliseconds;
+    const auto deadline = Clock::now() + milliseconds(700);
     zmq::pollitem_t input{sub.handle(), 0, ZMQ_POLLIN, 0};
-    while (Clock::now() < deadline) {
+    for (auto left = milliseconds(700); left > milliseconds(0);
+         left = std::chrono::duration_cast<milliseconds>(deadline - Clock::now())) {
       int ready = 0;
       try {
-        const auto left =
-            std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
-        ready = zmq::poll(
-            &input, 1,
-            std::clamp(left, std::chrono::milliseconds(0), std::chrono::milliseconds(150)));
+        ready = zmq::poll(&input, 1, std::min(left, milliseconds(150)));
       } catch (const zmq::error_t& e) {
         if (e.num() == EINTR) continue;  // another signal: keep draining
         throw;
