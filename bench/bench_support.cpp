@@ -238,9 +238,7 @@ std::size_t subject_state_bytes(const SubjectState& s) {
   const auto bytes = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
   std::size_t n = sizeof(SubjectState);
   if (s.style.capacity() > 15) n += s.style.capacity() + 1;
-  n += bytes(s.prev_in) + bytes(s.unwrapped) + bytes(s.offset) + bytes(s.lp_state) +
-       bytes(s.target) + bytes(s.pose_ring) + bytes(s.tracks) + bytes(s.style_of_action) +
-       bytes(s.prev_style_of_action);
+  n += bytes(s.memory) + bytes(s.scratch) + bytes(s.tracks);
   return n;
 }
 

@@ -70,9 +70,6 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
   m.channels = lib.skeleton.channel_count();
   m.angle_channels.assign(static_cast<size_t>(m.channels), 0);
   for (int c : rotation_columns(lib.skeleton)) m.angle_channels[static_cast<size_t>(c)] = 1;
-  m.angle_lanes.assign(static_cast<size_t>(m.channels), 0);
-  for (int c = 0; c < m.channels; ++c)
-    m.angle_lanes[static_cast<size_t>(c)] = m.angle_channels[static_cast<size_t>(c)] ? -1 : 0;
   m.inv_std.assign(static_cast<size_t>(m.channels), 1.0f);
   for (const ActionModel& a : lib.actions) {
     if (m.phi_channels.empty()) {
@@ -121,9 +118,28 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
   if (m.phi_channels.empty()) m.phi_channels.assign(static_cast<size_t>(m.channels), 0);
   for (int c = 0; c < m.channels && c < static_cast<int>(m.phi_channels.size()); ++c)
     if (m.phi_channels[static_cast<size_t>(c)]) m.phi_index.push_back(c);
-  m.phi_lanes.assign(static_cast<size_t>(m.channels), 0);
-  for (int c : m.phi_index)
-    if (m.angle_channels[static_cast<size_t>(c)]) m.phi_lanes[static_cast<size_t>(c)] = -1;
+  for (int c : m.phi_index) {
+    m.phi_inv_std.push_back(m.inv_std[static_cast<size_t>(c)]);
+    m.phi_angle_lanes.push_back(m.angle_channels[static_cast<size_t>(c)] ? -1 : 0);
+  }
+  // The channels some style moves; Γ kept on those alone.
+  const size_t C = static_cast<size_t>(m.channels);
+  std::vector<char> moved(C, 0);
+  for (const LiveAction& la : m.actions)
+    for (const std::vector<float>& g : la.gamma)
+      for (size_t i = 0; i < g.size(); ++i)
+        if (g[i] != 0) moved[i % C] = 1;
+  for (size_t c = 0; c < C; ++c)
+    if (moved[c]) m.offset_index.push_back(static_cast<int>(c));
+  for (LiveAction& la : m.actions)
+    for (std::vector<float>& g : la.gamma) {
+      const size_t rows = C > 0 ? g.size() / C : 0;
+      std::vector<float> compact;
+      compact.reserve(rows * m.offset_index.size());
+      for (size_t r = 0; r < rows; ++r)
+        for (int c : m.offset_index) compact.push_back(g[r * C + static_cast<size_t>(c)]);
+      g.swap(compact);
+    }
   for (LiveAction& la : m.actions) {
     const int rows = la.steps_per_cycle * la.samples_per_step;
     la.phi_stride = 2 * rows + 16;
@@ -153,22 +169,41 @@ std::vector<std::string> LiveModel::style_names() const {
 
 SubjectState make_subject_state(const LiveModel& model) {
   SubjectState s;
-  const size_t c = static_cast<size_t>(model.channels);
+  const size_t p = model.phi_index.size(), g = model.offset_index.size();
   s.style.reserve(64);
-  s.prev_in.assign(c, 0.0f);
-  s.unwrapped.assign(c, 0.0f);
-  // Up to kStackChannels channels the per-frame scratch (target, offset) lives
-  // on process()'s stack: less of each subject's state to bring into the
-  // cache every frame when a daemon serves a thousand (docs/BENCHMARKS.md).
-  if (c > static_cast<size_t>(kStackChannels)) s.offset.assign(c, 0.0f);
-  s.lp_state.assign(2 * c, 0.0f);
-  if (c > static_cast<size_t>(kStackChannels)) s.target.assign(c, 0.0f);
-  s.pose_ring.assign(4 * c, 0.0f);
+  s.memory.assign(6 * p + 2 * g, 0.0f);
+  s.phi_count = static_cast<int>(p);
+  s.offset_count = static_cast<int>(g);
+  // Up to kStackChannels channels the per-frame scratch (the gathered Φ
+  // input, the target offset, the offset) lives on process()'s stack: less
+  // of each subject's state to bring into the cache every frame when a
+  // daemon serves a thousand (docs/BENCHMARKS.md).
+  if (model.channels > kStackChannels) s.scratch.assign(p + 2 * g, 0.0f);
   s.tracks.assign(model.actions.size(), ActionTrack{});
-  s.style_of_action.assign(model.actions.size(), -1);
-  s.prev_style_of_action.assign(model.actions.size(), -1);
   return s;
 }
+
+namespace {
+
+// The parts of SubjectState::memory.
+struct StateLanes {
+  float* prev;       // P
+  float* unwrapped;  // P
+  float* z0;         // G
+  float* z1;         // G
+  float* ring;       // 4 x P
+};
+StateLanes lanes_of(SubjectState& s) noexcept {
+  float* b = s.memory.data();
+  const size_t p = static_cast<size_t>(s.phi_count), g = static_cast<size_t>(s.offset_count);
+  return {b, b + p, b + 2 * p, b + 2 * p + g, b + 2 * p + 2 * g};
+}
+void clear_lowpass(SubjectState& s) noexcept {
+  const StateLanes l = lanes_of(s);
+  std::fill(l.z0, l.z0 + 2 * s.offset_count, 0.0f);
+}
+
+}  // namespace
 
 void reset_motion(SubjectState& s) noexcept {
   s.has_prev = false;
@@ -178,13 +213,15 @@ void reset_motion(SubjectState& s) noexcept {
   s.since_boundary_s = 1e9;
   s.last_parity = -1;
   s.boundaries = 0;
-  for (ActionTrack& t : s.tracks) t = ActionTrack{};
   // The offset comes back the way it does for a new subject: crossfaded in
-  // from nothing.
-  std::fill(s.prev_style_of_action.begin(), s.prev_style_of_action.end(), -1);
+  // from nothing (no style to fade out of).
+  for (ActionTrack& t : s.tracks) {
+    const int style = t.style;
+    t = ActionTrack{};
+    t.style = style;
+  }
   s.style_blend = 0;
-  std::fill(s.offset.begin(), s.offset.end(), 0.0f);
-  std::fill(s.lp_state.begin(), s.lp_state.end(), 0.0f);
+  clear_lowpass(s);
 }
 
 bool set_style(const LiveModel& model, SubjectState& s, const std::string& style, float weight,
@@ -195,13 +232,14 @@ bool set_style(const LiveModel& model, SubjectState& s, const std::string& style
   if (!known || !std::isfinite(weight) || !std::isfinite(ramp_s)) return false;
   if (style != s.style) {
     // Crossfade from the current style to the new one.
-    s.prev_style_of_action = s.style_of_action;
     s.style_blend = 0;
     s.style.assign(style);
     for (size_t i = 0; i < model.actions.size(); ++i) {
       const auto& st = model.actions[i].styles;
       const auto it = std::find(st.begin(), st.end(), style);
-      s.style_of_action[i] = it == st.end() ? -1 : static_cast<int>(it - st.begin());
+      ActionTrack& t = s.tracks[i];
+      t.prev_style = t.style;
+      t.style = it == st.end() ? -1 : static_cast<int>(it - st.begin());
     }
   }
   s.weight_from = s.weight;
@@ -240,7 +278,7 @@ inline float wrapped_sq(float x, float sc) {
   return e * e;
 }
 
-// Squared z-distances of `pose` to 8 * B consecutive rows of the channel-major
+// Squared z-distances of `pose` (the Φ channels) to 8 * B consecutive rows of the channel-major
 // reference from row `start` on, over the Φ channels, summed in float, lane j
 // of block b being row start + 8 b + j. Compiled for AVX2 too, picked at run time.
 #define RESTYLE_POSE_TERM(acc, row)                  \
@@ -255,14 +293,13 @@ inline float wrapped_sq(float x, float sc) {
 
 __attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances24(
     const LiveModel& m, const LiveAction& a, const float* pose, int start, float* out) {
-  const int* idx = m.phi_index.data();
   const int n = static_cast<int>(m.phi_index.size());
-  const float* w = m.inv_std.data();
+  const float* w = m.phi_inv_std.data();
   const float* ref = a.phi_reference.data() + start;
   const size_t stride = static_cast<size_t>(a.phi_stride);
   F8 acc0 = {}, acc1 = {}, acc2 = {};
   for (int i = 0; i < n; ++i) {
-    const float p = pose[idx[i]], sc = w[idx[i]];
+    const float p = pose[i], sc = w[i];
     const float* row = ref + static_cast<size_t>(i) * stride;
     RESTYLE_POSE_TERM(acc0, row);
     RESTYLE_POSE_TERM(acc1, row + 8);
@@ -274,22 +311,21 @@ __attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances2
 }
 __attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances8(
     const LiveModel& m, const LiveAction& a, const float* pose, int start, float* out) {
-  const int* idx = m.phi_index.data();
   const int n = static_cast<int>(m.phi_index.size());
-  const float* w = m.inv_std.data();
+  const float* w = m.phi_inv_std.data();
   const float* ref = a.phi_reference.data() + start;
   const size_t stride = static_cast<size_t>(a.phi_stride);
   F8 acc0 = {};
   for (int i = 0; i < n; ++i) {
-    const float p = pose[idx[i]], sc = w[idx[i]];
+    const float p = pose[i], sc = w[i];
     RESTYLE_POSE_TERM(acc0, ref + static_cast<size_t>(i) * stride);
   }
   RESTYLE_STORE8(out, acc0);
 }
 
-// Squared z-distances of `pose` to `count` consecutive rows of an action's
-// reference cycle from row `first` on (wrapped around the cycle), on the Φ
-// channels, with wrapped angle differences: 24 or 8 rows at a time from the
+// Squared z-distances of `pose` (on the Φ channels, in phi_index order) to
+// `count` consecutive rows of an action's reference cycle from row `first` on
+// (wrapped around the cycle), with wrapped angle differences: 24 or 8 rows at a time from the
 // channel-major copy while the window stays inside it (it always does:
 // start < rows, count <= rows + 2), the rest row by row. `out` has room for
 // count + 23 values (the blocks write whole).
@@ -298,7 +334,7 @@ void pose_distances(const LiveModel& m, const LiveAction& a, const float* pose, 
   const size_t C = static_cast<size_t>(m.channels);
   const int* idx = m.phi_index.data();
   const int n = static_cast<int>(m.phi_index.size());
-  const float* w = m.inv_std.data();
+  const float* w = m.phi_inv_std.data();
   int k = 0;
   if (a.phi_stride >= 2 * rows + 16) {
     const int start = wrap_row(first, rows);
@@ -318,7 +354,7 @@ void pose_distances(const LiveModel& m, const LiveAction& a, const float* pose, 
   for (; k < count; ++k) {
     const float* r0 = a.reference.data() + static_cast<size_t>(wrap_row(first + k, rows)) * C;
     float d = 0;
-    for (int i = 0; i < n; ++i) d += wrapped_sq(pose[idx[i]] - r0[idx[i]], w[idx[i]]);
+    for (int i = 0; i < n; ++i) d += wrapped_sq(pose[i] - r0[idx[i]], w[i]);
     out[k] = d;
   }
 }
@@ -409,18 +445,21 @@ __attribute__((target_clones("avx2", "default"))) bool finite8(const float* v, i
   return any == 0;
 }
 
-// The online unwrap: on angle channels the step in - prev wrapped to a half
+// The online unwrap, on the Φ channels (gathered, in phi_index order): on
+// angle channels (`angle`: -1 there) the step in - prev wrapped to a half
 // turn (x - 360 round(x / 360), as in pose matching: exact for steps within
 // a half turn, where wrap_deg's (x + 180) - 180 rounds) is added to
 // unwrapped; elsewhere unwrapped = in. Returns the raw Φ: the sum of
-// |step| / std over the Φ angle channels (`phi`: -1 there), in float lanes.
+// |step| / std over the angle channels, in float lanes.
 inline float wrap_step(float x) {
   const float k = (x * kInvTurn + kRound) - kRound;
   return x - k * 360.0f;
 }
-__attribute__((target_clones("avx2", "default"))) double unwrap_frame(
-    const std::int32_t* angle, const std::int32_t* phi, const float* inv_std, const float* in,
-    const float* prev, float* unwrapped, int n) {
+__attribute__((target_clones("avx2", "default"))) double unwrap_frame(const std::int32_t* angle,
+                                                                      const float* inv_std,
+                                                                      const float* in,
+                                                                      const float* prev,
+                                                                      float* unwrapped, int n) {
   const I8 abs_mask = I8{} + 0x7fffffff;
   F8 phi_sum = {};
   int c = 0;
@@ -432,8 +471,6 @@ __attribute__((target_clones("avx2", "default"))) double unwrap_frame(
     RESTYLE_LOAD8(u, unwrapped + c);
     RESTYLE_LOAD8(sc, inv_std + c);
     RESTYLE_LOAD8(am, angle + c);
-    I8 pm;
-    RESTYLE_LOAD8(pm, phi + c);
     const F8 step = x - p;
     const F8 k = (step * kInvTurn + kRound) - kRound;
     const F8 wrapped = step - k * 360.0f;
@@ -443,16 +480,20 @@ __attribute__((target_clones("avx2", "default"))) double unwrap_frame(
     F8 aw;
     std::memcpy(&aw, &wi, sizeof aw);
     const F8 zero = {};
-    phi_sum += pm != 0 ? aw * sc : zero;
+    phi_sum += am != 0 ? aw * sc : zero;
     const F8 nu = am != 0 ? u + wrapped : x;
     RESTYLE_STORE8(unwrapped + c, nu);
   }
   double phi_raw = 0;
   for (int j = 0; j < 8; ++j) phi_raw += phi_sum[j];
   for (; c < n; ++c) {
-    const float dk = angle[c] ? wrap_step(in[c] - prev[c]) : 0.0f;
-    unwrapped[c] = angle[c] ? unwrapped[c] + dk : in[c];
-    if (phi[c]) phi_raw += std::fabs(dk) * inv_std[c];
+    if (angle[c]) {
+      const float dk = wrap_step(in[c] - prev[c]);
+      unwrapped[c] += dk;
+      phi_raw += std::fabs(dk) * inv_std[c];
+    } else {
+      unwrapped[c] = in[c];
+    }
   }
   return phi_raw;
 }
@@ -541,21 +582,6 @@ __attribute__((target_clones("avx2", "default"))) bool offset_lowpass(
   return any == 0;
 }
 
-// out = in + offset (in and out may alias).
-__attribute__((target_clones("avx2", "default"))) void add_offset(const float* in,
-                                                                  const float* offset, float* out,
-                                                                  int n) {
-  int c = 0;
-  for (; c + 8 <= n; c += 8) {
-    F8 x, o;
-    RESTYLE_LOAD8(x, in + c);
-    RESTYLE_LOAD8(o, offset + c);
-    x += o;
-    RESTYLE_STORE8(out + c, x);
-  }
-  for (; c < n; ++c) out[c] = in[c] + offset[c];
-}
-
 void fill_coef(const Biquad& f, double* coef) {
   coef[0] = f.b[0];
   coef[1] = f.b[1];
@@ -578,19 +604,17 @@ void prefetch_lines(const void* p, size_t bytes) noexcept {
 }
 }  // namespace
 
-void prefetch_state(const LiveModel& m, const SubjectState& s) noexcept {
-  const size_t c = static_cast<size_t>(m.channels);
+void prefetch_state(const LiveModel&, const SubjectState& s) noexcept {
   prefetch_lines<1>(&s, sizeof(SubjectState));
-  prefetch_lines<1>(s.prev_in.data(), s.prev_in.size() * sizeof(float));
-  prefetch_lines<1>(s.unwrapped.data(), s.unwrapped.size() * sizeof(float));
-  prefetch_lines<1>(s.lp_state.data(), s.lp_state.size() * sizeof(float));
-  // Only the ring slot the next frame overwrites.
-  if (s.pose_ring.size() >= 4 * c)
-    prefetch_lines<1>(s.pose_ring.data() + static_cast<size_t>((s.pose_head + 3) & 3) * c,
-                      c * sizeof(float));
+  // The block up to the ring, then only the ring slot the next frame overwrites.
+  const size_t p = static_cast<size_t>(s.phi_count), g = static_cast<size_t>(s.offset_count);
+  if (s.memory.size() >= 6 * p + 2 * g) {
+    prefetch_lines<1>(s.memory.data(), (2 * p + 2 * g) * sizeof(float));
+    prefetch_lines<1>(
+        s.memory.data() + 2 * p + 2 * g + static_cast<size_t>((s.pose_head + 3) & 3) * p,
+        p * sizeof(float));
+  }
   prefetch_lines<1>(s.tracks.data(), s.tracks.size() * sizeof(ActionTrack));
-  prefetch_lines<0>(s.style_of_action.data(), s.style_of_action.size() * sizeof(int));
-  prefetch_lines<0>(s.prev_style_of_action.data(), s.prev_style_of_action.size() * sizeof(int));
 }
 
 FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_time_us,
@@ -608,6 +632,14 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     r.reason = PassReason::kTimeBackwards;
     return r;
   }
+  const int P = static_cast<int>(m.phi_index.size()), G = static_cast<int>(m.offset_index.size());
+  if (s.phi_count != P || s.offset_count != G ||
+      s.memory.size() != static_cast<size_t>(6 * P + 2 * G) ||
+      (C > kStackChannels && s.scratch.size() != static_cast<size_t>(P + 2 * G))) {
+    // A state made for another model (a caller's bug): never touched.
+    if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
+    return r;
+  }
   const LiveOptions& o = m.options;
   double dt = s.has_prev ? (capture_time_us - s.last_time_us) * 1e-6 : 0.0;
   if (dt > o.max_gap_s) {
@@ -617,23 +649,30 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   ++s.frames;
   s.last_time_us = capture_time_us;
 
-  // Online unwrap and the net velocity Φ (eq. 4-7, magnitudes, per second).
-  // Scratch for this frame: on the stack for up to kStackChannels channels.
-  float stack_target[kStackChannels], stack_offset[kStackChannels];
-  float* const target = C <= kStackChannels ? stack_target : s.target.data();
-  float* const offset = C <= kStackChannels ? stack_offset : s.offset.data();
+  // Online unwrap and the net velocity Φ (eq. 4-7, magnitudes, per second),
+  // on the Φ channels gathered from the frame. Scratch for this frame: on
+  // the stack for up to kStackChannels channels.
+  float stack_phi[kStackChannels], stack_target[kStackChannels], stack_offset[kStackChannels];
+  float* const phi_in = C <= kStackChannels ? stack_phi : s.scratch.data();
+  float* const target = C <= kStackChannels ? stack_target : s.scratch.data() + P;
+  float* const offset = C <= kStackChannels ? stack_offset : s.scratch.data() + P + G;
+  const StateLanes lanes = lanes_of(s);
+  const int* const phi_index = m.phi_index.data();
+#pragma GCC unroll 4
+  for (int i = 0; i < P; ++i) phi_in[i] = in[phi_index[i]];
+  const size_t phi_bytes = sizeof(float) * static_cast<size_t>(P);
   double phi_raw = 0;
   if (s.has_prev) {
-    phi_raw = unwrap_frame(m.angle_lanes.data(), m.phi_lanes.data(), m.inv_std.data(), in,
-                           s.prev_in.data(), s.unwrapped.data(), C);
+    phi_raw = unwrap_frame(m.phi_angle_lanes.data(), m.phi_inv_std.data(), phi_in, lanes.prev,
+                           lanes.unwrapped, P);
   } else {
-    std::memcpy(s.unwrapped.data(), in, sizeof(float) * static_cast<size_t>(C));
+    std::memcpy(lanes.unwrapped, phi_in, phi_bytes);
   }
-  std::memcpy(s.prev_in.data(), in, sizeof(float) * static_cast<size_t>(C));
+  std::memcpy(lanes.prev, phi_in, phi_bytes);
   // The ring of the last 4 poses: slot (pose_head + k) & 3 is k frames back.
   s.pose_head = (s.pose_head + 3) & 3;
-  std::memcpy(s.pose_ring.data() + static_cast<size_t>(s.pose_head) * static_cast<size_t>(C),
-              s.unwrapped.data(), sizeof(float) * static_cast<size_t>(C));
+  std::memcpy(lanes.ring + static_cast<size_t>(s.pose_head) * static_cast<size_t>(P),
+              lanes.unwrapped, phi_bytes);
 
   // Designed again only when the interval has moved by more than 1 %: a
   // capture clock's jitter would otherwise cost two tan() a frame, for
@@ -679,7 +718,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       t.phase = predicted;
     } else {
       double dist = 0;
-      const double measured = match_phase(m, a, s.unwrapped.data(), predicted,
+      const double measured = match_phase(m, a, lanes.unwrapped, predicted,
                                           t.locked ? a.samples_per_step / 3 : 0, dist);
       if (!t.locked || first) {
         t.phase = measured;
@@ -717,13 +756,13 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       if (a.steps_per_cycle == 2) {
         // The pose nearest the boundary in time: ~delay/dt frames back.
         const int back = std::clamp(static_cast<int>(std::lround(delay / dt)), 0, 3);
-        const float* pose = s.pose_ring.data() +
-                            static_cast<size_t>((s.pose_head + back) & 3) * static_cast<size_t>(C);
+        const float* pose =
+            lanes.ring + static_cast<size_t>((s.pose_head + back) & 3) * static_cast<size_t>(P);
         double score = 0;
-        for (int c = 0; c < C; ++c)
-          if (m.phi_channels[static_cast<size_t>(c)])
-            score += wrap_deg(pose[c] - a.parity_mid[static_cast<size_t>(c)]) *
-                     a.parity_dir[static_cast<size_t>(c)];
+        for (int i = 0; i < P; ++i) {
+          const size_t c = static_cast<size_t>(phi_index[i]);
+          score += wrap_deg(pose[i] - a.parity_mid[c]) * a.parity_dir[c];
+        }
         parity = score > 0 ? 0 : 1;
       }
       const int rows = a.steps_per_cycle * a.samples_per_step;
@@ -805,7 +844,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   // Γ at the tracked phase, led by the offset low-pass's group delay so the
   // filtered offset is not late; weighted by action blend, style crossfade,
   // confidence and the user's weight (eq. 13).
-  std::fill(target, target + C, 0.0f);
+  std::fill(target, target + G, 0.0f);
   const double lp_delay = std::sqrt(2.0) / (2 * kPi * o.offset_cutoff_hz);
   float applied = 0;
   for (size_t ai = 0; ai < m.actions.size(); ++ai) {
@@ -815,11 +854,11 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     const int rows = a.steps_per_cycle * a.samples_per_step;
     const double ph = t.phase + t.rate * lp_delay;
     const float g = t.blend * s.confidence * s.weight * bypass_gain;
-    const int now = s.style_of_action[ai], before = s.prev_style_of_action[ai];
+    const int now = t.style, before = t.prev_style;
     if (now >= 0)
-      add_cycle(a.gamma[static_cast<size_t>(now)].data(), rows, C, ph, g * s.style_blend, target);
+      add_cycle(a.gamma[static_cast<size_t>(now)].data(), rows, G, ph, g * s.style_blend, target);
     if (before >= 0 && s.style_blend < 1)
-      add_cycle(a.gamma[static_cast<size_t>(before)].data(), rows, C, ph, g * (1 - s.style_blend),
+      add_cycle(a.gamma[static_cast<size_t>(before)].data(), rows, G, ph, g * (1 - s.style_blend),
                 target);
     if (static_cast<int>(ai) == s.action) {
       applied = g;
@@ -827,18 +866,18 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     }
   }
   // Causal low-pass on the offset, not on the motion.
-  float* z0 = s.lp_state.data();
-  float* z1 = s.lp_state.data() + static_cast<size_t>(C);
+  float* const z0 = lanes.z0;
+  float* const z1 = lanes.z1;
   float target_peak = 0, offset_peak = 0;
   bool finite = true;
   if (dt > 0) {
-    finite = offset_lowpass(s.offset_coef, target, z0, z1, offset, C, target_peak, offset_peak);
+    finite = offset_lowpass(s.offset_coef, target, z0, z1, offset, G, target_peak, offset_peak);
   } else {
     // First frame: start the filter at rest on the current target.
     const Biquad f = butter2_lowpass(o.offset_cutoff_hz, 30.0);
     const double* b = f.b;
     const double* a = f.a;
-    for (int c = 0; c < C; ++c) {
+    for (int c = 0; c < G; ++c) {
       const float x = target[c];
       offset[c] = x;
       // Steady state of the transposed direct form for a constant input x.
@@ -854,11 +893,15 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   float peak = offset_peak;
   if ((target_peak == 0 && offset_peak < 1e-3f) || !finite) {
     // (When not finite: never publish NaN; drop the offset state and pass the frame through.)
-    std::fill(offset, offset + C, 0.0f);
-    std::fill(s.lp_state.begin(), s.lp_state.end(), 0.0f);
+    std::fill(offset, offset + G, 0.0f);
+    clear_lowpass(s);
     peak = 0;
   }
-  add_offset(in, offset, out, C);
+  // out = in + offset on the offset channels, the input elsewhere.
+  if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
+  const int* const offset_index = m.offset_index.data();
+#pragma GCC unroll 4
+  for (int i = 0; i < G; ++i) out[offset_index[i]] += offset[i];
   r.action = s.action;
   r.weight = applied;
   if (peak > 0) {
@@ -867,7 +910,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   } else {
     r.status = FrameStatus::kPassThrough;
     r.reason = s.bypass ? PassReason::kBypass
-               : s.action >= 0 && s.style_of_action[static_cast<size_t>(s.action)] < 0
+               : s.action >= 0 && s.tracks[static_cast<size_t>(s.action)].style < 0
                    ? PassReason::kNoStyle
                    : PassReason::kNotConfident;
   }

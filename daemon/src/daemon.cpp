@@ -200,28 +200,30 @@ std::unique_ptr<Model> load_model(const std::string& path) {
 }
 
 struct Subject {
+  // What every frame reads and writes, together at the front (read ahead by
+  // prefetch_for; the cold fields after the filter state are not).
   std::string name;
-  std::string skeleton_topic;
-  // The announced skeleton.
   bool has_skeleton = false;
-  Skeleton skeleton;
-  std::string skeleton_bytes;  // the announced v1::Skeleton, to detect changes
-  std::uint64_t skeleton_id = 0;
-  int channels = 0;
   bool matches = false;
-  std::string mismatch;
-  std::string announce;  // the SkeletonUpdate we republish
-  // The filter.
-  SubjectState state;
-  FrameResult last;
+  int channels = 0;
+  std::uint64_t skeleton_id = 0;
   // Input order checks.
   bool has_frame = false;
-  std::uint64_t last_frame_number = 0;
   bool has_time = false;
+  std::uint64_t last_frame_number = 0;
   std::int64_t last_capture_time_us = 0;
   Clock::time_point last_heard;
   std::uint64_t frames_in = 0;
   std::uint64_t frames_restyled = 0;
+  FrameResult last;
+  // The filter.
+  SubjectState state;
+  // Cold: the announced skeleton and what is republished of it.
+  std::string skeleton_topic;
+  Skeleton skeleton;
+  std::string skeleton_bytes;  // the announced v1::Skeleton, to detect changes
+  std::string mismatch;
+  std::string announce;  // the SkeletonUpdate we republish
 };
 
 bool all_finite(const float* v, int n) noexcept {
@@ -583,7 +585,7 @@ void Daemon::Impl::prefetch_for(const zmq::message_t& topic_part,
   // come from memory, the very miss this is meant to hide.
   const Subject* s = by_name.guess(NameIndex<Subject>::hash(topic.subject));
   if (!s) return;
-  // The subject's own fields up to its filter state, then the state and
+  // The subject's hot fields up to its filter state, then the state and
   // what it points to.
   const char* const base = reinterpret_cast<const char*>(s);
   const char* const state = reinterpret_cast<const char*>(&s->state);

@@ -365,6 +365,87 @@ TEST_F(LiveFilter, InPlaceEqualsSeparateBuffers) {
                            sizeof(float) * inplace.values.size()));
 }
 
+// The filter keeps state and does arithmetic on two subsets of the channels
+// only (LiveModel::phi_index, offset_index); every other channel must come
+// out as it went in, to the bit (a -0 included), and the offset must land on
+// the channels the styles move.
+TEST_F(LiveFilter, OnlyTheChannelsAStyleMovesChangeTheRestAreTheInputBitForBit) {
+  const int C = model().channels;
+  std::vector<char> moved(static_cast<size_t>(C), 0), phi(moved);
+  for (int c : model().offset_index) moved[static_cast<size_t>(c)] = 1;
+  for (int c : model().phi_index) phi[static_cast<size_t>(c)] = 1;
+  ASSERT_GT(model().offset_index.size(), 0u);
+  ASSERT_LT(model().offset_index.size(), static_cast<size_t>(C)) << "nothing would be left alone";
+  // A channel neither moved nor in Φ, fed values that an added +0 would change.
+  int free_channel = -1;
+  for (int c = 0; c < C && free_channel < 0; ++c)
+    if (!moved[static_cast<size_t>(c)] && !phi[static_cast<size_t>(c)]) free_channel = c;
+  ASSERT_GE(free_channel, 0);
+  Stream clip = stream_of(synth("walk", "normal", 0, 0, 6));
+  for (int i = 0; i < clip.frames(); ++i)
+    clip.frame(i)[free_channel] = i % 2 ? -0.0f : 1e-30f * static_cast<float>(i);
+  SubjectState s = fresh();
+  std::vector<float> out(static_cast<size_t>(C));
+  std::vector<int> changed(static_cast<size_t>(C), 0);
+  int restyled = 0;
+  for (int i = 0; i < clip.frames(); ++i) {
+    const FrameResult r = process(model(), s, clip.time_us[i], clip.frame(i), out.data());
+    restyled += r.status == FrameStatus::kRestyled;
+    for (int c = 0; c < C; ++c) {
+      const bool same =
+          std::memcmp(&out[static_cast<size_t>(c)], clip.frame(i) + c, sizeof(float)) == 0;
+      if (!moved[static_cast<size_t>(c)]) {
+        ASSERT_TRUE(same) << "channel " << c << " frame " << i;
+      } else if (!same) {
+        ++changed[static_cast<size_t>(c)];
+      }
+    }
+  }
+  EXPECT_GT(restyled, clip.frames() / 2);
+  // Every channel the walk's elderly offset moves by more than a hundredth of
+  // a degree changed.
+  const ActionModel& walk = library_->actions[static_cast<size_t>(walk_action())];
+  int checked = 0;
+  for (const StyleOffset& o : walk.offsets) {
+    if (o.to_style != "elderly") continue;
+    for (int c = 0; c < C; ++c) {
+      if (o.gamma.col(c).cwiseAbs().maxCoeff() <= 0.01) continue;
+      ++checked;
+      EXPECT_GT(changed[static_cast<size_t>(c)], 0) << "moved channel " << c << " never changed";
+    }
+  }
+  EXPECT_GT(checked, 0);
+}
+
+// A state sized for another model (a caller's mistake) is neither read nor
+// written: the frame passes through.
+TEST_F(LiveFilter, AStateMadeForAnotherModelIsLeftAloneAndTheFramePassesThrough) {
+  StyleLibrary other = *library_;
+  for (ActionModel& a : other.actions) {
+    const auto first = std::find(a.phi_channels.begin(), a.phi_channels.end(), 1);
+    ASSERT_NE(first, a.phi_channels.end());
+    *first = 0;  // one Φ channel fewer
+  }
+  const LiveModel smaller = LiveModel::compile(other);
+  ASSERT_NE(smaller.phi_index.size(), model().phi_index.size());
+  const Stream clip = stream_of(synth("walk", "normal", 0, 0, 2));
+  for (int way = 0; way < 2; ++way) {
+    const LiveModel& made_for = way == 0 ? smaller : model();
+    const LiveModel& used = way == 0 ? model() : smaller;
+    SubjectState s = make_subject_state(made_for);
+    ASSERT_TRUE(set_style(made_for, s, "elderly", 1.0f, 0.0f));
+    const std::vector<float> before = s.memory;
+    std::vector<float> out(static_cast<size_t>(clip.channels));
+    for (int i = 0; i < clip.frames(); ++i) {
+      const FrameResult r = process(used, s, clip.time_us[i], clip.frame(i), out.data());
+      ASSERT_EQ(r.status, FrameStatus::kPassThrough) << "frame " << i;
+      ASSERT_EQ(0, std::memcmp(out.data(), clip.frame(i), sizeof(float) * out.size()));
+    }
+    EXPECT_EQ(s.memory, before);
+    EXPECT_EQ(s.frames, 0);
+  }
+}
+
 TEST_F(LiveFilter, RestylesNormalWalkTowardsElderly) {
   // The input walks away (heading 180) 20 % faster than the training takes;
   // the truth is the elderly gait at the same phase (same options, property

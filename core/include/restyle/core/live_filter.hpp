@@ -44,7 +44,9 @@ struct LiveAction {
   std::vector<float> parity_dir;
   std::vector<float> boundary;  // steps_per_cycle x channels
   std::vector<std::string> styles;
-  std::vector<std::vector<float>> gamma;  // per style: cycle_samples x channels
+  // Per style: cycle_samples x LiveModel::offset_index.size(), row major: Γ
+  // on the channels some style moves only (the others are 0 in every style).
+  std::vector<std::vector<float>> gamma;
   // The reference on the Φ channels only, channel-major for pose matching:
   // Φ channel i (LiveModel::phi_index[i]) holds phi_stride values, value j
   // being reference row j mod cycle_samples (the cycle twice and a bit, so
@@ -69,9 +71,15 @@ struct LiveModel {
   std::vector<char> phi_channels;  // counted in Φ and in pose matching
   std::vector<int> phi_index;      // the same channels as indices, ascending
   std::vector<char> angle_channels;
-  std::vector<std::int32_t> angle_lanes;  // angle_channels as -1 / 0, for the vectorised passes
-  std::vector<std::int32_t> phi_lanes;    // -1 on the Φ channels that are angles (the Φ sum)
-  std::vector<float> inv_std;             // 1 / std of each channel (Φ normalisation)
+  std::vector<float> inv_std;  // 1 / std of each channel (Φ normalisation)
+  // The filter's state and arithmetic cover two subsets of the channels only
+  // (docs/BENCHMARKS.md, stop 11): the Φ channels (phi_index), whose online
+  // unwrap feeds Φ, pose matching and parity, and the channels some style's
+  // Γ moves (offset_index), which carry the offset low-pass. Every other
+  // channel is copied from input to output.
+  std::vector<int> offset_index;              // ascending
+  std::vector<float> phi_inv_std;             // inv_std on the Φ channels, in phi_index order
+  std::vector<std::int32_t> phi_angle_lanes;  // -1 where that Φ channel is an angle, else 0
   std::vector<LiveAction> actions;
   LiveOptions options;
 
@@ -98,29 +106,34 @@ struct ActionTrack {
   double pending = 0;  // phase correction still to be spread over frames
   float blend = 0;     // share of this action in the applied offset, 0..1
   bool locked = false;
+  int style = -1;       // the selected style's index in the action, -1 none (a setting)
+  int prev_style = -1;  // the style being crossfaded out, -1 none
 };
 
 // Per-subject state, preallocated by make_subject_state().
 struct SubjectState {
+  // Filter internals; opaque to callers. Where the per-frame arrays are comes
+  // first: one cache line tells prefetch_state every address it needs.
+  // `memory` is one block, in the order a frame reads it (P Φ channels, G
+  // offset channels): the last good input on the Φ channels (P), their
+  // online unwrap (P), the offset low-pass state z0 (G) and z1 (G), then a
+  // ring of the last 4 unwrapped poses (4 x P) for boundary parity.
+  std::vector<float> memory;
+  std::vector<ActionTrack> tracks;  // one per action
+  int phi_count = 0;                // P and G of the model the state was made for
+  int offset_count = 0;
+  int pose_head = 0;  // ring slot of the newest pose (0..3)
+
   // Settings (written by the control path between frames).
   std::string style;  // selected style name ("" = none)
   float target_weight = 1.0f;
   float ramp_s = 0.0f;  // how long the next weight change takes
   bool bypass = false;
 
-  // Filter internals; opaque to callers.
-  std::vector<float> prev_in;             // last good input frame
-  std::vector<float> unwrapped;           // online-unwrapped angles of the last frame
-  std::vector<float> offset;              // scratch: the offset (only above 512 channels)
-  std::vector<float> lp_state;            // offset low-pass state: z0 of every channel, then z1
-  std::vector<float> target;              // scratch: offset before the low-pass (above 512)
-  std::vector<float> pose_ring;           // the last 4 unwrapped poses, for boundary parity
-  int pose_head = 0;                      // slot of the newest pose in pose_ring (0..3)
-  std::vector<ActionTrack> tracks;        // one per action
-  std::vector<int> style_of_action;       // selected style's index per action, -1 none
-  std::vector<int> prev_style_of_action;  // the style being crossfaded out
-  float style_blend = 1;                  // 0 -> 1 while a style change crossfades
-  float bypass_gain = 1;                  // 1 -> 0 while a bypass fades in
+  // More filter internals.
+  std::vector<float> scratch;  // above 512 channels only: the frame's scratch
+  float style_blend = 1;       // 0 -> 1 while a style change crossfades
+  float bypass_gain = 1;       // 1 -> 0 while a bypass fades in
   std::int64_t last_time_us = 0;
   std::int64_t frames = 0;
   bool has_prev = false;
