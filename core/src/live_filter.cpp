@@ -171,7 +171,7 @@ SubjectState make_subject_state(const LiveModel& model) {
   SubjectState s;
   const size_t p = model.phi_index.size(), g = model.offset_index.size();
   s.style.reserve(64);
-  s.memory.assign(6 * p + 2 * g, 0.0f);
+  s.memory.assign(4 * p + 2 * g, 0.0f);
   s.phi_count = static_cast<int>(p);
   s.offset_count = static_cast<int>(g);
   // Up to kStackChannels channels the per-frame scratch (the gathered Φ
@@ -187,16 +187,14 @@ namespace {
 
 // The parts of SubjectState::memory.
 struct StateLanes {
-  float* prev;       // P
-  float* unwrapped;  // P
-  float* z0;         // G
-  float* z1;         // G
-  float* ring;       // 4 x P
+  float* z0;    // G
+  float* z1;    // G
+  float* ring;  // 4 x P
 };
 StateLanes lanes_of(SubjectState& s) noexcept {
   float* b = s.memory.data();
-  const size_t p = static_cast<size_t>(s.phi_count), g = static_cast<size_t>(s.offset_count);
-  return {b, b + p, b + 2 * p, b + 2 * p + g, b + 2 * p + 2 * g};
+  const size_t g = static_cast<size_t>(s.offset_count);
+  return {b, b + g, b + 2 * g};
 }
 void clear_lowpass(SubjectState& s) noexcept {
   const StateLanes l = lanes_of(s);
@@ -446,10 +444,12 @@ __attribute__((target_clones("avx2", "default"))) bool finite8(const float* v, i
 }
 
 // The online unwrap, on the Φ channels (gathered, in phi_index order): on
-// angle channels (`angle`: -1 there) the step in - prev wrapped to a half
-// turn (x - 360 round(x / 360), as in pose matching: exact for steps within
-// a half turn, where wrap_deg's (x + 180) - 180 rounds) is added to
-// unwrapped; elsewhere unwrapped = in. Returns the raw Φ: the sum of
+// angle channels (`angle`: -1 there) the step from the last unwrapped pose
+// `last` to the input, wrapped to a half turn (x - 360 round(x / 360), as in
+// pose matching: exact for steps within a half turn, where wrap_deg's
+// (x + 180) - 180 rounds), is added to it; elsewhere the pose is the input.
+// Measured from the unwrapped pose rather than the last input, the rounding
+// of each step cannot add up over a long take. Returns the raw Φ: the sum of
 // |step| / std over the angle channels, in float lanes.
 inline float wrap_step(float x) {
   const float k = (x * kInvTurn + kRound) - kRound;
@@ -458,20 +458,19 @@ inline float wrap_step(float x) {
 __attribute__((target_clones("avx2", "default"))) double unwrap_frame(const std::int32_t* angle,
                                                                       const float* inv_std,
                                                                       const float* in,
-                                                                      const float* prev,
-                                                                      float* unwrapped, int n) {
+                                                                      const float* last,
+                                                                      float* pose, int n) {
   const I8 abs_mask = I8{} + 0x7fffffff;
   F8 phi_sum = {};
   int c = 0;
   for (; c + 8 <= n; c += 8) {
-    F8 x, p, u, sc;
+    F8 x, u, sc;
     I8 am;
     RESTYLE_LOAD8(x, in + c);
-    RESTYLE_LOAD8(p, prev + c);
-    RESTYLE_LOAD8(u, unwrapped + c);
+    RESTYLE_LOAD8(u, last + c);
     RESTYLE_LOAD8(sc, inv_std + c);
     RESTYLE_LOAD8(am, angle + c);
-    const F8 step = x - p;
+    const F8 step = x - u;
     const F8 k = (step * kInvTurn + kRound) - kRound;
     const F8 wrapped = step - k * 360.0f;
     I8 wi;
@@ -482,17 +481,17 @@ __attribute__((target_clones("avx2", "default"))) double unwrap_frame(const std:
     const F8 zero = {};
     phi_sum += am != 0 ? aw * sc : zero;
     const F8 nu = am != 0 ? u + wrapped : x;
-    RESTYLE_STORE8(unwrapped + c, nu);
+    RESTYLE_STORE8(pose + c, nu);
   }
   double phi_raw = 0;
   for (int j = 0; j < 8; ++j) phi_raw += phi_sum[j];
   for (; c < n; ++c) {
     if (angle[c]) {
-      const float dk = wrap_step(in[c] - prev[c]);
-      unwrapped[c] += dk;
+      const float dk = wrap_step(in[c] - last[c]);
+      pose[c] = last[c] + dk;
       phi_raw += std::fabs(dk) * inv_std[c];
     } else {
-      unwrapped[c] = in[c];
+      pose[c] = in[c];
     }
   }
   return phi_raw;
@@ -606,13 +605,13 @@ void prefetch_lines(const void* p, size_t bytes) noexcept {
 
 void prefetch_state(const LiveModel&, const SubjectState& s) noexcept {
   prefetch_lines<1>(&s, sizeof(SubjectState));
-  // The block up to the ring, then only the ring slot the next frame overwrites.
+  // The low-pass state, then the two ring slots the next frame reads and overwrites.
   const size_t p = static_cast<size_t>(s.phi_count), g = static_cast<size_t>(s.offset_count);
-  if (s.memory.size() >= 6 * p + 2 * g) {
-    prefetch_lines<1>(s.memory.data(), (2 * p + 2 * g) * sizeof(float));
-    prefetch_lines<1>(
-        s.memory.data() + 2 * p + 2 * g + static_cast<size_t>((s.pose_head + 3) & 3) * p,
-        p * sizeof(float));
+  if (s.memory.size() >= 4 * p + 2 * g) {
+    const float* const ring = s.memory.data() + 2 * g;
+    prefetch_lines<1>(s.memory.data(), 2 * g * sizeof(float));
+    prefetch_lines<0>(ring + static_cast<size_t>(s.pose_head) * p, p * sizeof(float));
+    prefetch_lines<1>(ring + static_cast<size_t>((s.pose_head + 3) & 3) * p, p * sizeof(float));
   }
   prefetch_lines<1>(s.tracks.data(), s.tracks.size() * sizeof(ActionTrack));
 }
@@ -634,7 +633,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   }
   const int P = static_cast<int>(m.phi_index.size()), G = static_cast<int>(m.offset_index.size());
   if (s.phi_count != P || s.offset_count != G ||
-      s.memory.size() != static_cast<size_t>(6 * P + 2 * G) ||
+      s.memory.size() != static_cast<size_t>(4 * P + 2 * G) ||
       (C > kStackChannels && s.scratch.size() != static_cast<size_t>(P + 2 * G))) {
     // A state made for another model (a caller's bug): never touched.
     if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
@@ -660,19 +659,17 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   const int* const phi_index = m.phi_index.data();
 #pragma GCC unroll 4
   for (int i = 0; i < P; ++i) phi_in[i] = in[phi_index[i]];
-  const size_t phi_bytes = sizeof(float) * static_cast<size_t>(P);
+  // The ring of the last 4 unwrapped poses: slot (pose_head + k) & 3 is k
+  // frames back. This frame's pose goes into the oldest slot.
+  const float* const last = lanes.ring + static_cast<size_t>(s.pose_head) * static_cast<size_t>(P);
+  s.pose_head = (s.pose_head + 3) & 3;
+  float* const pose = lanes.ring + static_cast<size_t>(s.pose_head) * static_cast<size_t>(P);
   double phi_raw = 0;
   if (s.has_prev) {
-    phi_raw = unwrap_frame(m.phi_angle_lanes.data(), m.phi_inv_std.data(), phi_in, lanes.prev,
-                           lanes.unwrapped, P);
+    phi_raw = unwrap_frame(m.phi_angle_lanes.data(), m.phi_inv_std.data(), phi_in, last, pose, P);
   } else {
-    std::memcpy(lanes.unwrapped, phi_in, phi_bytes);
+    std::memcpy(pose, phi_in, sizeof(float) * static_cast<size_t>(P));
   }
-  std::memcpy(lanes.prev, phi_in, phi_bytes);
-  // The ring of the last 4 poses: slot (pose_head + k) & 3 is k frames back.
-  s.pose_head = (s.pose_head + 3) & 3;
-  std::memcpy(lanes.ring + static_cast<size_t>(s.pose_head) * static_cast<size_t>(P),
-              lanes.unwrapped, phi_bytes);
 
   // Designed again only when the interval has moved by more than 1 %: a
   // capture clock's jitter would otherwise cost two tan() a frame, for
@@ -718,8 +715,8 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       t.phase = predicted;
     } else {
       double dist = 0;
-      const double measured = match_phase(m, a, lanes.unwrapped, predicted,
-                                          t.locked ? a.samples_per_step / 3 : 0, dist);
+      const double measured =
+          match_phase(m, a, pose, predicted, t.locked ? a.samples_per_step / 3 : 0, dist);
       if (!t.locked || first) {
         t.phase = measured;
         t.locked = true;
@@ -756,12 +753,12 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       if (a.steps_per_cycle == 2) {
         // The pose nearest the boundary in time: ~delay/dt frames back.
         const int back = std::clamp(static_cast<int>(std::lround(delay / dt)), 0, 3);
-        const float* pose =
+        const float* then =
             lanes.ring + static_cast<size_t>((s.pose_head + back) & 3) * static_cast<size_t>(P);
         double score = 0;
         for (int i = 0; i < P; ++i) {
           const size_t c = static_cast<size_t>(phi_index[i]);
-          score += wrap_deg(pose[i] - a.parity_mid[c]) * a.parity_dir[c];
+          score += wrap_deg(then[i] - a.parity_mid[c]) * a.parity_dir[c];
         }
         parity = score > 0 ? 0 : 1;
       }

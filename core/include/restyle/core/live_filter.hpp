@@ -114,10 +114,10 @@ struct ActionTrack {
 struct SubjectState {
   // Filter internals; opaque to callers. Where the per-frame arrays are comes
   // first: one cache line tells prefetch_state every address it needs.
-  // `memory` is one block, in the order a frame reads it (P Φ channels, G
-  // offset channels): the last good input on the Φ channels (P), their
-  // online unwrap (P), the offset low-pass state z0 (G) and z1 (G), then a
-  // ring of the last 4 unwrapped poses (4 x P) for boundary parity.
+  // `memory` is one block (P Φ channels, G offset channels): the offset
+  // low-pass state z0 (G) and z1 (G), then a ring of the last 4 unwrapped
+  // poses on the Φ channels (4 x P). The newest pose is where the next
+  // frame's online unwrap starts from; the older ones serve boundary parity.
   std::vector<float> memory;
   std::vector<ActionTrack> tracks;  // one per action
   int phi_count = 0;                // P and G of the model the state was made for
