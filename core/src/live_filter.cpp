@@ -36,6 +36,15 @@ double phase_diff(double a, double b, double total) {
   return d;
 }
 
+// b0 b1 b2 a1 a2 of a biquad.
+void fill_coef(const Biquad& f, double* coef) {
+  coef[0] = f.b[0];
+  coef[1] = f.b[1];
+  coef[2] = f.b[2];
+  coef[3] = f.a[1];
+  coef[4] = f.a[2];
+}
+
 }  // namespace
 
 const char* pass_reason_name(PassReason r) {
@@ -140,6 +149,16 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
         for (int c : m.offset_index) compact.push_back(g[r * C + static_cast<size_t>(c)]);
       g.swap(compact);
     }
+  const int cells = -kCoefMinOctave * kCoefCellsPerOctave;
+  m.coef_table.resize(static_cast<size_t>(cells) * kCoefPerCell);
+  for (int k = 0; k < cells; ++k) {
+    const int octave = kCoefMinOctave + k / kCoefCellsPerOctave;
+    const double mid =
+        std::ldexp(1.0 + (k % kCoefCellsPerOctave + 0.5) / kCoefCellsPerOctave, octave);
+    double* row = m.coef_table.data() + static_cast<size_t>(k) * kCoefPerCell;
+    fill_coef(butter2_lowpass(opt.phi_smooth_hz, 1.0 / mid), row);
+    fill_coef(butter2_lowpass(opt.offset_cutoff_hz, 1.0 / mid), row + 5);
+  }
   for (LiveAction& la : m.actions) {
     const int rows = la.steps_per_cycle * la.samples_per_step;
     la.phi_stride = 2 * rows + 16;
@@ -151,6 +170,18 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
                          static_cast<size_t>(m.phi_index[i])];
   }
   return m;
+}
+
+int LiveModel::coef_cell(double dt) noexcept {
+  if (!(dt > 0)) return -1;
+  std::uint64_t bits;
+  std::memcpy(&bits, &dt, sizeof bits);
+  const int octave =
+      static_cast<int>((bits >> 52) & 0x7ff) - 1023;  // dt in [2^octave, 2^(octave+1))
+  if (octave < kCoefMinOctave || octave >= 0) return -1;
+  const int step = static_cast<int>((bits >> 45) & 127);  // the mantissa's top 7 bits
+  static_assert(kCoefCellsPerOctave == 128, "the cell is the mantissa's top 7 bits");
+  return (octave - kCoefMinOctave) * kCoefCellsPerOctave + step;
 }
 
 int LiveModel::find_action(const std::string& name) const {
@@ -581,14 +612,6 @@ __attribute__((target_clones("avx2", "default"))) bool offset_lowpass(
   return any == 0;
 }
 
-void fill_coef(const Biquad& f, double* coef) {
-  coef[0] = f.b[0];
-  coef[1] = f.b[1];
-  coef[2] = f.b[2];
-  coef[3] = f.a[1];
-  coef[4] = f.a[2];
-}
-
 }  // namespace
 
 bool all_finite(const float* values, int count) noexcept { return finite8(values, count); }
@@ -671,10 +694,15 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     std::memcpy(pose, phi_in, sizeof(float) * static_cast<size_t>(P));
   }
 
-  // Designed again only when the interval has moved by more than 1 %: a
-  // capture clock's jitter would otherwise cost two tan() a frame, for
-  // cutoffs that move by less than 1 % (docs/BENCHMARKS.md, stop 10).
-  if (dt > 0 && std::abs(dt - s.coef_dt) > 0.01 * dt) {
+  // The low-passes for this interval: from the model's table, or (outside
+  // it) designed again only when the interval has moved by more than 1 %.
+  const double* phi_coef = s.phi_coef;
+  const double* offset_coef = s.offset_coef;
+  const int cell = LiveModel::coef_cell(dt);
+  if (cell >= 0 && m.coef_table.size() >= static_cast<size_t>(cell + 1) * LiveModel::kCoefPerCell) {
+    phi_coef = m.coef_table.data() + static_cast<size_t>(cell) * LiveModel::kCoefPerCell;
+    offset_coef = phi_coef + 5;
+  } else if (dt > 0 && std::abs(dt - s.coef_dt) > 0.01 * dt) {
     fill_coef(butter2_lowpass(o.phi_smooth_hz, 1.0 / dt), s.phi_coef);
     fill_coef(butter2_lowpass(o.offset_cutoff_hz, 1.0 / dt), s.offset_coef);
     s.coef_dt = dt;
@@ -682,7 +710,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   double phi_s = 0;
   if (dt > 0) {
     phi_raw /= dt;
-    const double* c = s.phi_coef;
+    const double* c = phi_coef;
     phi_s = c[0] * phi_raw + c[1] * s.phi_x[0] + c[2] * s.phi_x[1] - c[3] * s.phi_y[0] -
             c[4] * s.phi_y[1];
     s.phi_x[1] = s.phi_x[0];
@@ -868,7 +896,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   float target_peak = 0, offset_peak = 0;
   bool finite = true;
   if (dt > 0) {
-    finite = offset_lowpass(s.offset_coef, target, z0, z1, offset, G, target_peak, offset_peak);
+    finite = offset_lowpass(offset_coef, target, z0, z1, offset, G, target_peak, offset_peak);
   } else {
     // First frame: start the filter at rest on the current target.
     const Biquad f = butter2_lowpass(o.offset_cutoff_hz, 30.0);

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "restyle/core/angles.hpp"
+#include "restyle/core/segmentation.hpp"
 #include "restyle/core/synth.hpp"
 #include "restyle/core/train.hpp"
 #include "support/alloc_counter.hpp"
@@ -492,6 +493,40 @@ TEST_F(LiveFilter, RestylesNormalWalkTowardsElderly) {
 // measured 0.186 deg at most from the steady clock's, 0.181 with a redesign
 // every frame. A 25 % slower rate from halfway is followed: the rms to the
 // elderly truth stays 0.47 deg (0.48 before the change).
+// The low-pass table: every interval from about 1 ms to 1 s finds the cell
+// whose filters were designed within 0.4 % of it, in order; outside, none.
+TEST_F(LiveFilter, EveryIntervalFindsFiltersDesignedWithinAFractionOfAPercent) {
+  const LiveModel& m = model();
+  const double lo = std::ldexp(1.0, LiveModel::kCoefMinOctave);
+  EXPECT_EQ(LiveModel::coef_cell(0.0), -1);
+  EXPECT_EQ(LiveModel::coef_cell(-0.03), -1);
+  EXPECT_EQ(LiveModel::coef_cell(std::nan("")), -1);
+  EXPECT_EQ(LiveModel::coef_cell(lo * 0.999), -1);
+  EXPECT_EQ(LiveModel::coef_cell(1.0), -1);
+  EXPECT_EQ(LiveModel::coef_cell(lo), 0);
+  const int cells = static_cast<int>(m.coef_table.size()) / LiveModel::kCoefPerCell;
+  EXPECT_EQ(LiveModel::coef_cell(std::nextafter(1.0, 0.0)), cells - 1);
+  int previous = -1;
+  double worst = 0;
+  for (double dt = lo; dt < 1.0; dt *= 1.0007) {
+    const int k = LiveModel::coef_cell(dt);
+    ASSERT_GE(k, previous) << dt;
+    ASSERT_LT(k, cells);
+    previous = k;
+    // Which interval the cell's filters were designed for: solve the
+    // offset low-pass's b0 (a function of the interval alone) back.
+    const double* row = m.coef_table.data() + static_cast<size_t>(k) * LiveModel::kCoefPerCell;
+    const Biquad here = butter2_lowpass(m.options.offset_cutoff_hz, 1.0 / dt);
+    const Biquad phi_here = butter2_lowpass(m.options.phi_smooth_hz, 1.0 / dt);
+    worst = std::max(worst, std::fabs(row[5] - here.b[0]) / here.b[0]);
+    worst = std::max(worst, std::fabs(row[0] - phi_here.b[0]) / phi_here.b[0]);
+  }
+  // b0 moves by at most about twice the interval's relative change.
+  std::printf("[ table   ] largest relative b0 error: %.5f\n", worst);
+  EXPECT_LT(worst, 0.008);
+  EXPECT_GT(worst, 0.0) << "the cells cannot all be exact";
+}
+
 TEST_F(LiveFilter, ClockJitterAndARateChangeRestyleAsTheSteadyClockWould) {
   const Motion in = synth("walk", "normal", 0, 0.3, 12, 1.0);
   const Stream steady = stream_of(in);

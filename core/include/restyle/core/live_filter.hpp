@@ -82,6 +82,18 @@ struct LiveModel {
   std::vector<std::int32_t> phi_angle_lanes;  // -1 where that Φ channel is an angle, else 0
   std::vector<LiveAction> actions;
   LiveOptions options;
+  // The two low-passes' coefficients (Φ then offset, b0 b1 b2 a1 a2 each)
+  // designed once for frame intervals from 2^kCoefMinOctave s up to 1 s, in
+  // kCoefCellsPerOctave cells an octave, each designed at its middle (within
+  // 0.4 % of any interval in it): a frame finds its filters without a tan()
+  // however irregular its intervals. Intervals outside are designed per
+  // subject.
+  static constexpr int kCoefMinOctave = -10;  // about 1 ms
+  static constexpr int kCoefCellsPerOctave = 128;
+  static constexpr int kCoefPerCell = 10;
+  std::vector<double> coef_table;
+  // The table's cell for an interval, -1 outside it.
+  static int coef_cell(double dt) noexcept;
 
   static LiveModel compile(const StyleLibrary& library, const LiveOptions& options = {});
   int find_action(const std::string& name) const;  // -1 when absent
@@ -150,8 +162,9 @@ struct SubjectState {
   double last_boundary_phi = 0;
   int last_parity = -1;
   int boundaries = 0;  // boundaries confirmed since the last reset
-  // The two low-passes' coefficients (b0 b1 b2 a1 a2) for the interval
-  // coef_dt, recomputed only when the interval moves by more than 1 %.
+  // The two low-passes' coefficients (b0 b1 b2 a1 a2) for an interval
+  // outside LiveModel::coef_table, coef_dt, recomputed only when the
+  // interval moves by more than 1 %.
   double coef_dt = 0;
   double phi_coef[5] = {0, 0, 0, 0, 0};
   double offset_coef[5] = {0, 0, 0, 0, 0};
