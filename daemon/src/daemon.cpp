@@ -226,10 +226,6 @@ struct Subject {
   std::string announce;  // the SkeletonUpdate we republish
 };
 
-bool all_finite(const float* v, int n) noexcept {
-  return restyle::all_finite(v, n);  // the filter's vectorised check (docs/BENCHMARKS.md)
-}
-
 std::string host_of(std::string_view endpoint) {
   std::string_view rest = endpoint.substr(6);  // after "tcp://"
   if (!rest.empty() && rest.front() == '[') {
@@ -632,14 +628,14 @@ v1::PassReason Daemon::Impl::check_frame(Subject& s, const FrameIn& f) noexcept 
   s.has_frame = true;
   s.last_frame_number = f.frame_number;
   if (!s.matches) return v1::PASS_REASON_SKELETON_MISMATCH;
-  // The filter guards both of these too; checking here keeps the daemon's
-  // counts exact whatever filter is linked.
-  if (!all_finite(f.channels, n)) return v1::PASS_REASON_BAD_VALUES;
-  if (s.has_time && f.capture_time_us <= s.last_capture_time_us)
-    return v1::PASS_REASON_TIME_BACKWARDS;
+  // The filter passes a frame with a NaN or Inf, or one not after the last
+  // good one, through untouched and says so (its own check is the only one:
+  // a second pass over the channels here cost 3 % of the frame path).
+  s.last = process(model->live, s.state, f.capture_time_us, f.channels, f.channels);
+  if (s.last.reason == PassReason::kBadValues || s.last.reason == PassReason::kTimeBackwards)
+    return to_wire(s.last.reason);
   s.has_time = true;
   s.last_capture_time_us = f.capture_time_us;
-  s.last = process(model->live, s.state, f.capture_time_us, f.channels, f.channels);
   if (s.last.status == FrameStatus::kRestyled) return v1::PASS_REASON_NONE;
   return to_wire(s.last.reason);
 }
