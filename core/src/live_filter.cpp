@@ -12,6 +12,7 @@ namespace restyle {
 namespace {
 
 constexpr int kStackChannels = 512;  // see make_subject_state
+constexpr int kRunSpare = 4;         // lanes past a subset that gather_chunks and add_chunks touch
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -140,6 +141,20 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
         if (g[i] != 0) moved[i % C] = 1;
   for (size_t c = 0; c < C; ++c)
     if (moved[c]) m.offset_index.push_back(static_cast<int>(c));
+  const auto chunks_of = [&m](const std::vector<int>& index) {
+    std::vector<LaneChunk> chunks;
+    for (size_t i = 0; i < index.size(); ++i) {
+      LaneChunk* last = chunks.empty() ? nullptr : &chunks.back();
+      if (!last || last->count == 4 || index[i] != last->channel + last->count) {
+        chunks.push_back({index[i], static_cast<int>(i), 0, index[i] + 4 <= m.channels});
+        last = &chunks.back();
+      }
+      ++last->count;
+    }
+    return chunks;
+  };
+  m.phi_chunks = chunks_of(m.phi_index);
+  m.offset_chunks = chunks_of(m.offset_index);
   for (LiveAction& la : m.actions)
     for (std::vector<float>& g : la.gamma) {
       const size_t rows = C > 0 ? g.size() / C : 0;
@@ -209,7 +224,7 @@ SubjectState make_subject_state(const LiveModel& model) {
   // input, the target offset, the offset) lives on process()'s stack: less
   // of each subject's state to bring into the cache every frame when a
   // daemon serves a thousand (docs/BENCHMARKS.md).
-  if (model.channels > kStackChannels) s.scratch.assign(p + 2 * g, 0.0f);
+  if (model.channels > kStackChannels) s.scratch.assign(p + 2 * g + 2 * kRunSpare, 0.0f);
   s.tracks.assign(model.actions.size(), ActionTrack{});
   return s;
 }
@@ -554,6 +569,40 @@ __attribute__((target_clones("avx2", "default"))) void add_cycle(const float* cy
   for (; c < cols; ++c) out[c] += w * (v * r0[c] + u * r1[c]);
 }
 
+// The chunks of a subset (LiveModel::LaneChunk) between a frame and the
+// subset's compact lanes. A wide chunk moves four values whatever its count:
+// gather_chunks may write up to 3 lanes past the subset (its buffer has
+// kRunSpare more), add_chunks reads as many past the offset and writes the
+// frame's own value back to the bit on the channels outside the chunk.
+typedef std::int32_t I4 __attribute__((vector_size(16)));
+
+void gather_chunks(const std::vector<LiveModel::LaneChunk>& chunks, const float* in,
+                   float* lanes) noexcept {
+  for (const LiveModel::LaneChunk& k : chunks) {
+    if (k.wide) {
+      std::memcpy(lanes + k.lane, in + k.channel, 4 * sizeof(float));
+    } else {
+      for (int j = 0; j < k.count; ++j) lanes[k.lane + j] = in[k.channel + j];
+    }
+  }
+}
+
+void add_chunks(const std::vector<LiveModel::LaneChunk>& chunks, const float* offset,
+                float* out) noexcept {
+  const I4 lane_of = {0, 1, 2, 3};
+  for (const LiveModel::LaneChunk& k : chunks) {
+    if (k.wide) {
+      F4 x, o;
+      std::memcpy(&x, out + k.channel, sizeof x);
+      std::memcpy(&o, offset + k.lane, sizeof o);
+      const F4 y = lane_of < k.count ? x + o : x;
+      std::memcpy(out + k.channel, &y, sizeof y);
+    } else {
+      for (int j = 0; j < k.count; ++j) out[k.channel + j] += offset[k.lane + j];
+    }
+  }
+}
+
 // The offset low-pass (transposed direct form II in float, z0 of every
 // channel then z1), with the peaks of |target| and |offset| and whether every
 // offset is finite. Eight channels at a time.
@@ -657,7 +706,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   const int P = static_cast<int>(m.phi_index.size()), G = static_cast<int>(m.offset_index.size());
   if (s.phi_count != P || s.offset_count != G ||
       s.memory.size() != static_cast<size_t>(4 * P + 2 * G) ||
-      (C > kStackChannels && s.scratch.size() != static_cast<size_t>(P + 2 * G))) {
+      (C > kStackChannels && s.scratch.size() != static_cast<size_t>(P + 2 * G + 2 * kRunSpare))) {
     // A state made for another model (a caller's bug): never touched.
     if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
     return r;
@@ -674,14 +723,15 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   // Online unwrap and the net velocity Φ (eq. 4-7, magnitudes, per second),
   // on the Φ channels gathered from the frame. Scratch for this frame: on
   // the stack for up to kStackChannels channels.
-  float stack_phi[kStackChannels], stack_target[kStackChannels], stack_offset[kStackChannels];
-  float* const phi_in = C <= kStackChannels ? stack_phi : s.scratch.data();
-  float* const target = C <= kStackChannels ? stack_target : s.scratch.data() + P;
-  float* const offset = C <= kStackChannels ? stack_offset : s.scratch.data() + P + G;
+  float stack_phi[kStackChannels + kRunSpare], stack_target[kStackChannels];
+  float stack_offset[kStackChannels + kRunSpare];
+  float* const scratch = s.scratch.data();
+  float* const phi_in = C <= kStackChannels ? stack_phi : scratch;
+  float* const target = C <= kStackChannels ? stack_target : scratch + P + kRunSpare;
+  float* const offset = C <= kStackChannels ? stack_offset : scratch + P + kRunSpare + G;
   const StateLanes lanes = lanes_of(s);
   const int* const phi_index = m.phi_index.data();
-#pragma GCC unroll 4
-  for (int i = 0; i < P; ++i) phi_in[i] = in[phi_index[i]];
+  gather_chunks(m.phi_chunks, in, phi_in);
   // The ring of the last 4 unwrapped poses: slot (pose_head + k) & 3 is k
   // frames back. This frame's pose goes into the oldest slot.
   const float* const last = lanes.ring + static_cast<size_t>(s.pose_head) * static_cast<size_t>(P);
@@ -924,9 +974,8 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   }
   // out = in + offset on the offset channels, the input elsewhere.
   if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
-  const int* const offset_index = m.offset_index.data();
-#pragma GCC unroll 4
-  for (int i = 0; i < G; ++i) out[offset_index[i]] += offset[i];
+  std::fill(offset + G, offset + G + kRunSpare, 0.0f);  // read by add_chunks, never added
+  add_chunks(m.offset_chunks, offset, out);
   r.action = s.action;
   r.weight = applied;
   if (peak > 0) {

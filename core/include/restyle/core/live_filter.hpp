@@ -77,7 +77,18 @@ struct LiveModel {
   // unwrap feeds Φ, pose matching and parity, and the channels some style's
   // Γ moves (offset_index), which carry the offset low-pass. Every other
   // channel is copied from input to output.
-  std::vector<int> offset_index;              // ascending
+  std::vector<int> offset_index;  // ascending
+  // Both subsets cut into chunks of up to four consecutive channels (a
+  // joint's rotations are one), so that gathering them from a frame and
+  // adding the offset back are a 16-byte copy a chunk rather than a load a
+  // channel.
+  struct LaneChunk {
+    int channel = 0;    // first channel
+    int lane = 0;       // its place in the subset
+    int count = 0;      // 1..4 channels
+    bool wide = false;  // the frame has 4 values from `channel` on
+  };
+  std::vector<LaneChunk> phi_chunks, offset_chunks;
   std::vector<float> phi_inv_std;             // inv_std on the Φ channels, in phi_index order
   std::vector<std::int32_t> phi_angle_lanes;  // -1 where that Φ channel is an angle, else 0
   std::vector<LiveAction> actions;
