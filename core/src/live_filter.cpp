@@ -16,6 +16,16 @@ constexpr int kRunSpare = 4;         // lanes past a subset that gather_chunks a
 
 constexpr double kPi = 3.14159265358979323846;
 
+// The frame unchanged (in and out may alias).
+inline void pass_through(const float* in, float* out, int channels) {
+  if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(channels));
+}
+
+// Floats of SubjectState::memory and (above kStackChannels channels) of
+// SubjectState::scratch for P Φ channels and G offset channels.
+size_t memory_floats(size_t p, size_t g) { return 4 * p + 2 * g; }
+size_t scratch_floats(size_t p, size_t g) { return p + 2 * g + 2 * kRunSpare; }
+
 // fmod(x, total) for total > 0, without the call within a turn or two: fmod
 // is exact, so it is x itself for |x| < total, and x -/+ total one turn
 // further out, where that subtraction is exact too (Sterbenz).
@@ -137,7 +147,7 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
   std::vector<char> moved(C, 0);
   for (const LiveAction& la : m.actions)
     for (const std::vector<float>& g : la.gamma)
-      for (size_t i = 0; i < g.size(); ++i)
+      for (size_t i = 0; i < g.size() && C > 0; ++i)
         if (g[i] != 0) moved[i % C] = 1;
   for (size_t c = 0; c < C; ++c)
     if (moved[c]) m.offset_index.push_back(static_cast<int>(c));
@@ -217,14 +227,14 @@ SubjectState make_subject_state(const LiveModel& model) {
   SubjectState s;
   const size_t p = model.phi_index.size(), g = model.offset_index.size();
   s.style.reserve(64);
-  s.memory.assign(4 * p + 2 * g, 0.0f);
+  s.memory.assign(memory_floats(p, g), 0.0f);
   s.phi_count = static_cast<int>(p);
   s.offset_count = static_cast<int>(g);
   // Up to kStackChannels channels the per-frame scratch (the gathered Φ
   // input, the target offset, the offset) lives on process()'s stack: less
   // of each subject's state to bring into the cache every frame when a
   // daemon serves a thousand (docs/BENCHMARKS.md).
-  if (model.channels > kStackChannels) s.scratch.assign(p + 2 * g + 2 * kRunSpare, 0.0f);
+  if (model.channels > kStackChannels) s.scratch.assign(scratch_floats(p, g), 0.0f);
   s.tracks.assign(model.actions.size(), ActionTrack{});
   return s;
 }
@@ -603,8 +613,8 @@ void add_chunks(const std::vector<LiveModel::LaneChunk>& chunks, const float* of
   }
 }
 
-// The offset low-pass (transposed direct form II in float, z0 of every
-// channel then z1), with the peaks of |target| and |offset| and whether every
+// The offset low-pass (transposed direct form II in float, z0 of the G
+// offset channels then z1), with the peaks of |target| and |offset| and whether every
 // offset is finite. Eight channels at a time.
 __attribute__((target_clones("avx2", "default"))) bool offset_lowpass(
     const double* coef, const float* target, float* z0, float* z1, float* offset, int n,
@@ -679,7 +689,7 @@ void prefetch_state(const LiveModel&, const SubjectState& s) noexcept {
   prefetch_lines<1>(&s, sizeof(SubjectState));
   // The low-pass state, then the two ring slots the next frame reads and overwrites.
   const size_t p = static_cast<size_t>(s.phi_count), g = static_cast<size_t>(s.offset_count);
-  if (s.memory.size() >= 4 * p + 2 * g) {
+  if (s.memory.size() >= memory_floats(p, g)) {
     const float* const ring = s.memory.data() + 2 * g;
     prefetch_lines<1>(s.memory.data(), 2 * g * sizeof(float));
     prefetch_lines<0>(ring + static_cast<size_t>(s.pose_head) * p, p * sizeof(float));
@@ -694,21 +704,22 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   const int C = m.channels;
   if (!finite8(in, C)) {
     // Pass through untouched; the state is not fed the bad frame.
-    if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
+    pass_through(in, out, C);
     r.reason = PassReason::kBadValues;
     return r;
   }
   if (s.has_prev && capture_time_us <= s.last_time_us) {
-    if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
+    pass_through(in, out, C);
     r.reason = PassReason::kTimeBackwards;
     return r;
   }
   const int P = static_cast<int>(m.phi_index.size()), G = static_cast<int>(m.offset_index.size());
+  const size_t phi_n = static_cast<size_t>(P), offset_n = static_cast<size_t>(G);
   if (s.phi_count != P || s.offset_count != G ||
-      s.memory.size() != static_cast<size_t>(4 * P + 2 * G) ||
-      (C > kStackChannels && s.scratch.size() != static_cast<size_t>(P + 2 * G + 2 * kRunSpare))) {
+      s.memory.size() != memory_floats(phi_n, offset_n) || s.tracks.size() != m.actions.size() ||
+      (C > kStackChannels && s.scratch.size() != scratch_floats(phi_n, offset_n))) {
     // A state made for another model (a caller's bug): never touched.
-    if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
+    pass_through(in, out, C);
     return r;
   }
   const LiveOptions& o = m.options;
@@ -741,7 +752,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   if (s.has_prev) {
     phi_raw = unwrap_frame(m.phi_angle_lanes.data(), m.phi_inv_std.data(), phi_in, last, pose, P);
   } else {
-    std::memcpy(pose, phi_in, sizeof(float) * static_cast<size_t>(P));
+    if (P > 0) std::memcpy(pose, phi_in, sizeof(float) * phi_n);
   }
 
   // The low-passes for this interval: from the model's table, or (outside
@@ -972,10 +983,13 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     clear_lowpass(s);
     peak = 0;
   }
-  // out = in + offset on the offset channels, the input elsewhere.
-  if (in != out) std::memmove(out, in, sizeof(float) * static_cast<size_t>(C));
-  std::fill(offset + G, offset + G + kRunSpare, 0.0f);  // read by add_chunks, never added
-  add_chunks(m.offset_chunks, offset, out);
+  // out = in + offset on the offset channels, the input elsewhere (and
+  // everywhere, to the bit, when there is no offset).
+  pass_through(in, out, C);
+  if (peak > 0) {
+    std::fill(offset + G, offset + G + kRunSpare, 0.0f);  // read by add_chunks, never added
+    add_chunks(m.offset_chunks, offset, out);
+  }
   r.action = s.action;
   r.weight = applied;
   if (peak > 0) {

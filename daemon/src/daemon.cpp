@@ -631,9 +631,12 @@ v1::PassReason Daemon::Impl::check_frame(Subject& s, const FrameIn& f) noexcept 
   // The filter passes a frame with a NaN or Inf, or one not after the last
   // good one, through untouched and says so (its own check is the only one:
   // a second pass over the channels here cost 3 % of the frame path).
-  s.last = process(model->live, s.state, f.capture_time_us, f.channels, f.channels);
-  if (s.last.reason == PassReason::kBadValues || s.last.reason == PassReason::kTimeBackwards)
-    return to_wire(s.last.reason);
+  const FrameResult r = process(model->live, s.state, f.capture_time_us, f.channels, f.channels);
+  // Such a frame leaves the last good frame's action and phase in place, as
+  // it leaves the filter's state.
+  if (r.reason == PassReason::kBadValues || r.reason == PassReason::kTimeBackwards)
+    return to_wire(r.reason);
+  s.last = r;
   s.has_time = true;
   s.last_capture_time_us = f.capture_time_us;
   if (s.last.status == FrameStatus::kRestyled) return v1::PASS_REASON_NONE;

@@ -23,6 +23,7 @@ namespace restyle {
 namespace {
 
 constexpr double kFps = 30;
+constexpr double kPi = 3.14159265358979323846;
 constexpr std::int64_t kFrameUs = 33333;  // 1 / 30 s, as a capture clock would stamp it
 
 // A stream of frames as the daemon feeds them: float channels and capture times.
@@ -181,6 +182,102 @@ class LiveFilter : public ::testing::Test {
 };
 StyleLibrary* LiveFilter::library_ = nullptr;
 LiveModel* LiveFilter::model_ = nullptr;
+
+// A library in code: Hips (6 channels), Spine and Head (3 rotations each),
+// then `extra` joints of 3 rotations that are neither Φ channels nor moved
+// by the style. Φ on every rotation of the first three, Γ on Spine and Head.
+StyleLibrary library_with_extra_joints(int extra) {
+  StyleLibrary lib;
+  const auto add = [&lib](const std::string& name, int parent, std::vector<Channel> channels) {
+    Joint j;
+    j.name = name;
+    j.parent = parent;
+    j.offset = {0, parent < 0 ? 90.0 : 10.0, 0};
+    j.first_channel = lib.skeleton.channel_count();
+    j.channels = std::move(channels);
+    lib.skeleton.joints.push_back(std::move(j));
+  };
+  const std::vector<Channel> rot = {Channel::kZrotation, Channel::kXrotation, Channel::kYrotation};
+  add("Hips", -1,
+      {Channel::kXposition, Channel::kYposition, Channel::kZposition, Channel::kZrotation,
+       Channel::kXrotation, Channel::kYrotation});
+  add("Spine", 0, rot);
+  add("Head", 1, rot);
+  for (int k = 0; k < extra; ++k) add("Extra" + std::to_string(k), 0, rot);
+  for (Joint& j : lib.skeleton.joints)
+    j.has_end_site = j.name == "Head" || j.name.rfind("Extra", 0) == 0;
+  const int channels = lib.skeleton.channel_count();
+  ActionModel a;
+  a.name = "walk";
+  a.base_style = "normal";
+  a.steps_per_cycle = 2;
+  a.samples_per_step = 16;
+  const int rows = a.cycle_samples();
+  a.reference_cycle = MotionMatrix::Zero(rows, channels);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 3; c < channels; ++c)
+      a.reference_cycle(r, c) = 20 * std::sin(2 * kPi * r / rows + c);
+  a.boundary_poses = a.reference_cycle.topRows(a.steps_per_cycle);
+  a.channel_mean = Eigen::VectorXd::Zero(channels);
+  a.channel_std = Eigen::VectorXd::Ones(channels);
+  a.phi_channels.assign(static_cast<size_t>(channels), 0);
+  for (int c = 3; c < 12; ++c) a.phi_channels[static_cast<size_t>(c)] = 1;
+  a.step_period_s = 0.5;
+  a.step_mean_s = 0.5;
+  a.step_std_s = 0.05;
+  StyleOffset o;
+  o.from_style = "normal";
+  o.to_style = "elderly";
+  o.mask.assign(static_cast<size_t>(channels), 0);
+  o.gamma = MotionMatrix::Zero(rows, channels);
+  for (int c = 6; c < 12; ++c) {
+    o.mask[static_cast<size_t>(c)] = 1;
+    for (int r = 0; r < rows; ++r) o.gamma(r, c) = 5 * std::cos(2 * kPi * r / rows + c);
+  }
+  o.cutoff_harmonics = 4;
+  o.base_cycles = 3;
+  o.target_cycles = 3;
+  o.target_step_s = 0.6;
+  a.offsets.push_back(o);
+  lib.actions.push_back(a);
+  return lib;
+}
+
+// What the filter computes depends on the Φ and offset channels alone: a
+// skeleton of 612 channels (above the 512 whose scratch lives on the stack,
+// so its scratch is the state's, laid out apart) restyles its first twelve
+// exactly as the 12-channel skeleton holding only them does, where the last
+// chunk is narrow, and passes the other 600 through to the bit.
+TEST(LiveFilterWide, AWideSkeletonRestylesItsMovedChannelsAsANarrowOneDoes) {
+  const LiveModel narrow = LiveModel::compile(library_with_extra_joints(0));
+  const LiveModel wide = LiveModel::compile(library_with_extra_joints(200));
+  ASSERT_EQ(narrow.channels, 12);
+  ASSERT_EQ(wide.channels, 612);
+  ASSERT_EQ(narrow.phi_index, wide.phi_index);
+  ASSERT_EQ(narrow.offset_index, wide.offset_index);
+  ASSERT_FALSE(narrow.phi_chunks.back().wide);  // channel 11: the frame ends there
+  ASSERT_TRUE(wide.phi_chunks.back().wide);
+  SubjectState sn = make_subject_state(narrow), sw = make_subject_state(wide);
+  ASSERT_TRUE(set_style(narrow, sn, "elderly", 1.0f, 0.0f));
+  ASSERT_TRUE(set_style(wide, sw, "elderly", 1.0f, 0.0f));
+  std::vector<float> in(612), out_w(612), out_n(12);
+  int restyled = 0;
+  for (int i = 0; i < 300; ++i) {
+    const double r = 32.0 * i / 30.0;  // a 1-s cycle of 32 samples at 30 fps
+    for (int c = 0; c < 612; ++c)
+      in[static_cast<size_t>(c)] =
+          c < 3 ? 0.0f
+                : static_cast<float>(20 * std::sin(2 * kPi * r / 32 + c) + 0.1 * std::sin(i));
+    const std::int64_t t = i * kFrameUs;
+    const FrameResult rn = process(narrow, sn, t, in.data(), out_n.data());
+    const FrameResult rw = process(wide, sw, t, in.data(), out_w.data());
+    ASSERT_EQ(rn.status, rw.status) << "frame " << i;
+    ASSERT_EQ(0, std::memcmp(out_n.data(), out_w.data(), sizeof(float) * 12)) << "frame " << i;
+    ASSERT_EQ(0, std::memcmp(in.data() + 12, out_w.data() + 12, sizeof(float) * 600));
+    restyled += rw.status == FrameStatus::kRestyled;
+  }
+  EXPECT_GT(restyled, 200);
+}
 
 TEST_F(LiveFilter, NoAllocationPerFrameAfterWarmUp) {
   const Stream clip = stream_of(synth("walk", "normal", 0, 0, 8));
@@ -377,25 +474,39 @@ TEST_F(LiveFilter, OnlyTheChannelsAStyleMovesChangeTheRestAreTheInputBitForBit) 
   for (int c : model().phi_index) phi[static_cast<size_t>(c)] = 1;
   ASSERT_GT(model().offset_index.size(), 0u);
   ASSERT_LT(model().offset_index.size(), static_cast<size_t>(C)) << "nothing would be left alone";
-  // A channel neither moved nor in Φ, fed values that an added +0 would change.
+  // One that a wide chunk of the offset channels covers without adding to it
+  // (the chunk's 16-byte write must give it back as it was).
   int free_channel = -1;
-  for (int c = 0; c < C && free_channel < 0; ++c)
-    if (!moved[static_cast<size_t>(c)] && !phi[static_cast<size_t>(c)]) free_channel = c;
+  for (const LiveModel::LaneChunk& k : model().offset_chunks) {
+    const int c = k.channel + k.count;
+    if (free_channel < 0 && k.wide && k.count < 4 && !moved[static_cast<size_t>(c)] &&
+        !phi[static_cast<size_t>(c)])
+      free_channel = c;
+  }
   ASSERT_GE(free_channel, 0);
   Stream clip = stream_of(synth("walk", "normal", 0, 0, 6));
-  for (int i = 0; i < clip.frames(); ++i)
-    clip.frame(i)[free_channel] = i % 2 ? -0.0f : 1e-30f * static_cast<float>(i);
+  // A -0 on an offset channel too, once the bypass (below) has set in: a
+  // frame that passes through must not add a +0 to it either.
+  const int bypass_from = clip.frames() * 2 / 3;
+  for (int i = 0; i < clip.frames(); ++i) {
+    clip.frame(i)[free_channel] = -0.0f;
+    if (i >= bypass_from) clip.frame(i)[model().offset_index.back()] = -0.0f;
+  }
   SubjectState s = fresh();
   std::vector<float> out(static_cast<size_t>(C));
   std::vector<int> changed(static_cast<size_t>(C), 0);
-  int restyled = 0;
+  int restyled = 0, passed = 0;
   for (int i = 0; i < clip.frames(); ++i) {
+    if (i == bypass_from) s.bypass = true;  // the last third fades to pass-through
     const FrameResult r = process(model(), s, clip.time_us[i], clip.frame(i), out.data());
     restyled += r.status == FrameStatus::kRestyled;
+    passed += r.status == FrameStatus::kPassThrough;
     for (int c = 0; c < C; ++c) {
       const bool same =
           std::memcmp(&out[static_cast<size_t>(c)], clip.frame(i) + c, sizeof(float)) == 0;
-      if (!moved[static_cast<size_t>(c)]) {
+      // Outside the offset channels always, and everywhere on a frame that
+      // says it passed through.
+      if (!moved[static_cast<size_t>(c)] || r.status == FrameStatus::kPassThrough) {
         ASSERT_TRUE(same) << "channel " << c << " frame " << i;
       } else if (!same) {
         ++changed[static_cast<size_t>(c)];
@@ -403,6 +514,7 @@ TEST_F(LiveFilter, OnlyTheChannelsAStyleMovesChangeTheRestAreTheInputBitForBit) 
     }
   }
   EXPECT_GT(restyled, clip.frames() / 2);
+  EXPECT_GT(passed, clip.frames() / 5) << "too few pass-through frames looked at";
   // Every channel the walk's elderly offset moves by more than a hundredth of
   // a degree changed.
   const ActionModel& walk = library_->actions[static_cast<size_t>(walk_action())];
@@ -487,12 +599,6 @@ TEST_F(LiveFilter, RestylesNormalWalkTowardsElderly) {
   EXPECT_EQ(walk_frames, s.frames() - first_step);
 }
 
-// A capture clock's jitter: intervals off by up to 0.5 % reuse the low-pass
-// design of the first (live_filter.cpp redesigns past 1 %). The jitter itself
-// moves the output (the phase tracker integrates the stamped intervals):
-// measured 0.186 deg at most from the steady clock's, 0.181 with a redesign
-// every frame. A 25 % slower rate from halfway is followed: the rms to the
-// elderly truth stays 0.47 deg (0.48 before the change).
 // The low-pass table: every interval from about 1 ms to 1 s finds the cell
 // whose filters were designed within 0.4 % of it, in order; outside, none.
 TEST_F(LiveFilter, EveryIntervalFindsFiltersDesignedWithinAFractionOfAPercent) {
@@ -507,26 +613,47 @@ TEST_F(LiveFilter, EveryIntervalFindsFiltersDesignedWithinAFractionOfAPercent) {
   const int cells = static_cast<int>(m.coef_table.size()) / LiveModel::kCoefPerCell;
   EXPECT_EQ(LiveModel::coef_cell(std::nextafter(1.0, 0.0)), cells - 1);
   int previous = -1;
-  double worst = 0;
+  double worst_b0 = 0;
   for (double dt = lo; dt < 1.0; dt *= 1.0007) {
     const int k = LiveModel::coef_cell(dt);
     ASSERT_GE(k, previous) << dt;
     ASSERT_LT(k, cells);
     previous = k;
-    // Which interval the cell's filters were designed for: solve the
-    // offset low-pass's b0 (a function of the interval alone) back.
+    // The cell's filters were designed for an interval within 0.4 % of this
+    // one: each coefficient lies within what the designs from dt - 0.4 % to
+    // dt + 0.4 % give (17 of them, so that an extremum inside counts).
     const double* row = m.coef_table.data() + static_cast<size_t>(k) * LiveModel::kCoefPerCell;
-    const Biquad here = butter2_lowpass(m.options.offset_cutoff_hz, 1.0 / dt);
-    const Biquad phi_here = butter2_lowpass(m.options.phi_smooth_hz, 1.0 / dt);
-    worst = std::max(worst, std::fabs(row[5] - here.b[0]) / here.b[0]);
-    worst = std::max(worst, std::fabs(row[0] - phi_here.b[0]) / phi_here.b[0]);
+    const double hz[2] = {m.options.phi_smooth_hz, m.options.offset_cutoff_hz};
+    for (int f = 0; f < 2; ++f) {
+      const Biquad at = butter2_lowpass(hz[f], 1.0 / dt);
+      double c_lo[5], c_hi[5];
+      for (int q = 0; q <= 16; ++q) {
+        const Biquad d = butter2_lowpass(hz[f], 1.0 / (dt * (0.996 + 0.0005 * q)));
+        const double c[5] = {d.b[0], d.b[1], d.b[2], d.a[1], d.a[2]};
+        for (int j = 0; j < 5; ++j) {
+          c_lo[j] = q == 0 ? c[j] : std::min(c_lo[j], c[j]);
+          c_hi[j] = q == 0 ? c[j] : std::max(c_hi[j], c[j]);
+        }
+      }
+      for (int j = 0; j < 5; ++j) {
+        const double v = row[5 * f + j], eps = 1e-9 * (1 + std::fabs(v));
+        ASSERT_GE(v, c_lo[j] - eps) << "dt " << dt << " filter " << f << " c" << j;
+        ASSERT_LE(v, c_hi[j] + eps) << "dt " << dt << " filter " << f << " c" << j;
+      }
+      worst_b0 = std::max(worst_b0, std::fabs(row[5 * f] - at.b[0]) / std::fabs(at.b[0]));
+    }
   }
-  // b0 moves by at most about twice the interval's relative change.
-  std::printf("[ table   ] largest relative b0 error: %.5f\n", worst);
-  EXPECT_LT(worst, 0.008);
-  EXPECT_GT(worst, 0.0) << "the cells cannot all be exact";
+  std::printf("[ table   ] largest relative b0 error: %.5f\n", worst_b0);
+  EXPECT_GT(worst_b0, 0.0) << "the cells cannot all be exact";
 }
 
+// A capture clock's jitter: intervals off by up to 0.5 % find low-pass
+// coefficients in the model's table, each cell designed within 0.4 % of its
+// intervals. The jitter itself moves the output (the phase tracker
+// integrates the stamped intervals): measured 0.180 deg at most from the
+// steady clock's (0.186 with stop 10's redesign past 1 %, 0.181 with a
+// redesign every frame). A 25 % slower rate from halfway is followed: the
+// rms to the elderly truth stays 0.48 deg.
 TEST_F(LiveFilter, ClockJitterAndARateChangeRestyleAsTheSteadyClockWould) {
   const Motion in = synth("walk", "normal", 0, 0.3, 12, 1.0);
   const Stream steady = stream_of(in);

@@ -626,6 +626,31 @@ TEST_F(DaemonTest, ChannelCountDisagreeingWithTheSkeletonPassesThrough) {
   EXPECT_EQ(count(stats().passed_through(), "channel_count"), 1u);
 }
 
+// A frame the filter refuses (bad values, time going back) reports the last
+// good frame's action and phase, as it leaves the filter's state alone.
+TEST_F(DaemonTest, ARefusedFrameKeepsTheLastGoodActionAndPhase) {
+  start();
+  announce("alice");
+  expect_alive(1);  // frame 1 at 1,033,333 us
+  send_frame(frame("alice", 2, 1066666));
+  const v1::Frame good = next_frame("alice");
+  ASSERT_NE(good.pass_reason(), v1::PASS_REASON_BAD_VALUES);
+  ASSERT_LE(good.pass_reason(), v1::PASS_REASON_NO_STYLE) << "the filter ran";
+  ASSERT_FALSE(good.action().empty()) << "the filter names its best action from the start";
+  v1::Frame bad = frame("alice", 3, 1099999);
+  bad.set_channels(7, std::numeric_limits<float>::quiet_NaN());
+  send_frame(bad);
+  const v1::Frame after_bad = next_frame("alice");
+  EXPECT_EQ(after_bad.pass_reason(), v1::PASS_REASON_BAD_VALUES);
+  EXPECT_EQ(after_bad.action(), good.action());
+  EXPECT_EQ(after_bad.phase(), good.phase());
+  send_frame(frame("alice", 4, 1050000));  // before the good frame's capture time
+  const v1::Frame back = next_frame("alice");
+  EXPECT_EQ(back.pass_reason(), v1::PASS_REASON_TIME_BACKWARDS);
+  EXPECT_EQ(back.action(), good.action());
+  EXPECT_EQ(back.phase(), good.phase());
+}
+
 TEST_F(DaemonTest, NonFiniteValuesPassThroughAndDoNotPoisonTheFilter) {
   start();
   announce("alice");

@@ -106,6 +106,8 @@ struct LiveModel {
   // The table's cell for an interval, -1 outside it.
   static int coef_cell(double dt) noexcept;
 
+  // `options` are fixed here: the coefficient table and every array are
+  // built from them, so change them only by compiling again.
   static LiveModel compile(const StyleLibrary& library, const LiveOptions& options = {});
   int find_action(const std::string& name) const;  // -1 when absent
   // Every style any action offers, without repeats.
@@ -136,7 +138,8 @@ struct ActionTrack {
 // Per-subject state, preallocated by make_subject_state().
 struct SubjectState {
   // Filter internals; opaque to callers. Where the per-frame arrays are comes
-  // first: one cache line tells prefetch_state every address it needs.
+  // first: the state's first 64 bytes tell prefetch_state every address it
+  // needs.
   // `memory` is one block (P Φ channels, G offset channels): the offset
   // low-pass state z0 (G) and z1 (G), then a ring of the last 4 unwrapped
   // poses on the Φ channels (4 x P). The newest pose is where the next
@@ -200,7 +203,9 @@ bool all_finite(const float* values, int count) noexcept;
 void prefetch_state(const LiveModel& model, const SubjectState& state) noexcept;
 
 // Restyles one frame. `in` and `out` hold model.channels values (may alias).
-// Never throws, never allocates, never writes NaN.
+// Never throws, never allocates, never writes NaN. A state that was not made
+// for `model` (make_subject_state of another) is not touched and the frame
+// passes through (kPassThrough, kNotConfident).
 FrameResult process(const LiveModel& model, SubjectState& state, std::int64_t capture_time_us,
                     const float* in, float* out) noexcept;
 
