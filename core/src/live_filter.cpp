@@ -247,10 +247,14 @@ struct StateLanes {
   float* z1;    // G
   float* ring;  // 4 x P
 };
-StateLanes lanes_of(SubjectState& s) noexcept {
-  float* b = s.memory.data();
+StateLanes lanes_of(const SubjectState& s) noexcept {
+  float* b = const_cast<float*>(s.memory.data());  // writable through a non-const state only
   const size_t g = static_cast<size_t>(s.offset_count);
   return {b, b + g, b + 2 * g};
+}
+// Ring slot `slot` (0..3) of P floats.
+float* ring_slot(const StateLanes& l, int slot, int phi_count) noexcept {
+  return l.ring + static_cast<size_t>(slot & 3) * static_cast<size_t>(phi_count);
 }
 void clear_lowpass(SubjectState& s) noexcept {
   const StateLanes l = lanes_of(s);
@@ -690,10 +694,10 @@ void prefetch_state(const LiveModel&, const SubjectState& s) noexcept {
   // The low-pass state, then the two ring slots the next frame reads and overwrites.
   const size_t p = static_cast<size_t>(s.phi_count), g = static_cast<size_t>(s.offset_count);
   if (s.memory.size() >= memory_floats(p, g)) {
-    const float* const ring = s.memory.data() + 2 * g;
-    prefetch_lines<1>(s.memory.data(), 2 * g * sizeof(float));
-    prefetch_lines<0>(ring + static_cast<size_t>(s.pose_head) * p, p * sizeof(float));
-    prefetch_lines<1>(ring + static_cast<size_t>((s.pose_head + 3) & 3) * p, p * sizeof(float));
+    const StateLanes l = lanes_of(s);
+    prefetch_lines<1>(l.z0, 2 * g * sizeof(float));
+    prefetch_lines<0>(ring_slot(l, s.pose_head, s.phi_count), p * sizeof(float));
+    prefetch_lines<1>(ring_slot(l, s.pose_head + 3, s.phi_count), p * sizeof(float));
   }
   prefetch_lines<1>(s.tracks.data(), s.tracks.size() * sizeof(ActionTrack));
 }
@@ -745,9 +749,9 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   gather_chunks(m.phi_chunks, in, phi_in);
   // The ring of the last 4 unwrapped poses: slot (pose_head + k) & 3 is k
   // frames back. This frame's pose goes into the oldest slot.
-  const float* const last = lanes.ring + static_cast<size_t>(s.pose_head) * static_cast<size_t>(P);
+  const float* const last = ring_slot(lanes, s.pose_head, P);
   s.pose_head = (s.pose_head + 3) & 3;
-  float* const pose = lanes.ring + static_cast<size_t>(s.pose_head) * static_cast<size_t>(P);
+  float* const pose = ring_slot(lanes, s.pose_head, P);
   double phi_raw = 0;
   if (s.has_prev) {
     phi_raw = unwrap_frame(m.phi_angle_lanes.data(), m.phi_inv_std.data(), phi_in, last, pose, P);
@@ -842,8 +846,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
       if (a.steps_per_cycle == 2) {
         // The pose nearest the boundary in time: ~delay/dt frames back.
         const int back = std::clamp(static_cast<int>(std::lround(delay / dt)), 0, 3);
-        const float* then =
-            lanes.ring + static_cast<size_t>((s.pose_head + back) & 3) * static_cast<size_t>(P);
+        const float* then = ring_slot(lanes, s.pose_head + back, P);
         double score = 0;
         for (int i = 0; i < P; ++i) {
           const size_t c = static_cast<size_t>(phi_index[i]);
