@@ -87,6 +87,7 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
   if (!(opt.fade_s > 0)) opt.fade_s = defaults.fade_s;
   if (!(opt.fade_in_s > 0)) opt.fade_in_s = defaults.fade_in_s;
   if (!(opt.max_gap_s > 0)) opt.max_gap_s = defaults.max_gap_s;
+  if (!(opt.match_hz >= 0) || !std::isfinite(opt.match_hz)) opt.match_hz = defaults.match_hz;
   m.channels = lib.skeleton.channel_count();
   m.angle_channels.assign(static_cast<size_t>(m.channels), 0);
   for (int c : rotation_columns(lib.skeleton)) m.angle_channels[static_cast<size_t>(c)] = 1;
@@ -271,6 +272,7 @@ void reset_motion(SubjectState& s) noexcept {
   s.since_boundary_s = 1e9;
   s.last_parity = -1;
   s.boundaries = 0;
+  s.since_match_s = 0;
   // The offset comes back the way it does for a new subject: crossfaded in
   // from nothing (no style to fade out of).
   for (ActionTrack& t : s.tracks) {
@@ -788,7 +790,16 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
 
   // Phase of every action from the pose: the nearest sample of its base
   // reference cycle, tracked by an alpha-beta filter so that the phase
-  // advances smoothly and at the performer's own rate.
+  // advances smoothly and at the performer's own rate. Matching is due at
+  // about match_hz (on this frame when it is nearer the due time than the
+  // next one would be); in between, every phase runs on at its rate.
+  s.since_match_s += dt;
+  const bool due = first || !(o.match_hz > 0) || s.since_match_s + 0.5 * dt >= 1.0 / o.match_hz;
+  const double match_dt = s.since_match_s;  // the interval a match's correction spans
+  if (due) {
+    s.since_match_s = 0;
+    ++s.matches;
+  }
   int best_action = -1;
   double best_match = 1e300;
   for (size_t ai = 0; ai < m.actions.size(); ++ai) {
@@ -799,12 +810,13 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     if (t.rate <= 0) t.rate = nominal_rate;
     const double predicted = wrap_phase(t.phase + t.rate * dt, rows);
     // An action other than the recognised one is matched on every other
-    // frame only, its phase running on at its rate in between: half the
+    // due frame only, its phase running on at its rate in between: half the
     // matching cost for two actions (docs/BENCHMARKS.md). Its match level
-    // then takes two frames' smoothing at once (1 - 0.8^2), so a switch is
+    // then takes two matches' smoothing at once (1 - 0.8^2), so a switch is
     // recognised as soon as before.
     const bool other = s.action >= 0 && static_cast<int>(ai) != s.action;
-    if (other && t.locked && !first && ((s.frames + static_cast<std::int64_t>(ai)) & 1) != 0) {
+    if (t.locked && !first &&
+        (!due || (other && ((s.matches + static_cast<std::int64_t>(ai)) & 1) != 0))) {
       t.phase = predicted;
     } else {
       double dist = 0;
@@ -820,8 +832,8 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
         // a quarter step: the phase follows the pose without its jitter.
         const double alpha = 0.35, beta = 0.04;
         t.phase = wrap_phase(predicted + alpha * e, rows);
-        if (dt > 0)
-          t.rate = std::clamp(t.rate + beta * e / dt, 0.5 * nominal_rate, 2.0 * nominal_rate);
+        if (match_dt > 0)
+          t.rate = std::clamp(t.rate + beta * e / match_dt, 0.5 * nominal_rate, 2.0 * nominal_rate);
         t.match += (other ? 0.36 : 0.2) * (dist - t.match);
       }
     }

@@ -340,6 +340,11 @@ int run_cli(int argc, char** argv) {
       ->add_option("--offset-cutoff", aa.live.offset_cutoff_hz,
                    "live: causal low-pass cutoff on the offset, Hz")
       ->capture_default_str();
+  apply
+      ->add_option("--match-hz", aa.live.match_hz,
+                   "live: pose matching at most this often a subject, Hz (0 = every frame)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   apply->add_option("input", aa.in, "input BVH")->required();
   apply->add_option("-o,--output", aa.out, "output BVH (input's hierarchy, frame count and time)")
       ->required();
@@ -395,6 +400,10 @@ int run_cli(int argc, char** argv) {
   eval->add_option("--offset-cutoff", ea.config.live_options.offset_cutoff_hz,
                    "live: causal low-pass cutoff on the offset, Hz")
       ->capture_default_str();
+  eval->add_option("--match-hz", ea.config.live_options.match_hz,
+                   "live: pose matching at most this often a subject, Hz (0 = every frame)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   eval->add_option("--mask", ea.mask, "joints to offset: default, paper, or joint names")
       ->delimiter(',');
   eval->add_option("--out-dir", ea.config.out_dir, "write every restyled clip here");

@@ -64,6 +64,13 @@ struct LiveOptions {
   float match_limit = 1.6f;       // rms z-distance above which the action is unknown
   float still_fraction = 0.25f;   // Φ below this share of the action's mean: not cycling
   float still_after_s = 0.5f;     // ... for this long: fade to pass-through
+  // Pose matching runs about this often a subject at most (0 = on every
+  // frame): on the frame nearest 1 / match_hz after the last match. A stream
+  // at up to about 67 Hz is matched on every frame, a 120 Hz one on every
+  // 3rd, a 240 Hz one on every 5th; in between, the phase runs on at its
+  // tracked rate. Matching more often measured no better (docs/QUALITY.md,
+  // "Capture rate"), and it is the larger part of a frame's cost.
+  float match_hz = 45.0f;
 };
 
 struct LiveModel {
@@ -162,6 +169,8 @@ struct SubjectState {
   float bypass_gain = 1;       // 1 -> 0 while a bypass fades in
   std::int64_t last_time_us = 0;
   std::int64_t frames = 0;
+  std::int64_t matches = 0;  // frames pose matching was due on (LiveOptions::match_hz)
+  double since_match_s = 0;  // capture time since the last of them
   bool has_prev = false;
   int action = -1;             // recognised action, -1 none
   float weight = 0;            // current ramped user weight
