@@ -169,8 +169,6 @@ struct SubjectState {
   float bypass_gain = 1;       // 1 -> 0 while a bypass fades in
   std::int64_t last_time_us = 0;
   std::int64_t frames = 0;
-  std::int64_t matches = 0;  // frames pose matching was due on (LiveOptions::match_hz)
-  double since_match_s = 0;  // capture time since the last of them
   bool has_prev = false;
   int action = -1;             // recognised action, -1 none
   float weight = 0;            // current ramped user weight
@@ -191,6 +189,8 @@ struct SubjectState {
   double coef_dt = 0;
   double phi_coef[5] = {0, 0, 0, 0, 0};
   double offset_coef[5] = {0, 0, 0, 0, 0};
+  std::int64_t matches = 0;  // frames pose matching was due on (LiveOptions::match_hz)
+  double since_match_s = 0;  // capture time since the last of them
 };
 
 SubjectState make_subject_state(const LiveModel& model);
