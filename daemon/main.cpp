@@ -86,6 +86,11 @@ int main(int argc, char** argv) {
   app.add_option("--weight", config.weight, "Initial style weight, 0..1")
       ->capture_default_str()
       ->check(CLI::Range(0.0f, 1.0f));
+  app.add_option("--match-hz", config.match_hz,
+                 "Pose matching about this often a subject, Hz (0 = on every frame): a faster\n"
+                 "stream is matched on every 2nd, 3rd ... frame, its phase predicted between")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0f, 1000.0f));
   app.add_option("--subject-timeout", config.subject_timeout_s,
                  "Seconds of silence after which a subject is forgotten")
       ->capture_default_str();

@@ -795,10 +795,13 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   // next one would be); in between, every phase runs on at its rate.
   s.since_match_s += dt;
   const bool due = first || !(o.match_hz > 0) || s.since_match_s + 0.5 * dt >= 1.0 / o.match_hz;
-  const double match_dt = s.since_match_s;  // the interval a match's correction spans
+  // The time since the last due frame: what a recognised action's
+  // correction spans (another action's, matched on every other due frame,
+  // spans two, still divided by one as it was by dt before).
+  const double match_dt = s.since_match_s;
   if (due) {
     s.since_match_s = 0;
-    ++s.matches;
+    ++s.match_count;
   }
   int best_action = -1;
   double best_match = 1e300;
@@ -816,7 +819,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     // recognised as soon as before.
     const bool other = s.action >= 0 && static_cast<int>(ai) != s.action;
     if (t.locked && !first &&
-        (!due || (other && ((s.matches + static_cast<std::int64_t>(ai)) & 1) != 0))) {
+        (!due || (other && ((s.match_count + static_cast<std::int64_t>(ai)) & 1) != 0))) {
       t.phase = predicted;
     } else {
       double dist = 0;

@@ -185,7 +185,7 @@ void protobuf_log(google::protobuf::LogLevel level, const char* file, int line,
     spdlog::debug("protobuf: {} ({}:{})", message, file, line);
 }
 
-std::unique_ptr<Model> load_model(const std::string& path) {
+std::unique_ptr<Model> load_model(const std::string& path, const LiveOptions& options) {
   // A control client names the file to reload: a device or a FIFO
   // (/dev/zero, /dev/stdin) would be read forever, so only regular files.
   struct stat st {};
@@ -194,7 +194,7 @@ std::unique_ptr<Model> load_model(const std::string& path) {
   auto m = std::make_unique<Model>();
   m->path = path;
   m->library = io::load_library(path);
-  m->live = LiveModel::compile(m->library);
+  m->live = LiveModel::compile(m->library, options);
   m->styles = m->live.style_names();
   return m;
 }
@@ -318,6 +318,7 @@ struct Daemon::Impl {
   bool has_oldest_heard = false;
   std::string default_style;
   float default_weight = 1.0f;
+  LiveOptions live_options;  // every model is compiled with them
   bool default_bypass = false;
 
   // Reused per message: the realtime path allocates nothing once warm.
@@ -416,7 +417,11 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
 
   static std::once_flag protobuf_log_once;
   std::call_once(protobuf_log_once, [] { google::protobuf::SetLogHandler(&protobuf_log); });
-  model = load_model(config.model_path);  // io::FileError names the file and the problem
+  if (!(config.match_hz >= 0.0f && config.match_hz <= 1000.0f))
+    throw ConfigError("match_hz must be between 0 (every frame) and 1000 Hz, not " +
+                      std::to_string(config.match_hz));
+  live_options.match_hz = config.match_hz;
+  model = load_model(config.model_path, live_options);  // io::FileError names the file
   default_weight = config.weight;
   if (!config.style.empty() &&
       std::find(model->styles.begin(), model->styles.end(), config.style) == model->styles.end())
@@ -967,7 +972,7 @@ void Daemon::Impl::fill_subject(const Subject& s, v1::SubjectStatus* status) con
 std::string Daemon::Impl::reload(const std::string& path) {
   std::unique_ptr<Model> fresh;
   try {
-    fresh = load_model(path);
+    fresh = load_model(path, live_options);
   } catch (const std::exception& e) {
     ++reload_failures;
     spdlog::error("reload failed, still serving {}: {}", model->path, e.what());

@@ -733,11 +733,14 @@ TEST_F(LiveFilter, ClockJitterAndARateChangeRestyleAsTheSteadyClockWould) {
   EXPECT_LT(err[1], 2 * err[0] + 0.2);
 }
 
-// Pose matching is due at about LiveOptions::match_hz. A 30 fps stream is
-// matched on every frame, its output the same to the bit as with matching
-// never skipped; a 120, 180 or 240 fps one on every 3rd to 5th frame, and it
-// restyles towards the truth as well as matching on every frame does.
+// Pose matching is due at about LiveOptions::match_hz (45): on the frame
+// nearest 1/45 s after the last match. A 30 fps stream is matched on every
+// frame, its output the same to the bit as with matching never skipped
+// (match_hz 0); a 72, 100, 120, 180 or 240 fps one on every 2nd, 2nd, 3rd,
+// 4th or 5th frame (the frame counts nearest 22.2 ms), and it restyles
+// towards the truth as well as matching on every frame does.
 TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
+  ASSERT_EQ(model().options.match_hz, 45.0f);  // the cadences below are for 45 Hz
   LiveOptions every_frame_options;
   every_frame_options.match_hz = 0;
   const LiveModel every_frame = LiveModel::compile(*library_, every_frame_options);
@@ -751,41 +754,61 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
   SubjectState a = fresh_for(model()), b = fresh_for(every_frame);
   const Filtered ra = run_stream(model(), a, slow);
   const Filtered rb = run_stream(every_frame, b, slow);
-  EXPECT_EQ(a.matches, slow.frames());
+  EXPECT_EQ(a.match_count, slow.frames());
   EXPECT_EQ(0, std::memcmp(ra.out.values.data(), rb.out.values.data(),
                            sizeof(float) * ra.out.values.size()));
 
   const Motion truth = synth("walk", "elderly", 0, 0.3, 12, 1.0);
   const std::vector<char>& mask = library_->find_action("walk")->find_offset("elderly")->mask;
-  for (const int up : {4, 6, 8}) {
-    // The same walk and its elderly truth at 30 * up fps, blended linearly
-    // from the 30 fps clips (an angle the short way round).
+  const auto walk = static_cast<size_t>(walk_action());
+  struct Rate {
+    double fps;
+    int every;  // frames from one match to the next
+  };
+  for (const Rate rate : {Rate{72, 2}, Rate{100, 2}, Rate{120, 3}, Rate{180, 4}, Rate{240, 5}}) {
+    const double fps = rate.fps;
+    // The same walk and its elderly truth at `fps`, blended linearly from the
+    // 30 fps clips (an angle the short way round).
     const auto sample = [&](const Motion& m, int i, int c) {
-      const int k = std::min(i / up, m.frame_count() - 2);
-      const double w = static_cast<double>(i - k * up) / up;
+      const double x = i * kFps / fps;
+      const int k = std::min(static_cast<int>(x), m.frame_count() - 2);
+      const double w = x - k;
       const double from = m.values(k, c), step = m.values(k + 1, c) - from;
       return from + w * (model().angle_channels[static_cast<size_t>(c)] ? wrap_deg(step) : step);
     };
     Stream fast;
     fast.channels = slow.channels;
-    const int frames = (in.frame_count() - 1) * up + 1;
-    const double fps = kFps * up;
+    const int frames = static_cast<int>((in.frame_count() - 1) * fps / kFps) + 1;
     for (int i = 0; i < frames; ++i) {
       fast.time_us.push_back(std::llround(i * 1e6 / fps));
       for (int c = 0; c < fast.channels; ++c)
         fast.values.push_back(static_cast<float>(sample(in, i, c)));
     }
+    // Frames on which the walk's track took a measurement: its smoothed
+    // match distance moves only then.
+    const auto measured_frames = [&](const LiveModel& m, SubjectState& st, Filtered& r) {
+      int measured = 0;
+      double last = st.tracks[walk].match;
+      r = run_stream(m, st, fast, [&](int, SubjectState& now) {
+        if (now.tracks[walk].match != last) ++measured;
+        last = now.tracks[walk].match;
+      });
+      return measured + (st.tracks[walk].match != last ? 1 : 0);
+    };
     SubjectState fa = fresh_for(model()), fb = fresh_for(every_frame);
-    const Filtered capped = run_stream(model(), fa, fast);
-    const Filtered uncapped = run_stream(every_frame, fb, fast);
-    // Due on the frame nearest 1 / match_hz after the last: every k-th.
-    const int k = static_cast<int>(std::ceil(fps / model().options.match_hz - 0.5));
-    EXPECT_NEAR(static_cast<double>(fa.matches), static_cast<double>(frames) / k, 2.0) << fps;
-    EXPECT_EQ(fb.matches, frames);
+    Filtered capped, uncapped;
+    const int measured_capped = measured_frames(model(), fa, capped);
+    const int measured_uncapped = measured_frames(every_frame, fb, uncapped);
+    EXPECT_NEAR(static_cast<double>(fa.match_count), static_cast<double>(frames) / rate.every, 2.0)
+        << fps;
+    EXPECT_EQ(fb.match_count, frames);
+    // The recognised action is measured on every due frame and only then.
+    EXPECT_NEAR(measured_capped, static_cast<double>(frames) / rate.every, 0.02 * frames) << fps;
+    EXPECT_GT(measured_uncapped, 0.98 * frames) << fps;
 
-    double err[2] = {0, 0}, base = 0, moved = 0;
+    double err[2] = {0, 0}, base = 0;
     int n = 0;
-    for (int i = 2 * static_cast<int>(fps); i < frames; ++i)  // after 2 s of settling
+    for (int i = static_cast<int>(2 * fps); i < frames; ++i)  // after 2 s of settling
       for (int c = 0; c < fast.channels; ++c) {
         if (!mask[static_cast<size_t>(c)]) continue;
         const double t = sample(truth, i, c);
@@ -795,17 +818,14 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
         err[0] += e0 * e0;
         err[1] += e1 * e1;
         base += e * e;
-        moved = std::max(moved, std::fabs(static_cast<double>(capped.out.frame(i)[c]) -
-                                          uncapped.out.frame(i)[c]));
         ++n;
       }
     for (double& e : err) e = std::sqrt(e / n);
     base = std::sqrt(base / n);
     std::printf(
-        "[ match   ] %3.0f fps: %lld matches in %d frames; rms to the elderly truth %.3f deg "
-        "(every frame: %.3f, input %.3f)\n",
-        fps, static_cast<long long>(fa.matches), frames, err[0], err[1], base);
-    EXPECT_GT(moved, 0.0) << fps;  // the cap acted
+        "[ match   ] %3.0f fps: %lld matches in %d frames (walk measured on %d); rms to the "
+        "elderly truth %.3f deg (every frame: %.3f, input %.3f)\n",
+        fps, static_cast<long long>(fa.match_count), frames, measured_capped, err[0], err[1], base);
     EXPECT_LT(err[0], 0.5 * base) << fps;
     EXPECT_LT(err[0], 1.1 * err[1] + 0.05) << fps;
   }

@@ -933,5 +933,27 @@ TEST(DaemonStartup, RefusesANonLoopbackControlEndpoint) {
   EXPECT_THROW(daemon::Daemon{c}, daemon::ConfigError);
 }
 
+TEST(DaemonStartup, RefusesAMatchRateOutsideZeroToAThousandHertz) {
+  daemon::DaemonConfig c;
+  c.model_path = write_library("daemon-match-hz");
+  c.sub_endpoints = {"tcp://127.0.0.1:1"};
+  c.pub_endpoint = "tcp://127.0.0.1:*";
+  c.control_endpoint = "tcp://127.0.0.1:*";
+  for (const float bad : {-1.0f, 1001.0f, std::numeric_limits<float>::quiet_NaN(),
+                          std::numeric_limits<float>::infinity()}) {
+    c.match_hz = bad;
+    try {
+      daemon::Daemon d{c};
+      ADD_FAILURE() << "match_hz " << bad << " was accepted";
+    } catch (const daemon::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("match_hz"), std::string::npos) << e.what();
+    }
+  }
+  for (const float good : {0.0f, 45.0f, 1000.0f}) {
+    c.match_hz = good;
+    EXPECT_NO_THROW(daemon::Daemon{c}) << good;
+  }
+}
+
 }  // namespace
 }  // namespace restyle

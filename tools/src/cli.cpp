@@ -342,7 +342,7 @@ int run_cli(int argc, char** argv) {
       ->capture_default_str();
   apply
       ->add_option("--match-hz", aa.live.match_hz,
-                   "live: pose matching at most this often a subject, Hz (0 = every frame)")
+                   "live: pose matching about this often a subject, Hz (0 = every frame)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   apply->add_option("input", aa.in, "input BVH")->required();
@@ -401,7 +401,7 @@ int run_cli(int argc, char** argv) {
                    "live: causal low-pass cutoff on the offset, Hz")
       ->capture_default_str();
   eval->add_option("--match-hz", ea.config.live_options.match_hz,
-                   "live: pose matching at most this often a subject, Hz (0 = every frame)")
+                   "live: pose matching about this often a subject, Hz (0 = every frame)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   eval->add_option("--mask", ea.mask, "joints to offset: default, paper, or joint names")

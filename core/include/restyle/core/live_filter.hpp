@@ -64,12 +64,13 @@ struct LiveOptions {
   float match_limit = 1.6f;       // rms z-distance above which the action is unknown
   float still_fraction = 0.25f;   // Φ below this share of the action's mean: not cycling
   float still_after_s = 0.5f;     // ... for this long: fade to pass-through
-  // Pose matching runs about this often a subject at most (0 = on every
-  // frame): on the frame nearest 1 / match_hz after the last match. A stream
-  // at up to about 67 Hz is matched on every frame, a 120 Hz one on every
-  // 3rd, a 240 Hz one on every 5th; in between, the phase runs on at its
-  // tracked rate. Matching more often measured no better (docs/QUALITY.md,
-  // "Capture rate"), and it is the larger part of a frame's cost.
+  // Pose matching runs about this often a subject (0 = on every frame): on
+  // the frame nearest 1 / match_hz after the last match, so from 2/3 to 3/2
+  // of it. An evenly stamped stream at up to 67.5 Hz is matched on every
+  // frame, a 120 Hz one on every 3rd, a 240 Hz one on every 5th; in between,
+  // the phase runs on at its tracked rate. Matching more often measured no
+  // better (docs/QUALITY.md, "Capture rate"), and it is the larger part of a
+  // frame's cost.
   float match_hz = 45.0f;
 };
 
@@ -189,8 +190,8 @@ struct SubjectState {
   double coef_dt = 0;
   double phi_coef[5] = {0, 0, 0, 0, 0};
   double offset_coef[5] = {0, 0, 0, 0, 0};
-  std::int64_t matches = 0;  // frames pose matching was due on (LiveOptions::match_hz)
-  double since_match_s = 0;  // capture time since the last of them
+  std::int64_t match_count = 0;  // frames pose matching was due on (LiveOptions::match_hz)
+  double since_match_s = 0;      // capture time since the last of them
 };
 
 SubjectState make_subject_state(const LiveModel& model);

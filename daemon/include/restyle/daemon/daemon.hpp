@@ -34,8 +34,11 @@ struct DaemonConfig {
   std::string output_curve_clients;
   std::string input_curve_secret;
   std::string input_curve_server;
-  std::string style;                // initial style of every subject, "" = none
-  float weight = 1.0f;              // initial weight, 0..1
+  std::string style;    // initial style of every subject, "" = none
+  float weight = 1.0f;  // initial weight, 0..1
+  // Pose matching about this often a subject, Hz (LiveOptions::match_hz;
+  // 0 = on every frame). Applies to every model served, reloads included.
+  float match_hz = 45.0f;
   double subject_timeout_s = 10.0;  // a subject silent this long is forgotten
   int max_subjects = 32;            // tracked at once; the longest idle is evicted
   // ZMQ_MAXMSGSIZE of the inputs: a larger message makes libzmq drop the
