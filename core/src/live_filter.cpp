@@ -88,6 +88,7 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
   if (!(opt.fade_in_s > 0)) opt.fade_in_s = defaults.fade_in_s;
   if (!(opt.max_gap_s > 0)) opt.max_gap_s = defaults.max_gap_s;
   if (!(opt.match_hz >= 0) || !std::isfinite(opt.match_hz)) opt.match_hz = defaults.match_hz;
+  m.match_interval_s = opt.match_hz > 0 ? 1.0 / opt.match_hz : 0.0;
   m.channels = lib.skeleton.channel_count();
   m.angle_channels.assign(static_cast<size_t>(m.channels), 0);
   for (int c : rotation_columns(lib.skeleton)) m.angle_channels[static_cast<size_t>(c)] = 1;
@@ -794,7 +795,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   // about match_hz (on this frame when it is nearer the due time than the
   // next one would be); in between, every phase runs on at its rate.
   s.since_match_s += dt;
-  const bool due = first || !(o.match_hz > 0) || s.since_match_s + 0.5 * dt >= 1.0 / o.match_hz;
+  const bool due = first || s.since_match_s + 0.5 * dt >= m.match_interval_s;
   // The time since the last due frame: what a recognised action's
   // correction spans (another action's, matched on every other due frame,
   // spans two, still divided by one as it was by dt before).

@@ -113,6 +113,8 @@ struct LiveModel {
   std::vector<double> coef_table;
   // The table's cell for an interval, -1 outside it.
   static int coef_cell(double dt) noexcept;
+  // 1 / options.match_hz (0 when matching on every frame), worked out once.
+  double match_interval_s = 0;
 
   // `options` are fixed here: the coefficient table and every array are
   // built from them, so change them only by compiling again.
