@@ -185,7 +185,7 @@ void protobuf_log(google::protobuf::LogLevel level, const char* file, int line,
     spdlog::debug("protobuf: {} ({}:{})", message, file, line);
 }
 
-std::unique_ptr<Model> load_model(const std::string& path, const LiveOptions& options) {
+std::unique_ptr<Model> load_model(const std::string& path, float match_hz) {
   // A control client names the file to reload: a device or a FIFO
   // (/dev/zero, /dev/stdin) would be read forever, so only regular files.
   struct stat st {};
@@ -194,6 +194,8 @@ std::unique_ptr<Model> load_model(const std::string& path, const LiveOptions& op
   auto m = std::make_unique<Model>();
   m->path = path;
   m->library = io::load_library(path);
+  LiveOptions options;
+  options.match_hz = match_hz;
   m->live = LiveModel::compile(m->library, options);
   m->styles = m->live.style_names();
   return m;
@@ -318,7 +320,6 @@ struct Daemon::Impl {
   bool has_oldest_heard = false;
   std::string default_style;
   float default_weight = 1.0f;
-  LiveOptions live_options;  // every model is compiled with them
   bool default_bypass = false;
 
   // Reused per message: the realtime path allocates nothing once warm.
@@ -377,6 +378,9 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
     throw ConfigError("receive size limit must be at least 1024 bytes");
   if (config.sub_hwm < 1 || config.pub_hwm < 1) throw ConfigError("HWMs must be at least 1");
   if (!(config.skeleton_repeat_s > 0)) throw ConfigError("skeleton repeat must be > 0 s");
+  if (!(config.match_hz >= 0.0f && config.match_hz <= 1000.0f))
+    throw ConfigError("match_hz must be between 0 (every frame) and 1000 Hz, not " +
+                      std::to_string(config.match_hz));
   const bool curve = !config.control_curve_secret.empty() || !config.control_curve_clients.empty();
   if (control_needs_curve(config.control_endpoint) && !curve)
     throw ConfigError("control endpoint " + config.control_endpoint +
@@ -417,11 +421,7 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
 
   static std::once_flag protobuf_log_once;
   std::call_once(protobuf_log_once, [] { google::protobuf::SetLogHandler(&protobuf_log); });
-  if (!(config.match_hz >= 0.0f && config.match_hz <= 1000.0f))
-    throw ConfigError("match_hz must be between 0 (every frame) and 1000 Hz, not " +
-                      std::to_string(config.match_hz));
-  live_options.match_hz = config.match_hz;
-  model = load_model(config.model_path, live_options);  // io::FileError names the file
+  model = load_model(config.model_path, config.match_hz);  // io::FileError names the file
   default_weight = config.weight;
   if (!config.style.empty() &&
       std::find(model->styles.begin(), model->styles.end(), config.style) == model->styles.end())
@@ -972,7 +972,7 @@ void Daemon::Impl::fill_subject(const Subject& s, v1::SubjectStatus* status) con
 std::string Daemon::Impl::reload(const std::string& path) {
   std::unique_ptr<Model> fresh;
   try {
-    fresh = load_model(path, live_options);
+    fresh = load_model(path, config.match_hz);
   } catch (const std::exception& e) {
     ++reload_failures;
     spdlog::error("reload failed, still serving {}: {}", model->path, e.what());
