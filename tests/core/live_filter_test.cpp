@@ -169,9 +169,11 @@ class LiveFilter : public ::testing::Test {
   }
 
   static const LiveModel& model() { return *model_; }
-  static SubjectState fresh(const std::string& style = "elderly") {
-    SubjectState s = make_subject_state(*model_);
-    EXPECT_TRUE(set_style(*model_, s, style, 1.0f, 0.0f));
+  // A new subject's state for `m` (the suite's model unless given), styled.
+  static SubjectState fresh(const std::string& style = "elderly", const LiveModel* m = nullptr) {
+    const LiveModel& for_model = m ? *m : *model_;
+    SubjectState s = make_subject_state(for_model);
+    EXPECT_TRUE(set_style(for_model, s, style, 1.0f, 0.0f));
     return s;
   }
   static int walk_action() { return model_->find_action("walk"); }
@@ -744,14 +746,9 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
   LiveOptions every_frame_options;
   every_frame_options.match_hz = 0;
   const LiveModel every_frame = LiveModel::compile(*library_, every_frame_options);
-  const auto fresh_for = [](const LiveModel& m) {
-    SubjectState st = make_subject_state(m);
-    EXPECT_TRUE(set_style(m, st, "elderly", 1.0f, 0.0f));
-    return st;
-  };
   const Motion in = synth("walk", "normal", 0, 0.3, 12, 1.0);
   const Stream slow = stream_of(in);
-  SubjectState a = fresh_for(model()), b = fresh_for(every_frame);
+  SubjectState a = fresh(), b = fresh("elderly", &every_frame);
   const Filtered ra = run_stream(model(), a, slow);
   const Filtered rb = run_stream(every_frame, b, slow);
   EXPECT_EQ(a.match_count, slow.frames());
@@ -795,7 +792,7 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
       });
       return measured + (st.tracks[walk].match != last ? 1 : 0);
     };
-    SubjectState fa = fresh_for(model()), fb = fresh_for(every_frame);
+    SubjectState fa = fresh(), fb = fresh("elderly", &every_frame);
     Filtered capped, uncapped;
     const int measured_capped = measured_frames(model(), fa, capped);
     const int measured_uncapped = measured_frames(every_frame, fb, uncapped);
