@@ -68,3 +68,9 @@ target_compile_definitions(daemon_fault_test PRIVATE RESTYLED_BIN="$<TARGET_FILE
 add_dependencies(daemon_fault_test restyled)
 restyle_add_test(fuzz_regression_test reliability/fuzz_regression_test.cpp)
 target_link_libraries(fuzz_regression_test PRIVATE restyle_daemon)
+
+# Performance (issue 5): the daemon's read-ahead prefetches are in the machine
+# code the compiler made (an optimiser once deleted them without a word).
+add_test(NAME tools_prefetch_emitted_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/prefetch_emitted_test.sh $<TARGET_FILE:restyled>)
+set_tests_properties(tools_prefetch_emitted_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
