@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <mutex>
 #include <zmq.hpp>
 
@@ -203,7 +204,8 @@ std::unique_ptr<Model> load_model(const std::string& path, float match_hz) {
 
 struct Subject {
   // What every frame reads and writes, together at the front (read ahead by
-  // prefetch_for; the cold fields after the filter state are not).
+  // prefetch_subject and prefetch_state; the cold fields after the filter
+  // state are not).
   std::string name;
   bool has_skeleton = false;
   bool matches = false;
@@ -277,7 +279,16 @@ struct Daemon::Impl {
   void on_skeleton(std::string_view subject, const zmq::message_t& payload);
   void on_eos(std::string_view subject, const zmq::message_t& payload);
   void on_monitor();
-  void prefetch_for(const zmq::message_t& topic, const zmq::message_t& payload) noexcept;
+  // The read-ahead (on_input()), in two stages a message apart: a message's
+  // payload and its subject's first lines, then the filter state they point to.
+  struct Ahead {
+    zmq::message_t topic, payload;
+    int parts = 0;
+    bool frame = false;  // a frame's topic; `hash` is its subject's
+    std::uint64_t hash = 0;
+  };
+  void prefetch_subject(Ahead& a) noexcept;
+  void prefetch_state_of(const Ahead& a) noexcept;
   void drop(Drop why, std::string_view subject);
   Subject* find(std::string_view name);
   Subject& subject(std::string_view name, Clock::time_point now);
@@ -324,8 +335,8 @@ struct Daemon::Impl {
 
   // Reused per message: the realtime path allocates nothing once warm.
   zmq::message_t topic_msg, payload_msg;
-  zmq::message_t next_topic_msg, next_payload_msg;  // read ahead, see on_input()
-  zmq::message_t subscription_msg;                  // see on_subscription()
+  std::array<Ahead, 2> ahead;       // the two messages read ahead, see on_input()
+  zmq::message_t subscription_msg;  // see on_subscription()
   // A frame is decoded straight into the output message and restyled in
   // place (process() allows in == out): no copy of the input per frame.
   v1::Frame out;
@@ -545,10 +556,12 @@ void Daemon::Impl::drop(Drop why, std::string_view subject) {
 
 void Daemon::Impl::on_input() {
   // Bounded: at most this many messages before the control socket and the
-  // housekeeping get a turn. One message is read ahead: while the current one
-  // is handled, the next frame's payload and subject state are on their way
-  // into the cache (with a thousand subjects, each frame's state is otherwise
-  // a string of cache misses; docs/BENCHMARKS.md).
+  // housekeeping get a turn. Two messages are read ahead. While the current
+  // one is handled, the next one's filter state is on its way into the cache,
+  // found through its subject's first lines, which were sent for while the
+  // message before was handled. With a thousand subjects each frame's state
+  // is otherwise a string of cache misses, one waiting for the other: the
+  // subject, the state's lanes behind its pointers (docs/BENCHMARKS.md).
   constexpr int kBatch = 256;
   // The held frames go out however this returns (an EINTR or another
   // zmq::error_t out of a receive included).
@@ -557,41 +570,69 @@ void Daemon::Impl::on_input() {
     ~SendOnExit() { d.send_queued(); }
   } send_on_exit{*this};
   int parts = io::recv_envelope(sub, topic_msg, payload_msg);
-  for (int n = 0; parts != 0; ++n) {
-    const int next_parts =
-        n + 1 < kBatch ? io::recv_envelope(sub, next_topic_msg, next_payload_msg) : 0;
-    if (next_parts == 2) prefetch_for(next_topic_msg, next_payload_msg);
+  if (parts == 0) return;
+  int read = 1;
+  // A receive that fails after messages are held waits until they are handled.
+  std::exception_ptr failed;
+  const auto read_ahead = [&](Ahead& a) noexcept {
+    a.parts = 0;
+    if (read >= kBatch || failed) return;
+    try {
+      a.parts = io::recv_envelope(sub, a.topic, a.payload);
+    } catch (...) {
+      failed = std::current_exception();
+    }
+    if (a.parts != 0) ++read;
+    if (a.parts == 2) prefetch_subject(a);
+  };
+  std::size_t next = 0;  // ahead[next] is the message after the current one
+  read_ahead(ahead[next]);
+  for (;;) {
+    Ahead& after = ahead[next ^ 1];
+    if (ahead[next].parts != 0) read_ahead(after);
+    if (ahead[next].parts == 2) prefetch_state_of(ahead[next]);
     try {
       on_message(parts);
     } catch (const std::bad_alloc&) {
-      // Out of memory for this message only; the one read ahead is still
-      // handled (run() would have dropped it with this one).
+      // Out of memory for this message only; the ones read ahead are still
+      // handled (run() would have dropped them with this one).
       spdlog::error("out of memory handling an input message; it is lost");
     }
-    if (next_parts == 0) break;
-    topic_msg.swap(next_topic_msg);
-    payload_msg.swap(next_payload_msg);
-    parts = next_parts;
+    if (ahead[next].parts == 0) break;
+    topic_msg.swap(ahead[next].topic);
+    payload_msg.swap(ahead[next].payload);
+    parts = ahead[next].parts;
+    ahead[next].parts = 0;
+    next ^= 1;
   }
+  if (failed) std::rethrow_exception(failed);
 }
 
-void Daemon::Impl::prefetch_for(const zmq::message_t& topic_part,
-                                const zmq::message_t& payload_part) noexcept {
-  const char* p = static_cast<const char*>(payload_part.data());
-  const std::size_t n = std::min<std::size_t>(payload_part.size(), 4096);  // a frame's worth
+void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
+  const char* p = static_cast<const char*>(a.payload.data());
+  const std::size_t n = std::min<std::size_t>(a.payload.size(), 4096);  // a frame's worth
   for (std::size_t i = 0; i < n; i += 64) __builtin_prefetch(p + i, 0, 3);
-  const io::Topic topic = io::parse_topic(topic_part.to_string_view());
-  if (topic.kind != io::TopicKind::kFrame) return;
+  const io::Topic topic = io::parse_topic(a.topic.to_string_view());
+  a.frame = topic.kind == io::TopicKind::kFrame;
+  if (!a.frame) return;
+  a.hash = NameIndex<Subject>::hash(topic.subject);
   // A guess from the hash alone: comparing the name would wait for it to
   // come from memory, the very miss this is meant to hide.
-  const Subject* s = by_name.guess(NameIndex<Subject>::hash(topic.subject));
+  const Subject* s = by_name.guess(a.hash);
   if (!s) return;
-  // The subject's hot fields up to its filter state, then the state and
-  // what it points to.
+  // The subject's hot fields and the head of its filter state, which holds
+  // the pointers prefetch_state() follows a message later.
   const char* const base = reinterpret_cast<const char*>(s);
-  const char* const state = reinterpret_cast<const char*>(&s->state);
-  for (const char* q = base; q < state; q += 64) __builtin_prefetch(q, 1, 3);
-  prefetch_state(model->live, s->state);
+  const char* const state_head = reinterpret_cast<const char*>(&s->state) + 64;
+  for (const char* q = base; q < state_head; q += 64) __builtin_prefetch(q, 1, 3);
+}
+
+void Daemon::Impl::prefetch_state_of(const Ahead& a) noexcept {
+  if (!a.frame) return;
+  // Guessed again: the message handled since may have added or removed a
+  // subject. The index's line is still in the cache from the first stage.
+  const Subject* s = by_name.guess(a.hash);
+  if (s) prefetch_state(model->live, s->state);
 }
 
 void Daemon::Impl::on_message(int parts) {

@@ -33,4 +33,6 @@ check() {
 # The state itself, its low-pass lanes, the ring slot read, the one written,
 # the action tracks: at least one prefetch each.
 check "restyle::prefetch_state" 5
+# The payload, and the subject's first lines.
+check "restyle::daemon::Daemon::Impl::prefetch_subject" 2
 exit $status
