@@ -684,9 +684,9 @@ bool all_finite(const float* values, int count) noexcept { return finite8(values
 
 namespace {
 // Every 64-byte line of [p, p + bytes), for writing (kWrite = 1) or reading.
-// Always inlined: GCC 12 finds a separate copy free of side effects (its
-// prefetches count for nothing) and deletes the call, so that from -O1 on the
-// state's lines behind a loaded pointer were never prefetched at all
+// Always inlined: GCC 12 at -O1 and -O2 finds a separate copy free of side
+// effects (its prefetches count for nothing) and deletes the calls, so the
+// state's lines behind its pointers were never prefetched at all
 // (docs/BENCHMARKS.md, stop 13; tests/tools/prefetch_emitted_test.sh).
 template <int kWrite>
 __attribute__((always_inline)) inline void prefetch_lines(const void* p, size_t bytes) noexcept {

@@ -625,6 +625,8 @@ void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
   const char* const base = reinterpret_cast<const char*>(s);
   const char* const state_head = reinterpret_cast<const char*>(&s->state) + 64;
   for (const char* q = base; q < state_head; q += 64) __builtin_prefetch(q, 1, 3);
+  // Its last line too: malloc aligns to 16 bytes, not to a line.
+  __builtin_prefetch(state_head - 1, 1, 3);
 }
 
 void Daemon::Impl::prefetch_state_of(const Ahead& a) noexcept {

@@ -9,6 +9,10 @@
 #   prefetch_emitted_test.sh EXECUTABLE
 set -euo pipefail
 exe=$1
+if [ "$(uname -m)" != x86_64 ]; then
+  echo "counts x86-64 prefetch instructions; this is $(uname -m): skipped"
+  exit 77
+fi
 if ! command -v objdump >/dev/null; then
   echo "objdump not found (binutils): skipped"
   exit 77
@@ -30,9 +34,11 @@ check() {
     echo "ok: $name has $count prefetch instructions (at least $least)"
   fi
 }
-# The state itself, its low-pass lanes, the ring slot read, the one written,
-# the action tracks: at least one prefetch each.
-check "restyle::prefetch_state" 5
-# The payload, and the subject's first lines.
-check "restyle::daemon::Daemon::Impl::prefetch_subject" 2
+# The state's own lines (a loop and its last line: 2, or 6 when -O3 unrolls
+# the loop over sizeof(SubjectState), 344 bytes), then the low-pass lanes, the
+# ring slot read, the one written and the action tracks, each a loop and its
+# last line: 10 or more. With the four regions gone, 6 at most.
+check "restyle::prefetch_state" 8
+# The payload (a loop), the subject's first lines (a loop, and its last).
+check "restyle::daemon::Daemon::Impl::prefetch_subject" 3
 exit $status
