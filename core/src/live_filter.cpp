@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "restyle/core/angles.hpp"
+#include "restyle/core/prefetch.hpp"
 #include "restyle/core/segmentation.hpp"
 
 namespace restyle {
@@ -681,20 +682,6 @@ __attribute__((target_clones("avx2", "default"))) bool offset_lowpass(
 }  // namespace
 
 bool all_finite(const float* values, int count) noexcept { return finite8(values, count); }
-
-namespace {
-// Every 64-byte line of [p, p + bytes), for writing (kWrite = 1) or reading.
-// Always inlined: GCC 12 at -O1 and -O2 finds a separate copy free of side
-// effects (its prefetches count for nothing) and deletes the calls, so the
-// state's lines behind its pointers were never prefetched at all
-// (docs/BENCHMARKS.md, stop 13; tests/tools/prefetch_emitted_test.sh).
-template <int kWrite>
-__attribute__((always_inline)) inline void prefetch_lines(const void* p, size_t bytes) noexcept {
-  const char* b = static_cast<const char*>(p);
-  for (size_t i = 0; i < bytes; i += 64) __builtin_prefetch(b + i, kWrite, 3);
-  if (bytes > 0) __builtin_prefetch(b + bytes - 1, kWrite, 3);
-}
-}  // namespace
 
 void prefetch_state(const LiveModel&, const SubjectState& s) noexcept {
   prefetch_lines<1>(&s, sizeof(SubjectState));

@@ -16,6 +16,7 @@
 #include <zmq.hpp>
 
 #include "restyle/core/live_filter.hpp"
+#include "restyle/core/prefetch.hpp"
 #include "restyle/daemon/curve.hpp"
 #include "restyle/daemon/name_index.hpp"
 #include "restyle/io/errors.hpp"
@@ -602,16 +603,13 @@ void Daemon::Impl::on_input() {
     topic_msg.swap(ahead[next].topic);
     payload_msg.swap(ahead[next].payload);
     parts = ahead[next].parts;
-    ahead[next].parts = 0;
     next ^= 1;
   }
   if (failed) std::rethrow_exception(failed);
 }
 
 void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
-  const char* p = static_cast<const char*>(a.payload.data());
-  const std::size_t n = std::min<std::size_t>(a.payload.size(), 4096);  // a frame's worth
-  for (std::size_t i = 0; i < n; i += 64) __builtin_prefetch(p + i, 0, 3);
+  prefetch_lines<0>(a.payload.data(), std::min<std::size_t>(a.payload.size(), 4096));  // a frame
   const io::Topic topic = io::parse_topic(a.topic.to_string_view());
   a.frame = topic.kind == io::TopicKind::kFrame;
   if (!a.frame) return;
@@ -624,9 +622,7 @@ void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
   // the pointers prefetch_state() follows a message later.
   const char* const base = reinterpret_cast<const char*>(s);
   const char* const state_head = reinterpret_cast<const char*>(&s->state) + 64;
-  for (const char* q = base; q < state_head; q += 64) __builtin_prefetch(q, 1, 3);
-  // Its last line too: malloc aligns to 16 bytes, not to a line.
-  __builtin_prefetch(state_head - 1, 1, 3);
+  prefetch_lines<1>(base, static_cast<std::size_t>(state_head - base));
 }
 
 void Daemon::Impl::prefetch_state_of(const Ahead& a) noexcept {
