@@ -619,9 +619,11 @@ void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
   const Subject* s = by_name.guess(a.hash);
   if (!s) return;
   // The subject's hot fields and the head of its filter state, which holds
-  // the pointers prefetch_state() follows a message later.
+  // the pointers prefetch_state_of() follows a message later (the style's
+  // among them).
   const char* const base = reinterpret_cast<const char*>(s);
-  const char* const state_head = reinterpret_cast<const char*>(&s->state) + 64;
+  const char* const state_head = std::max(reinterpret_cast<const char*>(&s->state) + 64,
+                                          reinterpret_cast<const char*>(&s->state.style + 1));
   prefetch_lines<1>(base, static_cast<std::size_t>(state_head - base));
 }
 
@@ -630,7 +632,12 @@ void Daemon::Impl::prefetch_state_of(const Ahead& a) noexcept {
   // Guessed again: the message handled since may have added or removed a
   // subject. The index's line is still in the cache from the first stage.
   const Subject* s = by_name.guess(a.hash);
-  if (s) prefetch_state(model->live, s->state);
+  if (!s) return;
+  prefetch_state(model->live, s->state);
+  // The style's name, which the output frame carries: the filter keeps it on
+  // the heap (room for 63 characters, so a change of style never allocates),
+  // and its copy was 6 % of this thread, all of it waiting for that line.
+  prefetch_lines<0>(s->state.style.data(), s->state.style.size());
 }
 
 void Daemon::Impl::on_message(int parts) {
