@@ -3,6 +3,7 @@
 add_library(restyle_daemon
   src/daemon.cpp
   src/curve.cpp
+  src/slab.cpp
 )
 add_library(restyle::daemon ALIAS restyle_daemon)
 target_include_directories(restyle_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -19,6 +19,7 @@
 #include "restyle/core/prefetch.hpp"
 #include "restyle/daemon/curve.hpp"
 #include "restyle/daemon/name_index.hpp"
+#include "restyle/daemon/slab.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/frame_wire.hpp"
 #include "restyle/io/model_file.hpp"
@@ -326,7 +327,11 @@ struct Daemon::Impl {
   std::uint64_t control_clients_refused = 0;
   std::string pub_endpoint, control_endpoint;
 
-  std::vector<std::unique_ptr<Subject>> subjects;
+  // Packed side by side (daemon/include/restyle/daemon/slab.hpp): with a
+  // thousand subjects, each one's own page cost the read-ahead a page walk.
+  Slab<Subject> subject_slab;
+  using SubjectPtr = std::unique_ptr<Subject, Slab<Subject>::Delete>;
+  std::vector<SubjectPtr> subjects;
   NameIndex<Subject> by_name;        // keys view Subject::name
   Clock::time_point oldest_heard{};  // see forget_idle()
   bool has_oldest_heard = false;
@@ -533,7 +538,7 @@ Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
     subjects.erase(oldest);
     ++subjects_evicted;
   }
-  auto s = std::make_unique<Subject>();
+  SubjectPtr s(subject_slab.make(), {&subject_slab});
   s->name = std::string(name);
   s->skeleton_topic = io::skeleton_topic(name);
   s->state = make_subject_state(model->live);
