@@ -329,6 +329,7 @@ struct Daemon::Impl {
 
   // Packed side by side (daemon/include/restyle/daemon/slab.hpp): with a
   // thousand subjects, each one's own page cost the read-ahead a page walk.
+  // Declared before `subjects`, which it must outlive.
   Slab<Subject> subject_slab;
   using SubjectPtr = std::unique_ptr<Subject, Slab<Subject>::Delete>;
   std::vector<SubjectPtr> subjects;
@@ -538,7 +539,7 @@ Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
     subjects.erase(oldest);
     ++subjects_evicted;
   }
-  SubjectPtr s(subject_slab.make(), {&subject_slab});
+  SubjectPtr s(subject_slab.make(), Slab<Subject>::Delete(&subject_slab));
   s->name = std::string(name);
   s->skeleton_topic = io::skeleton_topic(name);
   s->state = make_subject_state(model->live);
@@ -626,9 +627,11 @@ void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
   // The subject's hot fields and the head of its filter state, which holds
   // the pointers prefetch_state_of() follows a message later (the style's
   // among them).
+  // (The string's pointer and length are its first 16 bytes in libstdc++;
+  // elsewhere a wrong guess costs a miss, nothing more.)
   const char* const base = reinterpret_cast<const char*>(s);
   const char* const state_head = std::max(reinterpret_cast<const char*>(&s->state) + 64,
-                                          reinterpret_cast<const char*>(&s->state.style + 1));
+                                          reinterpret_cast<const char*>(&s->state.style) + 16);
   prefetch_lines<1>(base, static_cast<std::size_t>(state_head - base));
 }
 
@@ -640,8 +643,9 @@ void Daemon::Impl::prefetch_state_of(const Ahead& a) noexcept {
   if (!s) return;
   prefetch_state(model->live, s->state);
   // The style's name, which the output frame carries: the filter keeps it on
-  // the heap (room for 63 characters, so a change of style never allocates),
-  // and its copy was 6 % of this thread, all of it waiting for that line.
+  // the heap (reserved, so a change of style never allocates), and copying
+  // it into the frame was 6 % of this thread, nearly all of it waiting for
+  // that line (docs/BENCHMARKS.md, stop 14).
   prefetch_lines<0>(s->state.style.data(), s->state.style.size());
 }
 

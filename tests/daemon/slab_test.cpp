@@ -27,8 +27,10 @@ struct Thing {
   ~Thing() { --g_alive; }
   int value;
   std::string label;
-  char pad[600] = {};
+  char pad[608] = {};
 };
+// Not a multiple of 64, so the slots' rounding is tested.
+static_assert(sizeof(Thing) % 64 != 0);
 
 std::uintptr_t address(const void* p) { return reinterpret_cast<std::uintptr_t>(p); }
 
@@ -96,6 +98,32 @@ TEST(Slab, WorksAsAUniquePtrDeleter) {
   }
   EXPECT_EQ(g_alive, 0);
 }
+
+TEST(Slab, ASmallObjectStillHasALineOfItsOwn) {
+  Slab<std::uint32_t> slab;
+  std::vector<std::uint32_t*> made;
+  for (std::uint32_t i = 0; i < 100; ++i) made.push_back(slab.make(i));
+  for (std::size_t i = 0; i < made.size(); ++i) {
+    EXPECT_EQ(address(made[i]) % 64, 0u) << i;
+    if (i > 0) {
+      EXPECT_EQ(address(made[i]) - address(made[i - 1]), 64u) << i;
+    }
+    EXPECT_EQ(*made[i], i);
+  }
+  for (std::uint32_t* p : made) slab.destroy(p);
+}
+
+#if defined(__SANITIZE_ADDRESS__)
+TEST(SlabDeathTest, ReadingADestroyedObjectIsCaughtByAddressSanitizer) {
+  Slab<Thing> slab;
+  Thing* a = slab.make(1);
+  Thing* keep = slab.make(2);
+  slab.destroy(a);
+  const volatile char* stale = a->pad;
+  EXPECT_DEATH((void)stale[100], "use-after-poison");
+  slab.destroy(keep);
+}
+#endif
 
 struct Huge {
   char bytes[3 << 20];

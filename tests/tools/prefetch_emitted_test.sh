@@ -41,8 +41,8 @@ check() {
 check "restyle::prefetch_state" 8
 # The payload (a loop), the subject's first lines (a loop, and its last).
 check "restyle::daemon::Daemon::Impl::prefetch_subject" 3
-# Beside its call of prefetch_state (another file's, so never inlined): the
-# style's name on the heap, which the output frame copies (a loop and its
-# last line; stop 14).
+# Beside its call of prefetch_state (another file's, so not inlined without
+# LTO, which this project does not use): the style's name on the heap, which
+# the output frame copies (a loop and its last line; stop 14).
 check "restyle::daemon::Daemon::Impl::prefetch_state_of" 2
 exit $status

@@ -4,11 +4,15 @@
 // subjects. Allocated one by one, a thousand subjects lay among their own
 // cold strings over thousands of pages, and the read-ahead's first prefetch
 // of each frame's subject waited for a page walk (docs/BENCHMARKS.md,
-// stop 14); here they share a page or two.
+// stop 14); here a thousand share one huge page (172 ordinary pages when
+// the kernel grants none). A granted huge page is resident whole: 2 MB for
+// the first subject already.
 //
-// Slots are 64-byte aligned (an object's first line is its own). A freed
-// slot is reused first. Chunks are kept until the slab goes, which must be
-// after every object made from it. Not thread-safe.
+// Slots are 64-byte aligned and a multiple of 64 bytes (an object's first
+// line is its own). A freed slot is reused first, and under AddressSanitizer
+// it is poisoned until then. Chunks (mapped directly, 2 MB aligned) are kept
+// until the slab goes, which must be after every object made from it. Not
+// thread-safe.
 #pragma once
 
 #include <cstddef>
@@ -39,8 +43,13 @@ class SlabSlots {
   struct Free {
     Free* next;
   };
+  struct Chunk {
+    char* base;
+    std::size_t bytes;
+  };
   std::size_t slot_bytes_;
-  std::vector<void*> chunks_;
+  std::vector<Chunk> chunks_;
+  std::size_t live_ = 0;  // slots taken and not given back
   Free* free_ = nullptr;
   char* unused_ = nullptr;  // the newest chunk's first slot never handed out
   char* end_ = nullptr;     // the end of the newest chunk's slots
@@ -53,8 +62,9 @@ class Slab {
 
   // Destroys a T made by the slab and frees its slot (a unique_ptr deleter).
   struct Delete {
-    Slab* slab = nullptr;
+    explicit Delete(Slab* s) noexcept : slab(s) {}
     void operator()(T* p) const noexcept { slab->destroy(p); }
+    Slab* slab;
   };
 
   Slab() noexcept : slots_(sizeof(T)) {}
