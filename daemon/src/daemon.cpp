@@ -625,10 +625,9 @@ void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
   const Subject* s = by_name.guess(a.hash);
   if (!s) return;
   // The subject's hot fields and the head of its filter state, which holds
-  // the pointers prefetch_state_of() follows a message later (the style's
-  // among them).
-  // (The string's pointer and length are its first 16 bytes in libstdc++;
-  // elsewhere a wrong guess costs a miss, nothing more.)
+  // the pointers prefetch_state_of() follows a message later, the style's
+  // among them (a string's pointer and length are its first 16 bytes in
+  // libstdc++; were they not, a miss is all it would cost).
   const char* const base = reinterpret_cast<const char*>(s);
   const char* const state_head = std::max(reinterpret_cast<const char*>(&s->state) + 64,
                                           reinterpret_cast<const char*>(&s->state.style) + 16);
