@@ -22,7 +22,8 @@
 
 namespace restyle::daemon {
 
-// The untyped part: slots of `slot_bytes` (a multiple of 64) in 2 MB chunks.
+// The untyped part: slots (the object's size rounded up to a multiple of
+// 64 bytes) in 2 MB chunks.
 class SlabSlots {
  public:
   static constexpr std::size_t kChunkBytes = std::size_t{2} << 20;
@@ -36,7 +37,6 @@ class SlabSlots {
   void* take();
   void give_back(void* slot) noexcept;
 
-  std::size_t slot_bytes() const noexcept { return slot_bytes_; }
   std::size_t chunks() const noexcept { return chunks_.size(); }
 
  private:
