@@ -293,8 +293,16 @@ TEST(CurveStream, InputsSpeakCurveAndTheOutputLetsInOnlyAllowedSubscribers) {
   for (int i = 0; i < 20; ++i) {
     ASSERT_TRUE(io::send_envelope(pub, "frame/alice",
                                   frame_of(m, i, 1 + i, kEpochUs + i * 33333).SerializeAsString()));
-    auto msg = receive(allowed, 2s);
-    frames += msg && msg->topic == "frame/alice";
+    // A skeleton sent twice while the first was on its way (the daemon's
+    // first subject maps its slab) comes back twice: skip such repeats.
+    for (const auto until = Clock::now() + 2s; Clock::now() < until;) {
+      auto msg = receive(allowed, 2s);
+      if (!msg) break;
+      if (msg->topic == "frame/alice") {
+        ++frames;
+        break;
+      }
+    }
   }
   EXPECT_EQ(frames, 20);
   EXPECT_FALSE(receive(stranger, 300ms).has_value()) << "a subscriber with another key got data";
