@@ -363,6 +363,7 @@ std::string daemon_stats(zmq::context_t& ctx, const std::string& endpoint) {
   if (!reasons.empty()) o << " pass_reasons=" << reasons;
   o << " daemon_processing_p50_us=" << s.processing().p50_us()
     << " daemon_processing_p99_us=" << s.processing().p99_us()
+    << " daemon_capture_to_publish_p50_us=" << s.capture_to_publish().p50_us()
     << " daemon_capture_to_publish_p99_us=" << s.capture_to_publish().p99_us();
   return o.str();
 }

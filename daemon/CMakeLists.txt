@@ -3,6 +3,7 @@
 add_library(restyle_daemon
   src/daemon.cpp
   src/curve.cpp
+  src/heap_pages.cpp
   src/slab.cpp
 )
 add_library(restyle::daemon ALIAS restyle_daemon)

@@ -10,6 +10,7 @@
 
 #include "restyle/daemon/curve.hpp"
 #include "restyle/daemon/daemon.hpp"
+#include "restyle/daemon/heap_pages.hpp"
 
 namespace {
 
@@ -42,6 +43,9 @@ int main(int argc, char** argv) {
     std::printf("wrote %s (secret, mode 0600) and %s.pub (public)\n", argv[2], argv[2]);
     return 0;
   }
+  // First, before any thread: run again with the heap on huge pages (returns
+  // when that is done, or cannot or should not be; heap_pages.hpp).
+  const restyle::daemon::HeapPages heap_pages = restyle::daemon::heap_on_huge_pages(argv);
   restyle::daemon::DaemonConfig config;
   std::string log_level = "info";
   CLI::App app{
@@ -55,7 +59,11 @@ int main(int argc, char** argv) {
       "Signals: SIGINT/SIGTERM finish the frames in hand and exit 0; SIGHUP reloads the model\n"
       "(a bad file keeps the old model).\n\n"
       "restyled --curve-keygen FILE writes a CURVE key pair: FILE (secret, mode 0600) and\n"
-      "FILE.pub (public), for --control-curve-secret and --control-curve-clients.",
+      "FILE.pub (public), for --control-curve-secret and --control-curve-clients.\n\n"
+      "Memory: restyled runs itself again at start with GLIBC_TUNABLES\n"
+      "glibc.malloc.hugetlb=1, which puts its heap on transparent huge pages (fewer TLB\n"
+      "misses on the subjects' filter state; a few MB more resident). RESTYLE_HEAP_HUGE_PAGES=0\n"
+      "in the environment, or glibc.malloc.hugetlb already in GLIBC_TUNABLES, prevents it.",
       "restyled"};
   app.add_option("--model", config.model_path, "Style library file (.rslib) to serve")->required();
   app.add_option("--sub", config.sub_endpoints,
@@ -114,6 +122,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   spdlog::set_level(spdlog::level::from_str(log_level));
+  spdlog::info("{}", restyle::daemon::describe(heap_pages));
   install(SIGINT, on_stop);
   install(SIGTERM, on_stop);
   install(SIGHUP, on_hup);

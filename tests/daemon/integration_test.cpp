@@ -26,6 +26,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -729,6 +730,90 @@ TEST_F(RestyledProcess, StyleChangeOverControlRampsWithoutAJump) {
 
 // ---------------------------------------------------------------------------
 // SIGTERM.
+
+// restyled runs itself again with its heap on transparent huge pages
+// (heap_pages.hpp): same pid, the tunable in its environment, glibc's heap
+// advised MADV_HUGEPAGE ("hg" in the mapping's VmFlags), and it says so.
+namespace {
+
+std::string read_file_text(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return {};
+  std::string text;
+  char buf[4096];
+  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) text.append(buf, n);
+  std::fclose(f);
+  return text;
+}
+
+// The VmFlags lines of the process's [heap] mappings.
+std::vector<std::string> heap_vm_flags(pid_t pid) {
+  const std::string smaps = read_file_text("/proc/" + std::to_string(pid) + "/smaps");
+  std::vector<std::string> flags;
+  bool in_heap = false;
+  std::size_t at = 0;
+  while (at < smaps.size()) {
+    std::size_t end = smaps.find('\n', at);
+    if (end == std::string::npos) end = smaps.size();
+    const std::string line = smaps.substr(at, end - at);
+    at = end + 1;
+    if (line.rfind("VmFlags:", 0) == 0) {
+      if (in_heap) flags.push_back(line + " ");
+    } else if (!line.empty() && std::isxdigit(static_cast<unsigned char>(line[0])) &&
+               line.find('-') != std::string::npos && line.find(':') > line.find(' ')) {
+      in_heap = line.size() >= 6 && line.compare(line.size() - 6, 6, "[heap]") == 0;
+    }
+  }
+  return flags;
+}
+
+bool environ_has(pid_t pid, const std::string& entry) {
+  const std::string env = read_file_text("/proc/" + std::to_string(pid) + "/environ");
+  for (std::size_t at = 0; at < env.size();) {
+    const std::size_t end = env.find('\0', at);
+    if (env.compare(at, (end == std::string::npos ? env.size() : end) - at, entry) == 0)
+      return true;
+    if (end == std::string::npos) break;
+    at = end + 1;
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST_F(RestyledProcess, RunsWithItsHeapOnHugePages) {
+  if (read_file_text("/sys/kernel/mm/transparent_hugepage/enabled").find("[never]") !=
+          std::string::npos ||
+      read_file_text("/sys/kernel/mm/transparent_hugepage/enabled").empty())
+    GTEST_SKIP() << "transparent huge pages are off in this kernel";
+  if (std::getenv("GLIBC_TUNABLES") || std::getenv("RESTYLE_HEAP_HUGE_PAGES"))
+    GTEST_SKIP() << "GLIBC_TUNABLES or RESTYLE_HEAP_HUGE_PAGES is set for the tests";
+  ASSERT_NO_FATAL_FAILURE(start(synthetic_->path));
+  EXPECT_NE(daemon_->log().find("heap on transparent huge pages"), std::string::npos)
+      << daemon_->log();
+  EXPECT_TRUE(environ_has(daemon_->pid(), "GLIBC_TUNABLES=glibc.malloc.hugetlb=1"));
+#if !defined(__SANITIZE_ADDRESS__)  // ASan's allocator does not use glibc's heap
+  const std::vector<std::string> flags = heap_vm_flags(daemon_->pid());
+  ASSERT_FALSE(flags.empty()) << "no [heap] mapping";
+  EXPECT_TRUE(std::any_of(flags.begin(), flags.end(), [](const std::string& f) {
+    return f.find(" hg ") != std::string::npos;
+  })) << "no [heap] mapping is advised MADV_HUGEPAGE";
+#endif
+}
+
+TEST_F(RestyledProcess, RestyleHeapHugePagesZeroKeepsTheOrdinaryHeap) {
+  if (std::getenv("GLIBC_TUNABLES") || std::getenv("RESTYLE_HEAP_HUGE_PAGES"))
+    GTEST_SKIP() << "GLIBC_TUNABLES or RESTYLE_HEAP_HUGE_PAGES is set for the tests";
+  setenv("RESTYLE_HEAP_HUGE_PAGES", "0", 1);
+  start(synthetic_->path);
+  unsetenv("RESTYLE_HEAP_HUGE_PAGES");
+  ASSERT_FALSE(HasFatalFailure());
+  EXPECT_NE(daemon_->log().find("RESTYLE_HEAP_HUGE_PAGES=0"), std::string::npos) << daemon_->log();
+  const std::string env = read_file_text("/proc/" + std::to_string(daemon_->pid()) + "/environ");
+  EXPECT_EQ(env.find("GLIBC_TUNABLES"), std::string::npos);
+  for (const std::string& f : heap_vm_flags(daemon_->pid()))
+    EXPECT_EQ(f.find(" hg "), std::string::npos) << f;
+}
 
 TEST_F(RestyledProcess, SigtermExitsZeroWithinASecondAndFinishesTheFramesInHand) {
   ASSERT_NO_FATAL_FAILURE(start(synthetic_->path, {"--style", "elderly"}));
