@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   }
   // First, before any thread: run again with the heap on huge pages (returns
   // when that is done, or cannot or should not be; heap_pages.hpp).
-  const restyle::daemon::HeapPages heap_pages = restyle::daemon::heap_on_huge_pages(argv);
+  const restyle::daemon::HeapPagesResult heap_pages = restyle::daemon::heap_on_huge_pages(argv);
   restyle::daemon::DaemonConfig config;
   std::string log_level = "info";
   CLI::App app{
@@ -60,10 +60,12 @@ int main(int argc, char** argv) {
       "(a bad file keeps the old model).\n\n"
       "restyled --curve-keygen FILE writes a CURVE key pair: FILE (secret, mode 0600) and\n"
       "FILE.pub (public), for --control-curve-secret and --control-curve-clients.\n\n"
-      "Memory: restyled runs itself again at start with GLIBC_TUNABLES\n"
-      "glibc.malloc.hugetlb=1, which puts its heap on transparent huge pages (fewer TLB\n"
-      "misses on the subjects' filter state; a few MB more resident). RESTYLE_HEAP_HUGE_PAGES=0\n"
-      "in the environment, or glibc.malloc.hugetlb already in GLIBC_TUNABLES, prevents it.",
+      "Memory: where the kernel's transparent huge pages are in \"madvise\" mode, restyled\n"
+      "runs itself again at start (same pid) with glibc.malloc.hugetlb=1 added to\n"
+      "GLIBC_TUNABLES, which puts its heap on huge pages: fewer TLB misses on the subjects'\n"
+      "filter state, a few MB more resident. RESTYLE_HEAP_HUGE_PAGES=0, glibc.malloc.hugetlb\n"
+      "already in GLIBC_TUNABLES, or LD_PRELOAD set (valgrind, heaptrack) prevents it; the\n"
+      "startup log says which.",
       "restyled"};
   app.add_option("--model", config.model_path, "Style library file (.rslib) to serve")->required();
   app.add_option("--sub", config.sub_endpoints,
@@ -122,7 +124,10 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   spdlog::set_level(spdlog::level::from_str(log_level));
-  spdlog::info("{}", restyle::daemon::describe(heap_pages));
+  if (restyle::daemon::heap_pages_failed(heap_pages))
+    spdlog::warn("{}", restyle::daemon::describe(heap_pages));
+  else
+    spdlog::info("{}", restyle::daemon::describe(heap_pages));
   install(SIGINT, on_stop);
   install(SIGTERM, on_stop);
   install(SIGHUP, on_hup);

@@ -49,7 +49,7 @@ target_link_libraries(tools_cli_test PRIVATE restyle::tools)
 restyle_add_test(core_live_switch_test core/live_switch_test.cpp)
 # The real restyled process on loopback TCP, beside restyle apply --mode live.
 restyle_add_test(daemon_integration_test daemon/integration_test.cpp)
-target_link_libraries(daemon_integration_test PRIVATE restyle::tools)
+target_link_libraries(daemon_integration_test PRIVATE restyle::tools restyle_daemon)
 target_compile_definitions(daemon_integration_test PRIVATE
   RESTYLED_BIN="$<TARGET_FILE:restyled>" RESTYLE_BIN="$<TARGET_FILE:restyle>")
 add_dependencies(daemon_integration_test restyled restyle)

@@ -1,69 +1,90 @@
 // SPDX-License-Identifier: MIT
 // When restyled runs itself again with its heap on transparent huge pages
 // (daemon/include/restyle/daemon/heap_pages.hpp). The run itself is checked on
-// the real executable in integration_test.cpp (RunsWithItsHeapOnHugePages).
+// the real executable in integration_test.cpp
+// (RunsItselfAgainWithItsHeapOnHugePages).
 #include "restyle/daemon/heap_pages.hpp"
 
 #include <gtest/gtest.h>
 
+#include <cerrno>
 #include <string>
 
 namespace restyle::daemon {
 namespace {
 
+HeapPages decide(const char* tunables, const char* opt_out = nullptr,
+                 const char* ld_preload = nullptr, const char* marker = nullptr) {
+  return heap_pages_decision(tunables, marker, opt_out, ld_preload);
+}
+
 TEST(HeapPages, AnUntouchedEnvironmentRunsAgain) {
-  EXPECT_EQ(heap_pages_decision(nullptr, nullptr, nullptr), HeapPages::kReexec);
-  EXPECT_EQ(heap_pages_decision("", "", ""), HeapPages::kReexec);
-  // Other tunables, and names that only start like it, leave the choice open.
-  EXPECT_EQ(heap_pages_decision("glibc.malloc.arena_max=2", nullptr, nullptr), HeapPages::kReexec);
-  EXPECT_EQ(
-      heap_pages_decision("glibc.malloc.hugetlbx=0:x.glibc.malloc.hugetlb=0", nullptr, nullptr),
-      HeapPages::kReexec);
-  // Only "0" opts out; a preload that is not valgrind's changes nothing.
-  EXPECT_EQ(heap_pages_decision(nullptr, "1", "/usr/lib/libheaptrack_preload.so"),
-            HeapPages::kReexec);
+  EXPECT_EQ(decide(nullptr), HeapPages::kReexec);
+  EXPECT_EQ(decide("", "", ""), HeapPages::kReexec);
+  // Other tunables, and names that only look like it, leave the choice open.
+  EXPECT_EQ(decide("glibc.malloc.arena_max=2"), HeapPages::kReexec);
+  EXPECT_EQ(decide("glibc.malloc.hugetlbx=0:x.glibc.malloc.hugetlb=0"), HeapPages::kReexec);
+  // Only "0" opts out.
+  EXPECT_EQ(decide(nullptr, "1"), HeapPages::kReexec);
 }
 
 TEST(HeapPages, WhatItAddsIsSeenOnTheSecondRun) {
   // The second run must not run again: what with_hugetlb() wrote is taken
-  // for "on", whatever else the user's GLIBC_TUNABLES held.
-  for (const char* before : {"", "glibc.malloc.arena_max=2", "a=1:b=2", "glibc.rtld.x=1:"}) {
+  // for "on", whatever the user's GLIBC_TUNABLES held before.
+  for (const char* before :
+       {"", "glibc.malloc.arena_max=2", "a=1:b=2", "glibc.rtld.x=1:", "glibc.malloc.hugetlb=0"}) {
     const std::string after = with_hugetlb(before);
-    EXPECT_NE(after.find(before), std::string::npos) << "lost the user's tunables: " << after;
-    EXPECT_EQ(heap_pages_decision(after.c_str(), nullptr, nullptr), HeapPages::kOn) << after;
+    EXPECT_EQ(after.rfind(before, 0), 0u) << "lost the user's tunables: " << after;
+    EXPECT_EQ(decide(after.c_str(), nullptr, nullptr, "1"), HeapPages::kOn) << after;
   }
   EXPECT_EQ(with_hugetlb(""), "glibc.malloc.hugetlb=1");
 }
 
-TEST(HeapPages, TheUsersOwnSettingWins) {
-  EXPECT_EQ(heap_pages_decision("glibc.malloc.hugetlb=0", nullptr, nullptr),
-            HeapPages::kUserChoice);
-  EXPECT_EQ(
-      heap_pages_decision("glibc.malloc.arena_max=1:glibc.malloc.hugetlb=2", nullptr, nullptr),
-      HeapPages::kUserChoice);
+TEST(HeapPages, TheUsersOwnSettingWinsAndTheLastOneCounts) {
+  EXPECT_EQ(decide("glibc.malloc.hugetlb=0"), HeapPages::kUserChoice);
+  EXPECT_EQ(decide("glibc.malloc.arena_max=1:glibc.malloc.hugetlb=2"), HeapPages::kUserChoice);
+  // glibc applies the last setting of a tunable.
+  EXPECT_EQ(decide("glibc.malloc.hugetlb=1:glibc.malloc.hugetlb=0"), HeapPages::kUserChoice);
+  EXPECT_EQ(decide("glibc.malloc.hugetlb=0:glibc.malloc.hugetlb=1"), HeapPages::kOn);
   // Set to 1 by the user counts as on, even with the opt-out also set.
-  EXPECT_EQ(heap_pages_decision("glibc.malloc.hugetlb=1", "0", nullptr), HeapPages::kOn);
-  EXPECT_EQ(heap_pages_decision(nullptr, "0", nullptr), HeapPages::kOptedOut);
+  EXPECT_EQ(decide("glibc.malloc.hugetlb=1", "0"), HeapPages::kOn);
+  EXPECT_EQ(decide(nullptr, "0"), HeapPages::kOptedOut);
 }
 
-TEST(HeapPages, ValgrindKeepsItsClient) {
-  EXPECT_EQ(heap_pages_decision(nullptr, nullptr,
-                                "/usr/libexec/valgrind/vgpreload_core-amd64-linux.so:"
-                                "/usr/libexec/valgrind/vgpreload_memcheck-amd64-linux.so"),
-            HeapPages::kValgrind);
+TEST(HeapPages, APreloadedLibraryKeepsItsProcess) {
+  // valgrind's tools and heaptrack come in through LD_PRELOAD, and would be
+  // left behind, or started twice, by a second exec.
+  EXPECT_EQ(decide(nullptr, nullptr,
+                   "/usr/libexec/valgrind/vgpreload_core-amd64-linux.so:"
+                   "/usr/libexec/valgrind/vgpreload_memcheck-amd64-linux.so"),
+            HeapPages::kPreloaded);
+  EXPECT_EQ(decide(nullptr, nullptr, "/usr/lib/heaptrack/libheaptrack_preload.so"),
+            HeapPages::kPreloaded);
+}
+
+TEST(HeapPages, ATunableLostOnTheWayIsNotTriedAgain) {
+  // The marker without the tunable: something between the two runs (a
+  // secure-mode exec, a wrapper) dropped it. A third run would loop.
+  EXPECT_EQ(decide(nullptr, nullptr, nullptr, "1"), HeapPages::kDropped);
+  EXPECT_EQ(decide("glibc.malloc.arena_max=2", nullptr, nullptr, "1"), HeapPages::kDropped);
+  EXPECT_TRUE(heap_pages_failed({HeapPages::kDropped}));
+  EXPECT_FALSE(heap_pages_failed({HeapPages::kOptedOut}));
 }
 
 TEST(HeapPages, EveryStatusHasItsOwnLogLine) {
-  const HeapPages all[] = {HeapPages::kOn,        HeapPages::kUserChoice,  HeapPages::kOptedOut,
-                           HeapPages::kNoThp,     HeapPages::kUnsupported, HeapPages::kValgrind,
-                           HeapPages::kExecFailed};
+  const HeapPages all[] = {HeapPages::kOn,          HeapPages::kThpAlways, HeapPages::kUserChoice,
+                           HeapPages::kOptedOut,    HeapPages::kPreloaded, HeapPages::kSanitizer,
+                           HeapPages::kSecure,      HeapPages::kNoThp,     HeapPages::kLoader,
+                           HeapPages::kUnsupported, HeapPages::kDropped,   HeapPages::kExecFailed};
   for (HeapPages a : all) {
     for (HeapPages b : all) {
       if (a != b) {
-        EXPECT_STRNE(describe(a), describe(b));
+        EXPECT_NE(describe({a}), describe({b}));
       }
     }
   }
+  // A failed exec names its cause.
+  EXPECT_NE(describe({HeapPages::kExecFailed, ENOENT}).find("No such file"), std::string::npos);
 }
 
 }  // namespace

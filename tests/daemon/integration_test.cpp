@@ -13,7 +13,9 @@
 //    run in-process through the same filter, is shown to break that bound),
 //    and the output is the new style's once the ramp is over;
 //  - SIGTERM: restyled exits 0 within a second and the frames it had in hand
-//    come out.
+//    come out;
+//  - it runs itself again with its heap on huge pages, and
+//    RESTYLE_HEAP_HUGE_PAGES=0 keeps it from that.
 //
 // The child is killed (SIGKILL) and reaped by its owner's destructor, so no
 // failed assertion leaves a process behind; it also gets PR_SET_PDEATHSIG in
@@ -26,7 +28,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -38,6 +39,7 @@
 #include <mutex>
 #include <optional>
 #include <regex>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -47,6 +49,7 @@
 #include "restyle/core/live_filter.hpp"
 #include "restyle/core/synth.hpp"
 #include "restyle/core/train.hpp"
+#include "restyle/daemon/heap_pages.hpp"
 #include "restyle/io/bvh.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
@@ -71,12 +74,18 @@ using Clock = std::chrono::steady_clock;
 
 class Child {
  public:
-  explicit Child(const std::vector<std::string>& argv) {
+  // `env`: variables set for the child ("NAME=value"), on top of this
+  // process's environment.
+  explicit Child(const std::vector<std::string>& argv, const std::vector<std::string>& env = {}) {
     int fds[2];
     if (pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error("pipe2 failed");
     std::vector<char*> args;
     for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
+    std::vector<char*> envp;
+    for (char** e = environ; *e; ++e) envp.push_back(*e);
+    for (const std::string& e : env) envp.push_back(const_cast<char*>(e.c_str()));
+    envp.push_back(nullptr);
     const pid_t parent = getpid();
     pid_ = fork();
     if (pid_ < 0) throw std::runtime_error("fork failed");
@@ -86,7 +95,7 @@ class Child {
       dup2(fds[1], 2);
       prctl(PR_SET_PDEATHSIG, SIGKILL);
       if (getppid() != parent) _exit(127);
-      execv(args[0], args.data());
+      execve(args[0], args.data(), envp.data());
       _exit(127);
     }
     close(fds[1]);
@@ -297,7 +306,8 @@ class RestyledProcess : public ::testing::Test {
 
   // Starts restyled on `model` with wildcard loopback ports; HWMs far above
   // anything a test sends, so that no frame is lost to them.
-  void start(const std::string& model, const std::vector<std::string>& extra = {}) {
+  void start(const std::string& model, const std::vector<std::string>& extra = {},
+             const std::vector<std::string>& env = {}) {
     source_.set(zmq::sockopt::linger, 0);
     source_.set(zmq::sockopt::sndhwm, 0);  // unlimited: PUB drops past its HWM
     source_.bind("tcp://127.0.0.1:*");
@@ -315,7 +325,7 @@ class RestyledProcess : public ::testing::Test {
                                      "--pub-hwm",
                                      "100000"};
     argv.insert(argv.end(), extra.begin(), extra.end());
-    daemon_ = std::make_unique<Child>(argv);
+    daemon_ = std::make_unique<Child>(argv, env);
     // The startup line: "restyled: model LIB (...), output EP, control EP".
     const auto m = daemon_->wait_for(
         std::regex(R"(output (tcp://127\.0\.0\.1:[0-9]+), control (tcp://127\.0\.0\.1:[0-9]+))"),
@@ -731,90 +741,6 @@ TEST_F(RestyledProcess, StyleChangeOverControlRampsWithoutAJump) {
 // ---------------------------------------------------------------------------
 // SIGTERM.
 
-// restyled runs itself again with its heap on transparent huge pages
-// (heap_pages.hpp): same pid, the tunable in its environment, glibc's heap
-// advised MADV_HUGEPAGE ("hg" in the mapping's VmFlags), and it says so.
-namespace {
-
-std::string read_file_text(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return {};
-  std::string text;
-  char buf[4096];
-  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) text.append(buf, n);
-  std::fclose(f);
-  return text;
-}
-
-// The VmFlags lines of the process's [heap] mappings.
-std::vector<std::string> heap_vm_flags(pid_t pid) {
-  const std::string smaps = read_file_text("/proc/" + std::to_string(pid) + "/smaps");
-  std::vector<std::string> flags;
-  bool in_heap = false;
-  std::size_t at = 0;
-  while (at < smaps.size()) {
-    std::size_t end = smaps.find('\n', at);
-    if (end == std::string::npos) end = smaps.size();
-    const std::string line = smaps.substr(at, end - at);
-    at = end + 1;
-    if (line.rfind("VmFlags:", 0) == 0) {
-      if (in_heap) flags.push_back(line + " ");
-    } else if (!line.empty() && std::isxdigit(static_cast<unsigned char>(line[0])) &&
-               line.find('-') != std::string::npos && line.find(':') > line.find(' ')) {
-      in_heap = line.size() >= 6 && line.compare(line.size() - 6, 6, "[heap]") == 0;
-    }
-  }
-  return flags;
-}
-
-bool environ_has(pid_t pid, const std::string& entry) {
-  const std::string env = read_file_text("/proc/" + std::to_string(pid) + "/environ");
-  for (std::size_t at = 0; at < env.size();) {
-    const std::size_t end = env.find('\0', at);
-    if (env.compare(at, (end == std::string::npos ? env.size() : end) - at, entry) == 0)
-      return true;
-    if (end == std::string::npos) break;
-    at = end + 1;
-  }
-  return false;
-}
-
-}  // namespace
-
-TEST_F(RestyledProcess, RunsWithItsHeapOnHugePages) {
-  if (read_file_text("/sys/kernel/mm/transparent_hugepage/enabled").find("[never]") !=
-          std::string::npos ||
-      read_file_text("/sys/kernel/mm/transparent_hugepage/enabled").empty())
-    GTEST_SKIP() << "transparent huge pages are off in this kernel";
-  if (std::getenv("GLIBC_TUNABLES") || std::getenv("RESTYLE_HEAP_HUGE_PAGES"))
-    GTEST_SKIP() << "GLIBC_TUNABLES or RESTYLE_HEAP_HUGE_PAGES is set for the tests";
-  ASSERT_NO_FATAL_FAILURE(start(synthetic_->path));
-  EXPECT_NE(daemon_->log().find("heap on transparent huge pages"), std::string::npos)
-      << daemon_->log();
-  EXPECT_TRUE(environ_has(daemon_->pid(), "GLIBC_TUNABLES=glibc.malloc.hugetlb=1"));
-#if !defined(__SANITIZE_ADDRESS__)  // ASan's allocator does not use glibc's heap
-  const std::vector<std::string> flags = heap_vm_flags(daemon_->pid());
-  ASSERT_FALSE(flags.empty()) << "no [heap] mapping";
-  EXPECT_TRUE(std::any_of(flags.begin(), flags.end(), [](const std::string& f) {
-    return f.find(" hg ") != std::string::npos;
-  })) << "no [heap] mapping is advised MADV_HUGEPAGE";
-#endif
-}
-
-TEST_F(RestyledProcess, RestyleHeapHugePagesZeroKeepsTheOrdinaryHeap) {
-  if (std::getenv("GLIBC_TUNABLES") || std::getenv("RESTYLE_HEAP_HUGE_PAGES"))
-    GTEST_SKIP() << "GLIBC_TUNABLES or RESTYLE_HEAP_HUGE_PAGES is set for the tests";
-  setenv("RESTYLE_HEAP_HUGE_PAGES", "0", 1);
-  start(synthetic_->path);
-  unsetenv("RESTYLE_HEAP_HUGE_PAGES");
-  ASSERT_FALSE(HasFatalFailure());
-  EXPECT_NE(daemon_->log().find("RESTYLE_HEAP_HUGE_PAGES=0"), std::string::npos) << daemon_->log();
-  const std::string env = read_file_text("/proc/" + std::to_string(daemon_->pid()) + "/environ");
-  EXPECT_EQ(env.find("GLIBC_TUNABLES"), std::string::npos);
-  for (const std::string& f : heap_vm_flags(daemon_->pid()))
-    EXPECT_EQ(f.find(" hg "), std::string::npos) << f;
-}
-
 TEST_F(RestyledProcess, SigtermExitsZeroWithinASecondAndFinishesTheFramesInHand) {
   ASSERT_NO_FATAL_FAILURE(start(synthetic_->path, {"--style", "elderly"}));
   const Take alice = take_of("alice", synth("walk", "normal", 0, 0.0, 6));
@@ -873,6 +799,115 @@ TEST_F(RestyledProcess, SigtermExitsZeroWithinASecondAndFinishesTheFramesInHand)
   ASSERT_TRUE(stopped) << "no 'stopping after' line in restyled's log";
   EXPECT_EQ(std::stoul((*stopped)[1]), 2u * static_cast<unsigned>(n));
   EXPECT_EQ(std::stoul((*stopped)[2]), 2u * static_cast<unsigned>(n));
+}
+
+// ---------------------------------------------------------------------------
+// The heap on huge pages (daemon/include/restyle/daemon/heap_pages.hpp):
+// where the kernel's mode is "madvise", restyled runs itself again (same pid)
+// with glibc.malloc.hugetlb=1, and glibc then grows the heap in steps of at
+// least 2 MB advised MADV_HUGEPAGE ("hg" in the mapping's VmFlags).
+
+std::string read_file_text(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return {};
+  std::string text;
+  char buf[4096];
+  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) text.append(buf, n);
+  std::fclose(f);
+  return text;
+}
+
+struct HeapMapping {
+  unsigned long long start = 0, end = 0;
+  bool advised = false;  // VmFlags has "hg"
+};
+
+std::vector<HeapMapping> heap_mappings(pid_t pid) {
+  std::istringstream smaps(read_file_text("/proc/" + std::to_string(pid) + "/smaps"));
+  std::vector<HeapMapping> heap;
+  bool in_heap = false;
+  for (std::string line; std::getline(smaps, line);) {
+    unsigned long long start = 0, end = 0;
+    char dash = 0;
+    std::istringstream head(line);
+    if (line.rfind("VmFlags:", 0) == 0) {
+      if (in_heap) heap.back().advised = (line + " ").find(" hg ") != std::string::npos;
+    } else if (head >> std::hex >> start >> dash >> end && dash == '-') {
+      in_heap = line.size() >= 6 && line.compare(line.size() - 6, 6, "[heap]") == 0;
+      if (in_heap) heap.push_back({start, end, false});
+    }
+  }
+  return heap;
+}
+
+std::vector<std::string> environ_of(pid_t pid) {
+  const std::string env = read_file_text("/proc/" + std::to_string(pid) + "/environ");
+  std::vector<std::string> out;
+  std::istringstream in(env);
+  for (std::string e; std::getline(in, e, '\0');) out.push_back(e);
+  return out;
+}
+
+bool has(const std::vector<std::string>& env, const std::string& entry) {
+  return std::find(env.begin(), env.end(), entry) != env.end();
+}
+
+bool test_environment_is_plain() {
+  return !std::getenv("GLIBC_TUNABLES") && !std::getenv("RESTYLE_HEAP_HUGE_PAGES") &&
+         !std::getenv("LD_PRELOAD") && !std::getenv(restyle::daemon::kHeapPagesMarker);
+}
+
+std::string kernel_thp_mode() {
+  const std::string modes = read_file_text("/sys/kernel/mm/transparent_hugepage/enabled");
+  for (const char* m : {"always", "madvise", "never"})
+    if (modes.find(std::string("[") + m + "]") != std::string::npos) return m;
+  return "absent";
+}
+
+TEST_F(RestyledProcess, RunsItselfAgainWithItsHeapOnHugePages) {
+  if (!test_environment_is_plain())
+    GTEST_SKIP() << "GLIBC_TUNABLES, RESTYLE_HEAP_HUGE_PAGES or LD_PRELOAD is set for the tests";
+  ASSERT_NO_FATAL_FAILURE(start(synthetic_->path));
+  const std::vector<std::string> env = environ_of(daemon_->pid());
+  ASSERT_FALSE(env.empty()) << "cannot read /proc/PID/environ";
+  const std::string mode = kernel_thp_mode();
+#if defined(__SANITIZE_ADDRESS__)
+  EXPECT_NE(daemon_->log().find("sanitizer's allocator"), std::string::npos) << daemon_->log();
+  EXPECT_FALSE(has(env, "GLIBC_TUNABLES=glibc.malloc.hugetlb=1"));
+  return;
+#endif
+  if (mode != "madvise") {
+    // Nothing to gain from running again: said, and not done.
+    EXPECT_NE(daemon_->log().find(mode == "always" ? "mode is \"always\"" : "off in this kernel"),
+              std::string::npos)
+        << daemon_->log();
+    EXPECT_FALSE(has(env, "GLIBC_TUNABLES=glibc.malloc.hugetlb=1"));
+    return;
+  }
+  EXPECT_NE(daemon_->log().find("heap on transparent huge pages (GLIBC_TUNABLES"),
+            std::string::npos)
+      << daemon_->log();
+  EXPECT_TRUE(has(env, "GLIBC_TUNABLES=glibc.malloc.hugetlb=1"));
+  EXPECT_TRUE(has(env, std::string(restyle::daemon::kHeapPagesMarker) + "=1"));
+  // glibc with the tunable grows the heap in steps of at least 2 MB and
+  // advises each of them, the first one included.
+  const std::vector<HeapMapping> heap = heap_mappings(daemon_->pid());
+  ASSERT_FALSE(heap.empty()) << "no [heap] mapping";
+  EXPECT_TRUE(std::any_of(heap.begin(), heap.end(), [](const HeapMapping& m) { return m.advised; }))
+      << "no [heap] mapping is advised MADV_HUGEPAGE";
+}
+
+TEST_F(RestyledProcess, RestyleHeapHugePagesZeroKeepsTheOrdinaryHeap) {
+  if (!test_environment_is_plain())
+    GTEST_SKIP() << "GLIBC_TUNABLES, RESTYLE_HEAP_HUGE_PAGES or LD_PRELOAD is set for the tests";
+  ASSERT_NO_FATAL_FAILURE(start(synthetic_->path, {}, {"RESTYLE_HEAP_HUGE_PAGES=0"}));
+  const std::vector<std::string> env = environ_of(daemon_->pid());
+  ASSERT_FALSE(env.empty()) << "cannot read /proc/PID/environ";
+  for (const std::string& e : env) EXPECT_NE(e.rfind("GLIBC_TUNABLES=", 0), 0u) << e;
+  for (const HeapMapping& m : heap_mappings(daemon_->pid())) EXPECT_FALSE(m.advised);
+#if !defined(__SANITIZE_ADDRESS__)
+  EXPECT_NE(daemon_->log().find("RESTYLE_HEAP_HUGE_PAGES=0"), std::string::npos) << daemon_->log();
+#endif
 }
 
 }  // namespace

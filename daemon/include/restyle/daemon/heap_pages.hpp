@@ -5,9 +5,9 @@
 // blocks: at a thousand subjects they are spread over more 4 KB pages than
 // the TLB holds, and the read-ahead's prefetch of them waited for page walks
 // (docs/BENCHMARKS.md, stop 15). glibc (2.35 and later) puts its heap on
-// transparent huge pages when the tunable glibc.malloc.hugetlb is 1, but reads
-// tunables only as a program starts; so restyled, first thing, runs itself
-// again with it set.
+// transparent huge pages when the tunable glibc.malloc.hugetlb is 1 and the
+// kernel's mode is "madvise", but reads tunables only as a program starts; so
+// restyled, before anything else it does, runs itself again with it set.
 #pragma once
 
 #include <string>
@@ -17,31 +17,51 @@ namespace restyle::daemon {
 
 enum class HeapPages {
   kOn,           // this process runs with glibc.malloc.hugetlb=1
+  kThpAlways,    // the kernel puts the heap on huge pages by itself (mode "always")
   kUserChoice,   // GLIBC_TUNABLES sets glibc.malloc.hugetlb to another value
   kOptedOut,     // RESTYLE_HEAP_HUGE_PAGES=0
+  kPreloaded,    // LD_PRELOAD is set (valgrind, heaptrack, an allocator): left alone
+  kSanitizer,    // built with a sanitizer, whose allocator is not glibc's
+  kSecure,       // set-user-ID or with file capabilities: glibc drops the tunables
   kNoThp,        // the kernel's transparent huge pages are off ("never") or absent
+  kLoader,       // started through the dynamic loader: /proc/self/exe is not restyled
   kUnsupported,  // not glibc 2.35 or later
-  kValgrind,     // under valgrind, whose tools a new exec would leave
-  kExecFailed,   // the exec itself failed; the process goes on as it was
+  kDropped,      // ran again, and the tunable did not arrive: not tried a third time
+  kExecFailed,   // the exec failed (HeapPagesResult::error); the process goes on as it was
   kReexec,       // what to do: run again with the tunable added
 };
 
+struct HeapPagesResult {
+  HeapPages status = HeapPages::kUnsupported;
+  int error = 0;  // errno of a failed exec
+};
+
+// The environment variable set before running again; seen without the
+// tunable on the second run, it means the tunable was dropped (kDropped).
+inline constexpr const char* kHeapPagesMarker = "RESTYLE_HEAP_PAGES_RAN_AGAIN";
+
 // What the process should do, from its environment alone (kOn, kUserChoice,
-// kOptedOut, kValgrind or kReexec): GLIBC_TUNABLES, RESTYLE_HEAP_HUGE_PAGES,
-// LD_PRELOAD; a null pointer is an unset variable.
-HeapPages heap_pages_decision(const char* glibc_tunables, const char* opt_out,
+// kDropped, kOptedOut, kPreloaded or kReexec): GLIBC_TUNABLES,
+// kHeapPagesMarker, RESTYLE_HEAP_HUGE_PAGES and LD_PRELOAD; a null pointer
+// is an unset variable.
+HeapPages heap_pages_decision(const char* glibc_tunables, const char* marker, const char* opt_out,
                               const char* ld_preload) noexcept;
 
-// GLIBC_TUNABLES with glibc.malloc.hugetlb=1 added to what it already sets.
+// GLIBC_TUNABLES with glibc.malloc.hugetlb=1 added after what it already sets
+// (glibc takes the last setting of a tunable).
 std::string with_hugetlb(std::string_view glibc_tunables);
 
-// Call first in main(), before any thread starts. Returns kReexec never: on
-// that decision it execs /proc/self/exe with the same arguments (same pid) and
-// returns only if the exec failed (kExecFailed). The other values say why the
-// heap is, or is not, on huge pages, for the log.
-HeapPages heap_on_huge_pages(char** argv) noexcept;
+// Call first in main(), before any thread starts. Never returns kReexec: on
+// that decision it execs /proc/self/exe with the same arguments (same pid)
+// and returns only if it could not (kExecFailed). The other values say why
+// the heap is, or is not, on huge pages, for the log.
+HeapPagesResult heap_on_huge_pages(char** argv) noexcept;
 
-// One line for the log about `status`.
-const char* describe(HeapPages status) noexcept;
+// One line for the log about `result`.
+std::string describe(const HeapPagesResult& result);
+
+// Whether `result` is worth a warning: a run again that failed or lost its
+// tunable.
+bool heap_pages_failed(const HeapPagesResult& result) noexcept;
 
 }  // namespace restyle::daemon
