@@ -66,13 +66,16 @@ ThpMode thp_mode() {
   return ThpMode::kOff;
 }
 
-// Whether /proc/self/exe is the file the main program was mapped from. Not
-// when restyled was started as `ld.so restyled ...`: the exe is the loader,
-// which would take the first option for the program to run.
-bool exe_is_main_program() {
+// The path of the running program, where /proc/self/exe names the file the
+// main program was mapped from: empty when restyled was started as
+// `ld.so restyled ...` (the exe is then the loader, which would take the
+// first option for the program to run). The program is run again by this
+// path, not through /proc/self/exe, so that its process name stays its
+// file's name ("restyled", not "exe") for ps, pgrep and killall.
+std::string main_program_path() {
   char exe[4096];
   const ssize_t n = readlink("/proc/self/exe", exe, sizeof exe - 1);
-  if (n <= 0) return false;
+  if (n <= 0) return {};
   exe[n] = '\0';
   const auto here = reinterpret_cast<std::uintptr_t>(__executable_start);
   std::ifstream maps("/proc/self/maps");
@@ -85,9 +88,10 @@ bool exe_is_main_program() {
         path_at == 0)
       continue;
     if (here < start || here >= end) continue;
-    return line.compare(static_cast<std::size_t>(path_at), std::string::npos, exe) == 0;
+    if (line.compare(static_cast<std::size_t>(path_at), std::string::npos, exe) != 0) return {};
+    return exe;
   }
-  return false;
+  return {};
 }
 
 void restore(const char* name, const std::string* value) {
@@ -144,7 +148,10 @@ HeapPagesResult heap_on_huge_pages(char** argv) noexcept {
       case ThpMode::kMadvise:
         break;
     }
-    if (!exe_is_main_program()) return {HeapPages::kLoader};
+    // A program replaced on disk since it started reads "PATH (deleted)"
+    // here; the exec then fails, and the process goes on as it was.
+    const std::string path = main_program_path();
+    if (path.empty()) return {HeapPages::kLoader};
     const std::string previous = tunables ? tunables : "";
     if (setenv("GLIBC_TUNABLES", with_hugetlb(previous).c_str(), 1) != 0 ||
         setenv(kHeapPagesMarker, "1", 1) != 0) {
@@ -153,7 +160,7 @@ HeapPagesResult heap_on_huge_pages(char** argv) noexcept {
       unsetenv(kHeapPagesMarker);
       return {HeapPages::kExecFailed, error};
     }
-    execv("/proc/self/exe", argv);
+    execv(path.c_str(), argv);
     const int error = errno;  // still here: the exec failed
     restore("GLIBC_TUNABLES", tunables ? &previous : nullptr);
     unsetenv(kHeapPagesMarker);
@@ -192,7 +199,7 @@ std::string describe(const HeapPagesResult& result) {
       return "heap on ordinary pages: restyled ran itself again with glibc.malloc.hugetlb=1 in "
              "GLIBC_TUNABLES, and the variable did not arrive";
     case HeapPages::kExecFailed:
-      return std::string("heap on ordinary pages: could not run /proc/self/exe again: ") +
+      return std::string("heap on ordinary pages: could not run itself again: ") +
              std::strerror(result.error);
     case HeapPages::kReexec:
       break;

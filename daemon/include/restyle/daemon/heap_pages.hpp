@@ -52,8 +52,9 @@ HeapPages heap_pages_decision(const char* glibc_tunables, const char* marker, co
 std::string with_hugetlb(std::string_view glibc_tunables);
 
 // Call first in main(), before any thread starts. Never returns kReexec: on
-// that decision it execs /proc/self/exe with the same arguments (same pid)
-// and returns only if it could not (kExecFailed). The other values say why
+// that decision it execs the running program's file (the path /proc/self/exe
+// names) with the same arguments (same pid) and returns only if it could not
+// (kExecFailed). The other values say why
 // the heap is, or is not, on huge pages, for the log.
 HeapPagesResult heap_on_huge_pages(char** argv) noexcept;
 
