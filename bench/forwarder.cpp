@@ -10,10 +10,9 @@
 //
 //   forwarder --sub tcp://127.0.0.1:5560 [--sub ...] [--pub tcp://127.0.0.1:5570]
 //             [--subjects PREFIX ...] [--sub-hwm 1000] [--pub-hwm 1000]
-//             [--max-message-bytes 1048576] [--send-batch 1]
+//             [--max-message-bytes 1048576] [--send-batch 1] [--poll-idle 0]
 // SIGINT/SIGTERM end it (exit 0).
 #include <CLI/CLI.hpp>
-#include <array>
 #include <cerrno>
 #include <chrono>
 #include <csignal>
@@ -35,7 +34,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> subs;
   std::vector<std::string> prefixes;
   std::string pub_endpoint = "tcp://127.0.0.1:5570";
-  int sub_hwm = 1000, pub_hwm = 1000, send_batch = 1;
+  int sub_hwm = 1000, pub_hwm = 1000, send_batch = 1, poll_idle = 0;
   std::int64_t max_message_bytes = 1 << 20;
   CLI::App app{"forwarder: restyled's sockets with nothing in between (the benchmark baseline)",
                "forwarder"};
@@ -50,6 +49,11 @@ int main(int argc, char** argv) {
                  "Hold up to N messages and send them together, as restyled does (1 = at once)")
       ->capture_default_str()
       ->check(CLI::Range(1, 256));
+  app.add_option("--poll-idle", poll_idle,
+                 "Also poll N sockets that never get a message, as restyled polls its control, "
+                 "monitor and ZAP sockets (3) beside its input and output")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 16));
   CLI11_PARSE(app, argc, argv);
 
   struct sigaction sa {};
@@ -85,8 +89,14 @@ int main(int argc, char** argv) {
         (void)restyle::io::send_envelope(pub, held_topic[i], held_payload[i]);
       held = 0;
     };
-    std::array<zmq::pollitem_t, 2> items = {
-        {{sub.handle(), 0, ZMQ_POLLIN, 0}, {pub.handle(), 0, ZMQ_POLLIN, 0}}};
+    std::vector<zmq::socket_t> idle;
+    std::vector<zmq::pollitem_t> items = {{sub.handle(), 0, ZMQ_POLLIN, 0},
+                                          {pub.handle(), 0, ZMQ_POLLIN, 0}};
+    for (int i = 0; i < poll_idle; ++i) {
+      idle.emplace_back(context, zmq::socket_type::pair);
+      idle.back().bind("inproc://forwarder-idle-" + std::to_string(i));
+    }
+    for (zmq::socket_t& s : idle) items.push_back({s.handle(), 0, ZMQ_POLLIN, 0});
     std::uint64_t forwarded = 0;
     while (!g_stop) {
       try {
