@@ -30,6 +30,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr auto kPollTimeout = std::chrono::milliseconds(100);
+// While frames keep coming, the control, monitor and ZAP sockets are polled
+// at most this often (Daemon::Impl::run()).
+constexpr auto kSideSocketsEvery = std::chrono::milliseconds(5);
 
 std::int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -1285,9 +1288,30 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
                                            {control.handle(), 0, ZMQ_POLLIN, 0},
                                            {monitor.handle(), 0, ZMQ_POLLIN, 0},
                                            {zap.handle(), 0, ZMQ_POLLIN, 0}}};
+  // While frames keep coming, the poll waits on the input and the output
+  // only, and the control, monitor and ZAP sockets get their turn at most
+  // every kSideSocketsEvery. zmq::poll asks every socket it is given for its
+  // events before it sleeps and again after it wakes, two system calls each
+  // (libzmq's mailbox check and its fork check), and the bare forwarder made
+  // to poll three silent sockets more took about 35 us longer at p50 at
+  // 20 Hz (docs/BENCHMARKS.md, stop 15). A poll that finds no input, or one
+  // that is due, takes all five with the usual timeout: an idle daemon
+  // answers control at once, a busy one within kSideSocketsEvery.
+  Clock::time_point now = Clock::now();
+  Clock::time_point side_polled = now;
+  bool input_flowing = false;
   while (!stop) {
     try {
-      zmq::poll(items.data(), items.size(), kPollTimeout);
+      const auto since_side = now - side_polled;
+      if (!input_flowing || since_side >= kSideSocketsEvery) {
+        side_polled = now;
+        zmq::poll(items.data(), items.size(), kPollTimeout);
+      } else {
+        for (zmq::pollitem_t& item : items) item.revents = 0;
+        zmq::poll(items.data(), 2,
+                  std::chrono::ceil<std::chrono::milliseconds>(kSideSocketsEvery - since_side));
+      }
+      input_flowing = (items[0].revents & ZMQ_POLLIN) != 0;
       // Subscriptions before input. zmq::poll has just let libzmq take any
       // new subscriber in (its subscription is already applied): answered
       // first, it has its skeleton before the next frame goes out
@@ -1302,7 +1326,7 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
       if (e.num() == ETERM) return;
       spdlog::error("socket error: {}", e.what());
     }
-    const Clock::time_point now = Clock::now();
+    now = Clock::now();
     announce_due(now);
     forget_idle(now);
     if (reload_gen && *reload_gen != seen_gen) {

@@ -827,6 +827,55 @@ TEST_F(DaemonTest, ControlSetStyleListAndStats) {
   EXPECT_FALSE(junk_reply.ok());
 }
 
+// While frames keep coming, the daemon polls its input and output only and
+// gives the control socket a turn every few milliseconds (Daemon::Impl::run):
+// a request sent into a steady stream is answered while the stream goes on,
+// and the frames on either side of it are all handled.
+TEST_F(DaemonTest, ControlIsAnsweredWhileFramesKeepComing) {
+  start();
+  announce("alice");
+  expect_alive(1);
+  std::uint64_t number = 2;
+  const auto send_next = [&] {
+    send_frame(frame("alice", number, 1000000 + static_cast<std::int64_t>(number) * 33333));
+    ++number;
+    std::this_thread::sleep_for(500us);
+  };
+  for (int i = 0; i < 40; ++i) send_next();  // the stream is flowing
+  v1::ControlRequest req;
+  req.mutable_stats();
+  const std::string bytes = req.SerializeAsString();
+  ASSERT_TRUE(control_.send(zmq::buffer(bytes), zmq::send_flags::none));
+  zmq::pollitem_t item{control_.handle(), 0, ZMQ_POLLIN, 0};
+  const auto sent = Clock::now();
+  bool answered = false;
+  while (!answered && Clock::now() - sent < 2s) {
+    send_next();
+    answered = zmq::poll(&item, 1, 0ms) == 1;
+  }
+  ASSERT_TRUE(answered) << "no reply within 2 s while a frame came every 0.5 ms (" << number
+                        << " sent)";
+  zmq::message_t m;
+  ASSERT_TRUE(control_.recv(m));
+  v1::ControlReply reply;
+  ASSERT_TRUE(reply.ParseFromArray(m.data(), static_cast<int>(m.size())));
+  ASSERT_TRUE(reply.ok()) << reply.error();
+  EXPECT_GE(reply.stats().frames_in(), 41u);  // expect_alive's and the 40 before the request
+  for (int i = 0; i < 40; ++i) send_next();
+  const std::uint64_t last = number - 1;
+  std::vector<std::uint64_t> out;  // every frame out after expect_alive's
+  const auto deadline = Clock::now() + 5s;
+  while ((out.empty() || out.back() != last) && Clock::now() < deadline) {
+    auto got = receive(sink_, 50ms);
+    if (!got || got->topic != io::frame_topic("alice")) continue;
+    v1::Frame f;
+    ASSERT_TRUE(f.ParseFromString(got->payload));
+    out.push_back(f.frame_number());
+  }
+  ASSERT_EQ(out.size(), last - 1);
+  for (std::size_t i = 0; i < out.size(); ++i) EXPECT_EQ(out[i], i + 2);
+}
+
 TEST_F(DaemonTest, ReloadOfACorruptFileKeepsServing) {
   start();
   announce("alice");
