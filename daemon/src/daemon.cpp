@@ -33,6 +33,8 @@ constexpr auto kPollTimeout = std::chrono::milliseconds(100);
 // While frames keep coming, the control, monitor and ZAP sockets are polled
 // at most this often (Daemon::Impl::run()).
 constexpr auto kSideSocketsEvery = std::chrono::milliseconds(5);
+// Control requests and ZAP requests handled in one turn of those sockets.
+constexpr int kSideBatch = 32;
 
 std::int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -305,7 +307,8 @@ struct Daemon::Impl {
   void announce_due(Clock::time_point now);
   // Control.
   void on_control();
-  void on_zap();  // a ZAP request: is this CURVE client's key allowed?
+  void on_zap();    // ZAP requests: is this CURVE client's key allowed?
+  bool zap_once();  // one of them; false when none was waiting
   std::string answer(const zmq::message_t& request);  // the serialised reply
   void handle(const v1::ControlRequest& req, v1::ControlReply* reply);
   std::string reload(const std::string& path);
@@ -1183,13 +1186,17 @@ void Daemon::Impl::handle(const v1::ControlRequest& req, v1::ControlReply* reply
 }
 
 void Daemon::Impl::on_control() {
+  // Several a turn: while frames flow, this socket gets one only every
+  // kSideSocketsEvery (run()).
   zmq::message_t msg;
-  if (!control.recv(msg, zmq::recv_flags::dontwait)) return;
-  // REP delivers whole messages; extra parts of a multipart request are
-  // read so that the reply goes out in step.
-  while (msg.more()) (void)control.recv(msg, zmq::recv_flags::none);
-  const std::string bytes = answer(msg);
-  (void)control.send(zmq::buffer(bytes), zmq::send_flags::dontwait);
+  for (int i = 0; i < kSideBatch; ++i) {
+    if (!control.recv(msg, zmq::recv_flags::dontwait)) return;
+    // REP delivers whole messages; extra parts of a multipart request are
+    // read so that the reply goes out in step.
+    while (msg.more()) (void)control.recv(msg, zmq::recv_flags::none);
+    const std::string bytes = answer(msg);
+    (void)control.send(zmq::buffer(bytes), zmq::send_flags::dontwait);
+  }
 }
 
 std::string Daemon::Impl::answer(const zmq::message_t& msg) {
@@ -1211,11 +1218,18 @@ std::string Daemon::Impl::answer(const zmq::message_t& msg) {
 }
 
 void Daemon::Impl::on_zap() {
+  // Several a turn, as on_control(): a reconnecting crowd of CURVE clients
+  // waits in its handshakes for these answers.
+  for (int i = 0; i < kSideBatch && zap_once(); ++i) {
+  }
+}
+
+bool Daemon::Impl::zap_once() {
   // ZAP request: version, request id, domain, address, identity, mechanism,
   // then the credentials (CURVE: the client's 32-byte public key).
   std::vector<zmq::message_t> parts;
   zmq::message_t part;
-  if (!zap.recv(part, zmq::recv_flags::dontwait)) return;
+  if (!zap.recv(part, zmq::recv_flags::dontwait)) return false;
   parts.push_back(std::move(part));
   while (parts.back().more() && parts.size() < 16) {
     zmq::message_t next;
@@ -1256,6 +1270,7 @@ void Daemon::Impl::on_zap() {
   (void)zap.send(zmq::buffer(reason), zmq::send_flags::sndmore);
   (void)zap.send(zmq::buffer(std::string()), zmq::send_flags::sndmore);  // user id
   (void)zap.send(zmq::buffer(std::string()), zmq::send_flags::none);     // metadata
+  return true;
 }
 
 void Daemon::Impl::forget_idle(Clock::time_point now) {
@@ -1289,14 +1304,15 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
                                            {monitor.handle(), 0, ZMQ_POLLIN, 0},
                                            {zap.handle(), 0, ZMQ_POLLIN, 0}}};
   // While frames keep coming, the poll waits on the input and the output
-  // only, and the control, monitor and ZAP sockets get their turn at most
-  // every kSideSocketsEvery. zmq::poll asks every socket it is given for its
+  // only, and the control, monitor and ZAP sockets get their turn once every
+  // kSideSocketsEvery. zmq::poll asks every socket it is given for its
   // events before it sleeps and again after it wakes, two system calls each
   // (libzmq's mailbox check and its fork check), and the bare forwarder made
   // to poll three silent sockets more took about 35 us longer at p50 at
   // 20 Hz (docs/BENCHMARKS.md, stop 15). A poll that finds no input, or one
   // that is due, takes all five with the usual timeout: an idle daemon
-  // answers control at once, a busy one within kSideSocketsEvery.
+  // answers control at once, a busy one within kSideSocketsEvery and the
+  // rest of one turn (a batch of up to 256 input messages).
   Clock::time_point now = Clock::now();
   Clock::time_point side_polled = now;
   bool input_flowing = false;
@@ -1304,8 +1320,8 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
     try {
       const auto since_side = now - side_polled;
       if (!input_flowing || since_side >= kSideSocketsEvery) {
-        side_polled = now;
         zmq::poll(items.data(), items.size(), kPollTimeout);
+        side_polled = Clock::now();  // after a wait of up to kPollTimeout
       } else {
         for (zmq::pollitem_t& item : items) item.revents = 0;
         zmq::poll(items.data(), 2,

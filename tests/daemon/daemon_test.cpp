@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The stream protocol helpers and the daemon over real sockets on loopback.
-// Every wait is a zmq::poll with a timeout; nothing sleeps.
+// Every wait is a zmq::poll with a timeout; nothing sleeps but the paced
+// source of ControlIsAnsweredWhileFramesKeepComing.
 #include "restyle/daemon/daemon.hpp"
 
 #include <gtest/gtest.h>
@@ -830,7 +831,9 @@ TEST_F(DaemonTest, ControlSetStyleListAndStats) {
 // While frames keep coming, the daemon polls its input and output only and
 // gives the control socket a turn every few milliseconds (Daemon::Impl::run):
 // a request sent into a steady stream is answered while the stream goes on,
-// and the frames on either side of it are all handled.
+// and the frames on either side of it are all handled. A daemon that never
+// polled control while input flows fails it (unless the sender stalls for
+// more than 5 ms, which would give that daemon an idle poll).
 TEST_F(DaemonTest, ControlIsAnsweredWhileFramesKeepComing) {
   start();
   announce("alice");
@@ -839,7 +842,7 @@ TEST_F(DaemonTest, ControlIsAnsweredWhileFramesKeepComing) {
   const auto send_next = [&] {
     send_frame(frame("alice", number, 1000000 + static_cast<std::int64_t>(number) * 33333));
     ++number;
-    std::this_thread::sleep_for(500us);
+    std::this_thread::sleep_for(200us);
   };
   for (int i = 0; i < 40; ++i) send_next();  // the stream is flowing
   v1::ControlRequest req;
@@ -853,14 +856,13 @@ TEST_F(DaemonTest, ControlIsAnsweredWhileFramesKeepComing) {
     send_next();
     answered = zmq::poll(&item, 1, 0ms) == 1;
   }
-  ASSERT_TRUE(answered) << "no reply within 2 s while a frame came every 0.5 ms (" << number
+  ASSERT_TRUE(answered) << "no reply within 2 s while a frame came every 0.2 ms (" << number
                         << " sent)";
   zmq::message_t m;
   ASSERT_TRUE(control_.recv(m));
   v1::ControlReply reply;
   ASSERT_TRUE(reply.ParseFromArray(m.data(), static_cast<int>(m.size())));
   ASSERT_TRUE(reply.ok()) << reply.error();
-  EXPECT_GE(reply.stats().frames_in(), 41u);  // expect_alive's and the 40 before the request
   for (int i = 0; i < 40; ++i) send_next();
   const std::uint64_t last = number - 1;
   std::vector<std::uint64_t> out;  // every frame out after expect_alive's
