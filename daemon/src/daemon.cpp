@@ -31,7 +31,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr auto kPollTimeout = std::chrono::milliseconds(100);
 // While frames keep coming, the control, monitor and ZAP sockets are polled
-// at most this often (Daemon::Impl::run()).
+// once every this long (Daemon::Impl::run()).
 constexpr auto kSideSocketsEvery = std::chrono::milliseconds(5);
 // Control requests and ZAP requests handled in one turn of those sockets.
 constexpr int kSideBatch = 32;
