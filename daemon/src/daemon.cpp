@@ -1323,7 +1323,7 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
         zmq::poll(items.data(), items.size(), kPollTimeout);
         side_polled = Clock::now();  // after a wait of up to kPollTimeout
       } else {
-        for (zmq::pollitem_t& item : items) item.revents = 0;
+        for (std::size_t i = 2; i < items.size(); ++i) items[i].revents = 0;  // not polled
         zmq::poll(items.data(), 2,
                   std::chrono::ceil<std::chrono::milliseconds>(kSideSocketsEvery - since_side));
       }

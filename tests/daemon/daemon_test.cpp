@@ -847,8 +847,7 @@ TEST_F(DaemonTest, ControlIsAnsweredWhileFramesKeepComing) {
   for (int i = 0; i < 40; ++i) send_next();  // the stream is flowing
   v1::ControlRequest req;
   req.mutable_stats();
-  const std::string bytes = req.SerializeAsString();
-  ASSERT_TRUE(control_.send(zmq::buffer(bytes), zmq::send_flags::none));
+  test::send_control_request(control_, req);
   zmq::pollitem_t item{control_.handle(), 0, ZMQ_POLLIN, 0};
   const auto sent = Clock::now();
   bool answered = false;
@@ -858,10 +857,7 @@ TEST_F(DaemonTest, ControlIsAnsweredWhileFramesKeepComing) {
   }
   ASSERT_TRUE(answered) << "no reply within 2 s while a frame came every 0.2 ms (" << number
                         << " sent)";
-  zmq::message_t m;
-  ASSERT_TRUE(control_.recv(m));
-  v1::ControlReply reply;
-  ASSERT_TRUE(reply.ParseFromArray(m.data(), static_cast<int>(m.size())));
+  const v1::ControlReply reply = test::read_control_reply(control_);
   ASSERT_TRUE(reply.ok()) << reply.error();
   for (int i = 0; i < 40; ++i) send_next();
   const std::uint64_t last = number - 1;

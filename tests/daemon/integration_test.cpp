@@ -891,7 +891,8 @@ TEST_F(RestyledProcess, RunsItselfAgainWithItsHeapOnHugePages) {
   EXPECT_TRUE(has(env, std::string(restyle::daemon::kHeapPagesMarker) + "=1"));
   // Run again by its own path: its name is still its file's for ps, pgrep
   // and killall (the kernel keeps 15 characters of it).
-  std::string name = std::string(RESTYLED_BIN).substr(std::string(RESTYLED_BIN).rfind('/') + 1);
+  const std::string bin = RESTYLED_BIN;
+  const std::string name = bin.substr(bin.rfind('/') + 1);
   EXPECT_EQ(read_file_text("/proc/" + std::to_string(daemon_->pid()) + "/comm"),
             name.substr(0, 15) + "\n");
   // glibc with the tunable grows the heap in steps of at least 2 MB and
