@@ -11,6 +11,6 @@ target_include_directories(restyle_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inc
 target_link_libraries(restyle_daemon PUBLIC restyle::io PRIVATE spdlog::spdlog)
 restyle_target_defaults(restyle_daemon)
 
-add_executable(restyled main.cpp)
+add_executable(restyled main.cpp pid_cache.cpp)
 target_link_libraries(restyled PRIVATE restyle::daemon CLI11::CLI11 spdlog::spdlog)
 restyle_target_defaults(restyled)

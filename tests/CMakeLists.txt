@@ -32,6 +32,10 @@ restyle_add_test(daemon_slab_test daemon/slab_test.cpp)
 target_link_libraries(daemon_slab_test PRIVATE restyle_daemon)
 restyle_add_test(daemon_heap_pages_test daemon/heap_pages_test.cpp)
 target_link_libraries(daemon_heap_pages_test PRIVATE restyle_daemon)
+# restyled's getpid(), compiled in as restyled has it (not from a library:
+# only the executables that define it answer from memory).
+restyle_add_test(daemon_pid_cache_test daemon/pid_cache_test.cpp ${CMAKE_SOURCE_DIR}/daemon/pid_cache.cpp)
+target_link_libraries(daemon_pid_cache_test PRIVATE ${CMAKE_DL_LIBS})
 restyle_add_test(core_segmentation_test core/segmentation_test.cpp core/score_test.cpp)
 
 restyle_add_test(io_model_file_test io/model_file_test.cpp)
@@ -78,3 +82,7 @@ target_link_libraries(fuzz_regression_test PRIVATE restyle_daemon)
 add_test(NAME tools_prefetch_emitted_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/prefetch_emitted_test.sh $<TARGET_FILE:restyled>)
 set_tests_properties(tools_prefetch_emitted_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+# ... and its getpid() is the one libzmq calls (daemon/pid_cache.cpp).
+add_test(NAME tools_pid_cache_linked_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pid_cache_linked_test.sh $<TARGET_FILE:restyled>)
+set_tests_properties(tools_pid_cache_linked_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 60)
