@@ -2,6 +2,7 @@
 #include "restyle/daemon/daemon.hpp"
 
 #include <google/protobuf/stubs/logging.h>
+#include <poll.h>
 #include <spdlog/spdlog.h>
 #include <sys/stat.h>
 
@@ -296,6 +297,13 @@ struct Daemon::Impl {
   };
   void prefetch_subject(Ahead& a) noexcept;
   void prefetch_state_of(const Ahead& a) noexcept;
+  // The poll while frames flow (poll_busy()). input_drained: the input's
+  // last receive found nothing, and took in libzmq's commands for it then.
+  // pub_checked: when the output's events were last asked.
+  void poll_busy(zmq::pollitem_t* items, std::chrono::milliseconds timeout, Clock::time_point now);
+  bool input_drained = false;
+  Clock::time_point pub_checked{};
+  int sub_fd = -1, pub_fd = -1;  // the sockets' ZMQ_FD
   void drop(Drop why, std::string_view subject);
   Subject* find(std::string_view name);
   Subject& subject(std::string_view name, Clock::time_point now);
@@ -582,8 +590,12 @@ void Daemon::Impl::on_input() {
     Impl& d;
     ~SendOnExit() { d.send_queued(); }
   } send_on_exit{*this};
+  input_drained = false;
   int parts = io::recv_envelope(sub, topic_msg, payload_msg);
-  if (parts == 0) return;
+  if (parts == 0) {
+    input_drained = true;
+    return;
+  }
   int read = 1;
   // A receive that fails after messages are held waits until they are handled.
   std::exception_ptr failed;
@@ -592,6 +604,7 @@ void Daemon::Impl::on_input() {
     if (read >= kBatch || failed) return;
     try {
       a.parts = io::recv_envelope(sub, a.topic, a.payload);
+      input_drained = a.parts == 0;
     } catch (...) {
       failed = std::current_exception();
     }
@@ -973,6 +986,7 @@ void Daemon::Impl::on_monitor() {
       // Already gone: libzmq terminated the session after the protocol error.
     }
     sub.connect(ep);
+    input_drained = false;  // the connect took in the input's commands: ask again
   }
 }
 
@@ -1295,6 +1309,49 @@ void Daemon::Impl::forget_idle(Clock::time_point now) {
   }
 }
 
+void Daemon::Impl::poll_busy(zmq::pollitem_t* items, std::chrono::milliseconds timeout,
+                             Clock::time_point now) {
+  // zmq::poll of the input and the output asks libzmq for both sockets'
+  // events before it sleeps and again after it wakes: ten system calls a
+  // wake-up, about 1 us each on the machines measured (docs/BENCHMARKS.md,
+  // stop 16). Here the sleep is one poll() of the two sockets' descriptors,
+  // which libzmq signals whenever a command comes for the socket (a message
+  // to read among them), and the events are asked only where that signal
+  // alone could miss something.
+  items[0].revents = 0;
+  items[1].revents = 0;
+  // The output: a frame's send takes in the socket's commands now and then
+  // (libzmq throttles it to once a millisecond), a new subscriber's among
+  // them, whose notice then waits with its descriptor quiet. Asked after
+  // every turn that filled its batch, and at least once a millisecond before
+  // a sleep: a subscriber taken in so gets its skeleton within one batch or
+  // a millisecond of frames (docs/RELIABILITY.md).
+  if (!input_drained || now - pub_checked >= std::chrono::milliseconds(1)) {
+    pub_checked = now;
+    if (pub.get(zmq::sockopt::events) & ZMQ_POLLIN) {
+      items[1].revents = ZMQ_POLLIN;
+      return;
+    }
+  }
+  // The input: on_input() stopped at a full batch, with more to read.
+  if (!input_drained) {
+    items[0].revents = ZMQ_POLLIN;
+    return;
+  }
+  // Its last receive found it empty and took in its commands then, so its
+  // descriptor wakes this poll for the next message.
+  std::array<pollfd, 2> fds = {{{sub_fd, POLLIN, 0}, {pub_fd, POLLIN, 0}}};
+  if (::poll(fds.data(), fds.size(), static_cast<int>(timeout.count())) <= 0)
+    return;  // timed out, or a signal: run() looks at `stop`
+  // A signal on the input is taken for a message: on_input()'s first receive
+  // takes in the commands and finds out (nothing to read costs that call).
+  if (fds[0].revents) items[0].revents = ZMQ_POLLIN;
+  if (fds[1].revents) {
+    pub_checked = now;
+    if (pub.get(zmq::sockopt::events) & ZMQ_POLLIN) items[1].revents = ZMQ_POLLIN;
+  }
+}
+
 void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
                        const volatile std::sig_atomic_t* reload_gen) {
   std::sig_atomic_t seen_gen = reload_gen ? *reload_gen : 0;
@@ -1309,23 +1366,28 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
   // events before it sleeps and again after it wakes, two system calls each
   // (libzmq's mailbox check and its fork check), and the bare forwarder made
   // to poll three silent sockets more took about 35 us longer at p50 at
-  // 20 Hz (docs/BENCHMARKS.md, stop 15). A poll that finds no input, or one
-  // that is due, takes all five with the usual timeout: an idle daemon
+  // 20 Hz (docs/BENCHMARKS.md, stop 15); the two-socket wait is poll_busy(),
+  // which needs fewer still. A poll that finds no input, or one that is due,
+  // takes all five with zmq::poll and the usual timeout: an idle daemon
   // answers control at once, a busy one within kSideSocketsEvery and the
   // rest of one turn (a batch of up to 256 input messages).
   Clock::time_point now = Clock::now();
   Clock::time_point side_polled = now;
   bool input_flowing = false;
+  sub_fd = sub.get(zmq::sockopt::fd);
+  pub_fd = pub.get(zmq::sockopt::fd);
   while (!stop) {
     try {
       const auto since_side = now - side_polled;
       if (!input_flowing || since_side >= kSideSocketsEvery) {
         zmq::poll(items.data(), items.size(), kPollTimeout);
         side_polled = Clock::now();  // after a wait of up to kPollTimeout
+        if (!(items[0].revents & ZMQ_POLLIN)) input_drained = true;  // its events were asked
       } else {
         for (std::size_t i = 2; i < items.size(); ++i) items[i].revents = 0;  // not polled
-        zmq::poll(items.data(), 2,
-                  std::chrono::ceil<std::chrono::milliseconds>(kSideSocketsEvery - since_side));
+        poll_busy(items.data(),
+                  std::chrono::ceil<std::chrono::milliseconds>(kSideSocketsEvery - since_side),
+                  now);
       }
       input_flowing = (items[0].revents & ZMQ_POLLIN) != 0;
       // Subscriptions before input. zmq::poll has just let libzmq take any
