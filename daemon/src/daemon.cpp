@@ -36,6 +36,8 @@ constexpr auto kPollTimeout = std::chrono::milliseconds(100);
 constexpr auto kSideSocketsEvery = std::chrono::milliseconds(5);
 // Control requests and ZAP requests handled in one turn of those sockets.
 constexpr int kSideBatch = 32;
+// Input messages handled in one turn (on_input()).
+constexpr int kInputBatch = 256;
 
 std::int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -297,12 +299,14 @@ struct Daemon::Impl {
   };
   void prefetch_subject(Ahead& a) noexcept;
   void prefetch_state_of(const Ahead& a) noexcept;
-  // The poll while frames flow (poll_busy()). input_drained: the input's
-  // last receive found nothing, and took in libzmq's commands for it then.
-  // pub_checked: when the output's events were last asked.
+  // The poll while frames flow (poll_busy()). input_drained: libzmq took in
+  // the input's commands and found nothing to read (on_input()'s last
+  // receive, or zmq::poll); a connect to the input clears it. pub_checked,
+  // frames_at_pub_check: when the output's events were last asked.
   void poll_busy(zmq::pollitem_t* items, std::chrono::milliseconds timeout, Clock::time_point now);
   bool input_drained = false;
   Clock::time_point pub_checked{};
+  std::uint64_t frames_at_pub_check = 0;
   int sub_fd = -1, pub_fd = -1;  // the sockets' ZMQ_FD
   void drop(Drop why, std::string_view subject);
   Subject* find(std::string_view name);
@@ -583,7 +587,6 @@ void Daemon::Impl::on_input() {
   // message before was handled. With a thousand subjects each frame's state
   // is otherwise a string of cache misses, one waiting for the other: the
   // subject, the state's lanes behind its pointers (docs/BENCHMARKS.md).
-  constexpr int kBatch = 256;
   // The held frames go out however this returns (an EINTR or another
   // zmq::error_t out of a receive included).
   struct SendOnExit {
@@ -601,7 +604,7 @@ void Daemon::Impl::on_input() {
   std::exception_ptr failed;
   const auto read_ahead = [&](Ahead& a) noexcept {
     a.parts = 0;
-    if (read >= kBatch || failed) return;
+    if (read >= kInputBatch || failed) return;
     try {
       a.parts = io::recv_envelope(sub, a.topic, a.payload);
       input_drained = a.parts == 0;
@@ -980,13 +983,14 @@ void Daemon::Impl::on_monitor() {
     if (std::find(config.sub_endpoints.begin(), config.sub_endpoints.end(), ep) ==
         config.sub_endpoints.end())
       continue;
+    // Both calls take in the input's commands: its events are asked again.
+    input_drained = false;
     try {
       sub.disconnect(ep);
     } catch (const zmq::error_t&) {
       // Already gone: libzmq terminated the session after the protocol error.
     }
     sub.connect(ep);
-    input_drained = false;  // the connect took in the input's commands: ask again
   }
 }
 
@@ -1313,41 +1317,43 @@ void Daemon::Impl::poll_busy(zmq::pollitem_t* items, std::chrono::milliseconds t
                              Clock::time_point now) {
   // zmq::poll of the input and the output asks libzmq for both sockets'
   // events before it sleeps and again after it wakes: ten system calls a
-  // wake-up, about 1 us each on the machines measured (docs/BENCHMARKS.md,
-  // stop 16). Here the sleep is one poll() of the two sockets' descriptors,
-  // which libzmq signals whenever a command comes for the socket (a message
-  // to read among them), and the events are asked only where that signal
-  // alone could miss something.
+  // wake-up (six with restyled's getpid(), daemon/pid_cache.cpp), about 1 us
+  // each on the machines measured (docs/BENCHMARKS.md, stop 16). Here the
+  // sleep is one poll() of the two sockets' descriptors. libzmq signals a
+  // socket's descriptor when a command reaches it after the socket last
+  // took its commands in and found none left; a message coming into an
+  // input pipe that was found empty is such a command. So the descriptor
+  // alone is enough once the socket has been read, or asked for its events,
+  // down to nothing; the events are asked only where that may not be so.
   items[0].revents = 0;
   items[1].revents = 0;
   // The output: a frame's send takes in the socket's commands now and then
-  // (libzmq throttles it to once a millisecond), a new subscriber's among
-  // them, whose notice then waits with its descriptor quiet. Asked after
-  // every turn that filled its batch, and at least once a millisecond before
-  // a sleep: a subscriber taken in so gets its skeleton within one batch or
-  // a millisecond of frames (docs/RELIABILITY.md).
-  if (!input_drained || now - pub_checked >= std::chrono::milliseconds(1)) {
+  // (libzmq throttles it to once every 3 million clock ticks, about 1 ms), a
+  // new subscriber's among them, whose notice then waits with the
+  // descriptor quiet. Asked after a turn that filled its batch, once a batch
+  // of frames has gone out, and at least once a millisecond before a sleep:
+  // a subscriber taken in so gets its skeleton after at most one batch of
+  // frames, or a millisecond's (docs/RELIABILITY.md).
+  if (!input_drained || frames_out - frames_at_pub_check >= kInputBatch ||
+      now - pub_checked >= std::chrono::milliseconds(1)) {
     pub_checked = now;
-    if (pub.get(zmq::sockopt::events) & ZMQ_POLLIN) {
-      items[1].revents = ZMQ_POLLIN;
-      return;
-    }
+    frames_at_pub_check = frames_out;
+    if (pub.get(zmq::sockopt::events) & ZMQ_POLLIN) items[1].revents = ZMQ_POLLIN;
   }
   // The input: on_input() stopped at a full batch, with more to read.
-  if (!input_drained) {
-    items[0].revents = ZMQ_POLLIN;
-    return;
-  }
-  // Its last receive found it empty and took in its commands then, so its
+  if (!input_drained) items[0].revents = ZMQ_POLLIN;
+  if (items[0].revents != 0 || items[1].revents != 0) return;
+  // The input's last receive found it empty and took in its commands, so its
   // descriptor wakes this poll for the next message.
   std::array<pollfd, 2> fds = {{{sub_fd, POLLIN, 0}, {pub_fd, POLLIN, 0}}};
   if (::poll(fds.data(), fds.size(), static_cast<int>(timeout.count())) <= 0)
     return;  // timed out, or a signal: run() looks at `stop`
   // A signal on the input is taken for a message: on_input()'s first receive
   // takes in the commands and finds out (nothing to read costs that call).
-  if (fds[0].revents) items[0].revents = ZMQ_POLLIN;
-  if (fds[1].revents) {
+  if (fds[0].revents != 0) items[0].revents = ZMQ_POLLIN;
+  if (fds[1].revents != 0) {
     pub_checked = now;
+    frames_at_pub_check = frames_out;
     if (pub.get(zmq::sockopt::events) & ZMQ_POLLIN) items[1].revents = ZMQ_POLLIN;
   }
 }
@@ -1364,7 +1370,8 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
   // only, and the control, monitor and ZAP sockets get their turn once every
   // kSideSocketsEvery. zmq::poll asks every socket it is given for its
   // events before it sleeps and again after it wakes, two system calls each
-  // (libzmq's mailbox check and its fork check), and the bare forwarder made
+  // (libzmq's mailbox check and its fork check; one with restyled's
+  // getpid(), daemon/pid_cache.cpp), and the bare forwarder made
   // to poll three silent sockets more took about 35 us longer at p50 at
   // 20 Hz (docs/BENCHMARKS.md, stop 15); the two-socket wait is poll_busy(),
   // which needs fewer still. A poll that finds no input, or one that is due,
@@ -1382,7 +1389,9 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
       if (!input_flowing || since_side >= kSideSocketsEvery) {
         zmq::poll(items.data(), items.size(), kPollTimeout);
         side_polled = Clock::now();  // after a wait of up to kPollTimeout
-        if (!(items[0].revents & ZMQ_POLLIN)) input_drained = true;  // its events were asked
+        // Its events were asked: nothing to read, or what is there is taken
+        // in (and the descriptor's signal with it) and on_input() reads it.
+        input_drained = !(items[0].revents & ZMQ_POLLIN);
       } else {
         for (std::size_t i = 2; i < items.size(); ++i) items[i].revents = 0;  // not polled
         poll_busy(items.data(),
@@ -1390,10 +1399,10 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
                   now);
       }
       input_flowing = (items[0].revents & ZMQ_POLLIN) != 0;
-      // Subscriptions before input. zmq::poll has just let libzmq take any
-      // new subscriber in (its subscription is already applied): answered
-      // first, it has its skeleton before the next frame goes out
-      // (docs/RELIABILITY.md, consumer reconnect).
+      // Subscriptions before input. The poll has just let libzmq take in any
+      // new subscriber whose notice woke it (its subscription is already
+      // applied): answered first, it has its skeleton before the next frame
+      // goes out (docs/RELIABILITY.md, consumer reconnect).
       if (items[1].revents & ZMQ_POLLIN) on_subscription();
       if (items[0].revents & ZMQ_POLLIN) on_input();
       if (items[2].revents & ZMQ_POLLIN) on_control();

@@ -172,11 +172,12 @@ INSTANTIATE_TEST_SUITE_P(Numbers, SourceRestart, ::testing::Values(false, true),
 // A consumer that reconnects gets the skeleton again, at once: the daemon
 // answers every new subscription with the skeletons it covers, and handles
 // subscriptions before input on every turn of its loop, so a subscriber
-// that zmq::poll took in gets its skeleton before the next frame. One that
-// libzmq takes in during a frame's send, mid-batch, can get the rest of that
-// input batch first (at most 256 messages; a renderer ignores those, as
-// docs/PROTOCOL.md section 4 says): the bound asserted, and the count is
-// printed. Asserted for every reconnect, with one subscription to everything
+// whose notice woke the poll gets its skeleton before the next frame. One
+// that libzmq takes in during a frame's send can get up to one input batch
+// of frames first (256), or a millisecond's (the output's events are asked
+// at least that often while frames flow); a renderer ignores those, as
+// docs/PROTOCOL.md section 4 says. The bound asserted here is the batch
+// (this source sends 16 frames a millisecond), and the count is printed. Asserted for every reconnect, with one subscription to everything
 // and with skeleton/alice + frame/alice, under bursts of frames (the daemon
 // often mid-batch). The rounds start once the daemon holds the skeleton
 // (before that its frames pass through with no skeleton to send).

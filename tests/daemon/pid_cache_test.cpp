@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <csignal>
 #include <zmq.hpp>
 
 namespace {
@@ -43,6 +44,21 @@ TEST(PidCache, AChildOfForkAnswersItsOwnId) {
   EXPECT_NE(WEXITSTATUS(status), 1) << "the child of a fork got its parent's id";
   EXPECT_EQ(WEXITSTATUS(status), 0);
   EXPECT_EQ(::getpid(), parent);
+}
+
+TEST(PidCache, AnswersFromMemory) {
+  // A child of a raw clone() runs no fork handler: the id it is answered
+  // with can only come from memory (the parent's), while the kernel gives
+  // the child's own. A getpid() that asked the kernel every time would
+  // answer the child's.
+  const pid_t parent = ::getpid();
+  const auto child = static_cast<pid_t>(::syscall(SYS_clone, SIGCHLD, 0, 0, 0, 0));
+  ASSERT_GE(child, 0);
+  if (child == 0) ::_exit(::getpid() == parent && kernel_pid() != parent ? 0 : 1);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "getpid() asked the kernel: nothing is cached";
 }
 
 TEST(PidCache, LibzmqStillSeesAFork) {
