@@ -1327,6 +1327,11 @@ void Daemon::Impl::poll_busy(zmq::pollitem_t* items, std::chrono::milliseconds t
   // down to nothing; the events are asked only where that may not be so.
   items[0].revents = 0;
   items[1].revents = 0;
+  const auto ask_output = [&] {
+    pub_checked = now;
+    frames_at_pub_check = frames_out;
+    if (pub.get(zmq::sockopt::events) & ZMQ_POLLIN) items[1].revents = ZMQ_POLLIN;
+  };
   // The output: a frame's send takes in the socket's commands now and then
   // (libzmq throttles it to once every 3 million clock ticks, about 1 ms), a
   // new subscriber's among them, whose notice then waits with the
@@ -1335,11 +1340,8 @@ void Daemon::Impl::poll_busy(zmq::pollitem_t* items, std::chrono::milliseconds t
   // a subscriber taken in so gets its skeleton after at most one batch of
   // frames, or a millisecond's (docs/RELIABILITY.md).
   if (!input_drained || frames_out - frames_at_pub_check >= kInputBatch ||
-      now - pub_checked >= std::chrono::milliseconds(1)) {
-    pub_checked = now;
-    frames_at_pub_check = frames_out;
-    if (pub.get(zmq::sockopt::events) & ZMQ_POLLIN) items[1].revents = ZMQ_POLLIN;
-  }
+      now - pub_checked >= std::chrono::milliseconds(1))
+    ask_output();
   // The input: on_input() stopped at a full batch, with more to read.
   if (!input_drained) items[0].revents = ZMQ_POLLIN;
   if (items[0].revents != 0 || items[1].revents != 0) return;
@@ -1351,11 +1353,7 @@ void Daemon::Impl::poll_busy(zmq::pollitem_t* items, std::chrono::milliseconds t
   // A signal on the input is taken for a message: on_input()'s first receive
   // takes in the commands and finds out (nothing to read costs that call).
   if (fds[0].revents != 0) items[0].revents = ZMQ_POLLIN;
-  if (fds[1].revents != 0) {
-    pub_checked = now;
-    frames_at_pub_check = frames_out;
-    if (pub.get(zmq::sockopt::events) & ZMQ_POLLIN) items[1].revents = ZMQ_POLLIN;
-  }
+  if (fds[1].revents != 0) ask_output();
 }
 
 void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
