@@ -33,8 +33,8 @@ restyle_target_defaults(restyle_forwarder)
 # The same forwarder with restyled's getpid() (daemon/pid_cache.cpp), for
 # `load --forwarder`: how much of restyled's lead over the baseline is that
 # saving alone (docs/BENCHMARKS.md, stop 16). Not the baseline.
-add_executable(restyle_forwarder_cached_pid forwarder.cpp ${PROJECT_SOURCE_DIR}/daemon/pid_cache.cpp)
-target_link_libraries(restyle_forwarder_cached_pid PRIVATE restyle::io CLI11::CLI11)
+add_executable(restyle_forwarder_cached_pid forwarder.cpp)
+target_link_libraries(restyle_forwarder_cached_pid PRIVATE restyle::io restyle_pid_cache CLI11::CLI11)
 restyle_target_defaults(restyle_forwarder_cached_pid)
 set_target_properties(restyle_forwarder_cached_pid PROPERTIES OUTPUT_NAME forwarder-cached-pid)
 add_executable(restyle_load load.cpp)

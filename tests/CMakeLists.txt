@@ -34,9 +34,8 @@ restyle_add_test(daemon_heap_pages_test daemon/heap_pages_test.cpp)
 target_link_libraries(daemon_heap_pages_test PRIVATE restyle_daemon)
 # restyled's getpid(), compiled in as restyled has it (not from a library:
 # only the executables that define it answer from memory).
-restyle_add_test(daemon_pid_cache_test daemon/pid_cache_test.cpp
-  ${PROJECT_SOURCE_DIR}/daemon/pid_cache.cpp)
-target_link_libraries(daemon_pid_cache_test PRIVATE ${CMAKE_DL_LIBS})
+restyle_add_test(daemon_pid_cache_test daemon/pid_cache_test.cpp)
+target_link_libraries(daemon_pid_cache_test PRIVATE restyle_pid_cache ${CMAKE_DL_LIBS})
 restyle_add_test(core_segmentation_test core/segmentation_test.cpp core/score_test.cpp)
 
 restyle_add_test(io_model_file_test io/model_file_test.cpp)

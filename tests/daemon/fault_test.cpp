@@ -177,10 +177,11 @@ INSTANTIATE_TEST_SUITE_P(Numbers, SourceRestart, ::testing::Values(false, true),
 // of frames first (256), or a millisecond's (the output's events are asked
 // at least that often while frames flow); a renderer ignores those, as
 // docs/PROTOCOL.md section 4 says. The bound asserted here is the batch
-// (this source sends 16 frames a millisecond), and the count is printed. Asserted for every
-// reconnect, with one subscription to everything and with skeleton/alice + frame/alice, under
-// bursts of frames (the daemon often mid-batch). The rounds start once the daemon holds the
-// skeleton (before that its frames pass through with no skeleton to send).
+// (this source sends 16 frames a millisecond), and the count is printed.
+// Asserted for every reconnect, with one subscription to everything and
+// with skeleton/alice + frame/alice, under bursts of frames (the daemon
+// often mid-batch). The rounds start once the daemon holds the skeleton
+// (before that its frames pass through with no skeleton to send).
 
 TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
   zmq::context_t ctx(1);
