@@ -299,6 +299,11 @@ struct Daemon::Impl {
   };
   void prefetch_subject(Ahead& a) noexcept;
   void prefetch_state_of(const Ahead& a) noexcept;
+  // The current message's subject hash, when the read-ahead computed it
+  // (a frame's, read ahead): on_frame() finds its subject without hashing
+  // the name again.
+  bool current_hashed = false;
+  std::uint64_t current_hash = 0;
   // The poll while frames flow (poll_busy()). input_drained: libzmq took in
   // the input's commands and found nothing to read (on_input()'s last
   // receive, or zmq::poll); a connect to the input clears it. pub_checked,
@@ -314,7 +319,11 @@ struct Daemon::Impl {
   // Output.
   void on_subscription();
   void publish(const std::string& topic, std::string_view payload);
-  void queue_frame(zmq::message_t& topic, zmq::message_t& payload, std::int64_t capture_time_us);
+  // An output frame is built in place in the batch's next slot
+  // (output_slot(), which sends a full batch first) and counted in by
+  // commit_slot() once whole.
+  std::size_t output_slot() noexcept;
+  void commit_slot(std::size_t k, const zmq::message_t& topic, std::int64_t capture_time_us);
   void send_queued() noexcept;
   void announce_due(Clock::time_point now);
   // Control.
@@ -594,6 +603,7 @@ void Daemon::Impl::on_input() {
     ~SendOnExit() { d.send_queued(); }
   } send_on_exit{*this};
   input_drained = false;
+  current_hashed = false;
   int parts = io::recv_envelope(sub, topic_msg, payload_msg);
   if (parts == 0) {
     input_drained = true;
@@ -631,6 +641,8 @@ void Daemon::Impl::on_input() {
     topic_msg.swap(ahead[next].topic);
     payload_msg.swap(ahead[next].payload);
     parts = ahead[next].parts;
+    current_hashed = ahead[next].frame;
+    current_hash = ahead[next].hash;
     next ^= 1;
   }
   if (failed) std::rethrow_exception(failed);
@@ -766,7 +778,8 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
     drop(Drop::kUndecodableFrame, name);
     return;
   }
-  Subject& s = subject(name, t0);
+  Subject* known = current_hashed ? by_name.find(name, current_hash) : find(name);
+  Subject& s = known ? *known : subject(name, t0);
   s.last_heard = t0;
   ++s.frames_in;
 
@@ -805,10 +818,12 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
   o.status = restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH;
   o.pass_reason = reason;
 
-  // The message libzmq will send is built aside and queued only once whole:
-  // a failure (libzmq's ENOMEM, or protobuf's bad_alloc) loses this frame
-  // alone, counted, and leaves no half-built message in the queue.
+  // The message libzmq will send is built in the batch's next slot and
+  // counted in only once whole: a failure (libzmq's ENOMEM, or protobuf's
+  // bad_alloc) loses this frame alone, counted, and leaves no half-built
+  // message to be sent.
   try {
+    const std::size_t k = output_slot();
     if (f.plain) {
       // The output written directly, straight into the message: the same
       // bytes protobuf would write for these fields
@@ -820,9 +835,9 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
       o.channels = f.channels;
       o.channel_count = f.channel_count;
       o.timecode_rate = view.timecode_rate;
-      zmq::message_t payload_part(io::encoded_frame_size(o));
-      io::encode_frame(o, static_cast<unsigned char*>(payload_part.data()));
-      queue_frame(topic, payload_part, f.capture_time_us);
+      queued_payload[k].rebuild(io::encoded_frame_size(o));
+      io::encode_frame(o, static_cast<unsigned char*>(queued_payload[k].data()));
+      commit_slot(k, topic, f.capture_time_us);
     } else {
       // `out` is `in`, decoded in place and restyled in place (its unknown
       // fields, if any, go out again as protobuf keeps them).
@@ -840,8 +855,8 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
         drop(Drop::kUndecodableFrame, name);
         return;
       }
-      zmq::message_t payload_part(out_buffer.data(), out_buffer.size());
-      queue_frame(topic, payload_part, f.capture_time_us);
+      queued_payload[k].rebuild(out_buffer.data(), out_buffer.size());
+      commit_slot(k, topic, f.capture_time_us);
     }
   } catch (const zmq::error_t&) {
     drop(Drop::kUndecodableFrame, name);
@@ -853,16 +868,22 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
   processing.record(processing_us);  // the same reading the frame carries
 }
 
-void Daemon::Impl::queue_frame(zmq::message_t& topic, zmq::message_t& payload,
-                               std::int64_t capture_time_us) {
-  // The output's topic is the input's ("frame/" + subject), already in the
-  // cache: a short one is copied inline, a long one shares its buffer.
-  zmq::message_t topic_part;
-  topic_part.copy(topic);
+std::size_t Daemon::Impl::output_slot() noexcept {
   if (queued == kSendBatch) send_queued();
-  const auto k = static_cast<std::size_t>(queued);
-  queued_topic[k].swap(topic_part);
-  queued_payload[k].swap(payload);
+  return static_cast<std::size_t>(queued);
+}
+
+void Daemon::Impl::commit_slot(std::size_t k, const zmq::message_t& topic,
+                               std::int64_t capture_time_us) {
+  // The output's topic is the input's ("frame/" + subject), its bytes copied
+  // (inline in the message up to 33 bytes: no allocation). Not copy(): a
+  // message libzmq decoded points into the input connection's receive
+  // buffer, and a reference to it is an atomic count that libzmq's I/O
+  // thread keeps touching, and keeps that buffer from being reused until
+  // the output is sent, so the I/O thread allocates another one. Sharing it
+  // cost about 5 % of this thread and more of the I/O thread's
+  // (docs/BENCHMARKS.md, stop 17).
+  queued_topic[k].rebuild(topic.data(), topic.size());
   queued_capture_us[k] = capture_time_us;
   ++queued;
 }
@@ -1462,6 +1483,7 @@ const std::string& Daemon::control_endpoint() const { return impl_->control_endp
 void Daemon::handle_input(std::string_view topic, std::string_view payload) {
   impl_->topic_msg.rebuild(topic.data(), topic.size());
   impl_->payload_msg.rebuild(payload.data(), payload.size());
+  impl_->current_hashed = false;
   impl_->on_message(2);
   impl_->send_queued();  // a call publishes its output, as before
 }

@@ -531,7 +531,11 @@ TEST_F(RestyledProcess, TwoSubjectsAtOnceEqualRestyleLive) {
   // trained on noise-free takes, whose never-moving channels have a spread of
   // ~1e-6 degrees, and the filter then finds no noisy pose near its cycles.)
   const Take alice = take_of("alice", synth("walk", "normal", 0, 0.2, 8, 1.1));
-  const Take bob = take_of("bob", synth("run", "normal", 180, 0.6, 6, 0.95));
+  // bob's name is as long as a subject's may be: its topic (70 bytes) is past
+  // what libzmq keeps inside a message (33), so the output's copy of it is a
+  // message of its own on the heap, where alice's is inline.
+  const std::string bob_name = "bob-" + std::string(io::kMaxSubjectBytes - 4, 'b');
+  const Take bob = take_of(bob_name, synth("run", "normal", 180, 0.6, 6, 0.95));
   two_subjects_match_restyle_live(*synthetic_, alice, "active", bob, "elderly");
 }
 
