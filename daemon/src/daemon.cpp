@@ -319,11 +319,8 @@ struct Daemon::Impl {
   // Output.
   void on_subscription();
   void publish(const std::string& topic, std::string_view payload);
-  // An output frame is built in place in the batch's next slot
-  // (output_slot(), which sends a full batch first) and counted in by
-  // commit_slot() once whole.
-  std::size_t output_slot() noexcept;
-  void commit_slot(std::size_t k, const zmq::message_t& topic, std::int64_t capture_time_us);
+  void queue_frame(const zmq::message_t& topic, zmq::message_t& payload,
+                   std::int64_t capture_time_us);
   void send_queued() noexcept;
   void announce_due(Clock::time_point now);
   // Control.
@@ -614,6 +611,7 @@ void Daemon::Impl::on_input() {
   std::exception_ptr failed;
   const auto read_ahead = [&](Ahead& a) noexcept {
     a.parts = 0;
+    a.frame = false;  // set by prefetch_subject() for a frame's two parts
     if (read >= kInputBatch || failed) return;
     try {
       a.parts = io::recv_envelope(sub, a.topic, a.payload);
@@ -818,12 +816,10 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
   o.status = restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH;
   o.pass_reason = reason;
 
-  // The message libzmq will send is built in the batch's next slot and
-  // counted in only once whole: a failure (libzmq's ENOMEM, or protobuf's
-  // bad_alloc) loses this frame alone, counted, and leaves no half-built
-  // message to be sent.
+  // The message libzmq will send is built aside and queued only once whole:
+  // a failure (libzmq's ENOMEM, or protobuf's bad_alloc) loses this frame
+  // alone, counted, and leaves no half-built message in the queue.
   try {
-    const std::size_t k = output_slot();
     if (f.plain) {
       // The output written directly, straight into the message: the same
       // bytes protobuf would write for these fields
@@ -835,9 +831,9 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
       o.channels = f.channels;
       o.channel_count = f.channel_count;
       o.timecode_rate = view.timecode_rate;
-      queued_payload[k].rebuild(io::encoded_frame_size(o));
-      io::encode_frame(o, static_cast<unsigned char*>(queued_payload[k].data()));
-      commit_slot(k, topic, f.capture_time_us);
+      zmq::message_t payload_part(io::encoded_frame_size(o));
+      io::encode_frame(o, static_cast<unsigned char*>(payload_part.data()));
+      queue_frame(topic, payload_part, f.capture_time_us);
     } else {
       // `out` is `in`, decoded in place and restyled in place (its unknown
       // fields, if any, go out again as protobuf keeps them).
@@ -855,8 +851,8 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
         drop(Drop::kUndecodableFrame, name);
         return;
       }
-      queued_payload[k].rebuild(out_buffer.data(), out_buffer.size());
-      commit_slot(k, topic, f.capture_time_us);
+      zmq::message_t payload_part(out_buffer.data(), out_buffer.size());
+      queue_frame(topic, payload_part, f.capture_time_us);
     }
   } catch (const zmq::error_t&) {
     drop(Drop::kUndecodableFrame, name);
@@ -868,22 +864,20 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
   processing.record(processing_us);  // the same reading the frame carries
 }
 
-std::size_t Daemon::Impl::output_slot() noexcept {
-  if (queued == kSendBatch) send_queued();
-  return static_cast<std::size_t>(queued);
-}
-
-void Daemon::Impl::commit_slot(std::size_t k, const zmq::message_t& topic,
+void Daemon::Impl::queue_frame(const zmq::message_t& topic, zmq::message_t& payload,
                                std::int64_t capture_time_us) {
   // The output's topic is the input's ("frame/" + subject), its bytes copied
-  // (inline in the message up to 33 bytes: no allocation). Not copy(): a
-  // message libzmq decoded points into the input connection's receive
-  // buffer, and a reference to it is an atomic count that libzmq's I/O
-  // thread keeps touching, and keeps that buffer from being reused until
-  // the output is sent, so the I/O thread allocates another one. Sharing it
-  // cost about 5 % of this thread and more of the I/O thread's
-  // (docs/BENCHMARKS.md, stop 17).
-  queued_topic[k].rebuild(topic.data(), topic.size());
+  // (inline in the message up to 33 bytes). Not copy(): every message libzmq
+  // receives carries its connection's metadata, and copy() takes a
+  // reference to it, an atomic count that libzmq's I/O thread adds to for
+  // every message it decodes: 2.6 % of this thread in perf, on that one
+  // instruction (docs/BENCHMARKS.md, stop 17). A topic past 33 bytes would
+  // also keep a reference into the connection's receive buffer until sent.
+  zmq::message_t topic_part(topic.data(), topic.size());
+  if (queued == kSendBatch) send_queued();
+  const auto k = static_cast<std::size_t>(queued);
+  queued_topic[k].swap(topic_part);
+  queued_payload[k].swap(payload);
   queued_capture_us[k] = capture_time_us;
   ++queued;
 }
