@@ -5,6 +5,7 @@ add_library(restyle_daemon
   src/curve.cpp
   src/heap_pages.cpp
   src/slab.cpp
+  src/send_buffers.cpp
 )
 add_library(restyle::daemon ALIAS restyle_daemon)
 target_include_directories(restyle_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

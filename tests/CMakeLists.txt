@@ -30,6 +30,8 @@ restyle_add_test(daemon_name_index_test daemon/name_index_test.cpp)
 target_link_libraries(daemon_name_index_test PRIVATE restyle_daemon)
 restyle_add_test(daemon_slab_test daemon/slab_test.cpp)
 target_link_libraries(daemon_slab_test PRIVATE restyle_daemon)
+restyle_add_test(daemon_send_buffers_test daemon/send_buffers_test.cpp)
+target_link_libraries(daemon_send_buffers_test PRIVATE restyle_daemon)
 restyle_add_test(daemon_heap_pages_test daemon/heap_pages_test.cpp)
 target_link_libraries(daemon_heap_pages_test PRIVATE restyle_daemon)
 # restyled's getpid(), compiled in as restyled has it (not from a library:

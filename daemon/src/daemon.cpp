@@ -20,6 +20,7 @@
 #include "restyle/core/prefetch.hpp"
 #include "restyle/daemon/curve.hpp"
 #include "restyle/daemon/name_index.hpp"
+#include "restyle/daemon/send_buffers.hpp"
 #include "restyle/daemon/slab.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/frame_wire.hpp"
@@ -336,6 +337,9 @@ struct Daemon::Impl {
 
   DaemonConfig config;
   std::unique_ptr<Model> model;
+  // The restyled frames' buffers (send_buffers.hpp). Declared before the
+  // context: libzmq gives them back until the context is gone.
+  SendBuffers send_buffers;
   zmq::context_t context{1};
   zmq::socket_t sub{context, zmq::socket_type::sub};
   zmq::socket_t pub{context, zmq::socket_type::xpub};
@@ -831,7 +835,12 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
       o.channels = f.channels;
       o.channel_count = f.channel_count;
       o.timecode_rate = view.timecode_rate;
-      zmq::message_t payload_part(io::encoded_frame_size(o));
+      const std::size_t bytes = io::encoded_frame_size(o);
+      zmq::message_t payload_part;
+      if (!send_buffers.take(payload_part, bytes)) {
+        zmq::message_t own(bytes);
+        payload_part.swap(own);
+      }
       io::encode_frame(o, static_cast<unsigned char*>(payload_part.data()));
       queue_frame(topic, payload_part, f.capture_time_us);
     } else {
@@ -851,7 +860,13 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
         drop(Drop::kUndecodableFrame, name);
         return;
       }
-      zmq::message_t payload_part(out_buffer.data(), out_buffer.size());
+      zmq::message_t payload_part;
+      if (send_buffers.take(payload_part, out_buffer.size())) {
+        std::memcpy(payload_part.data(), out_buffer.data(), out_buffer.size());
+      } else {
+        zmq::message_t own(out_buffer.data(), out_buffer.size());
+        payload_part.swap(own);
+      }
       queue_frame(topic, payload_part, f.capture_time_us);
     }
   } catch (const zmq::error_t&) {

@@ -1,0 +1,51 @@
+// SPDX-License-Identifier: MIT
+#include "restyle/daemon/send_buffers.hpp"
+
+namespace restyle::daemon {
+
+SendBuffers::SendBuffers()
+    : storage_(new Buffer[kBuffers]), busy_(new std::atomic<std::uint8_t>[kBuffers]) {
+  for (std::size_t i = 0; i < kBuffers; ++i) busy_[i].store(0, std::memory_order_relaxed);
+}
+
+void SendBuffers::give_back(void* /*data*/, void* hint) noexcept {
+  // Release: libzmq's reads of the buffer happen before the daemon's next
+  // writes to it.
+  static_cast<std::atomic<std::uint8_t>*>(hint)->store(0, std::memory_order_release);
+}
+
+bool SendBuffers::take(zmq::message_t& msg, std::size_t bytes) noexcept {
+  if (bytes > kBufferBytes) {
+    ++declined_;
+    return false;
+  }
+  for (int probe = 0; probe < kProbes; ++probe) {
+    const std::size_t i = next_;
+    next_ = next_ + 1 == kBuffers ? 0 : next_ + 1;
+    std::atomic<std::uint8_t>& busy = busy_[i];
+    if (busy.load(std::memory_order_acquire) != 0) continue;
+    busy.store(1, std::memory_order_relaxed);
+    try {
+      zmq::message_t m(storage_[i].bytes, bytes, &SendBuffers::give_back, &busy);
+      msg.swap(m);
+    } catch (const zmq::error_t&) {
+      // libzmq's malloc of the reference count failed; it calls no free
+      // function then, so the buffer is given back here.
+      busy.store(0, std::memory_order_relaxed);
+      ++declined_;
+      return false;
+    }
+    ++taken_;
+    return true;
+  }
+  ++declined_;
+  return false;
+}
+
+std::size_t SendBuffers::held() const noexcept {
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < kBuffers; ++i) n += busy_[i].load(std::memory_order_acquire);
+  return n;
+}
+
+}  // namespace restyle::daemon
