@@ -43,6 +43,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <csignal>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -170,19 +171,58 @@ long rss_kb(pid_t pid) {
   return -1;
 }
 
-int free_port() {
+// Whether a loopback TCP port can be bound right now.
+bool bindable(int port) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return false;
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  a.sin_port = 0;
-  socklen_t len = sizeof a;
-  if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0)
-    throw std::runtime_error("no free loopback port");
-  const int port = ntohs(a.sin_port);
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  const bool ok = ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
   ::close(fd);
-  return port;
+  return ok;
+}
+
+// A loopback port for a child to bind, not one of `taken`. Chosen below the
+// kernel's ephemeral range: a port the kernel handed out (bind to 0) and
+// that was then closed can be given again as the local end of any outgoing
+// connection, this program's receiver or the child's own SUB, before the
+// child binds it (it happened in one round of a throughput run: restyled
+// "cannot bind control ...: Address already in use"). Ports below the
+// range are never given that way.
+int free_port(const std::vector<int>& taken) {
+  int ephemeral_low = 32768;
+  std::ifstream range("/proc/sys/net/ipv4/ip_local_port_range");
+  range >> ephemeral_low;
+  static std::uint32_t seed = static_cast<std::uint32_t>(::getpid()) * 2654435761u;
+  const int low = 10000;
+  if (ephemeral_low - low >= 1000) {
+    for (int attempt = 0; attempt < 200; ++attempt) {
+      seed = seed * 1664525u + 1013904223u;
+      const int port =
+          low + static_cast<int>((seed >> 8) % static_cast<std::uint32_t>(ephemeral_low - low));
+      if (std::find(taken.begin(), taken.end(), port) == taken.end() && bindable(port)) return port;
+    }
+  }
+  // A range set unusually low: ask the kernel, as before.
+  for (int attempt = 0; attempt < 20; ++attempt) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = 0;
+    socklen_t len = sizeof a;
+    if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
+        ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
+      if (fd >= 0) ::close(fd);
+      break;
+    }
+    const int port = ntohs(a.sin_port);
+    ::close(fd);
+    if (std::find(taken.begin(), taken.end(), port) == taken.end()) return port;
+  }
+  throw std::runtime_error("no free loopback port");
 }
 
 std::string tcp(int port) { return "tcp://127.0.0.1:" + std::to_string(port); }
@@ -376,7 +416,9 @@ PhaseResult run_phase(const Options& opt, const Source& src, const std::string& 
   res.subjects = flat ? (opt.flat_subjects > 0 ? opt.flat_subjects : opt.subjects) : opt.subjects;
   res.seconds = flat ? opt.flat_seconds : opt.seconds;
   const int n = res.subjects;
-  const int in_port = free_port(), out_port = free_port(), ctl_port = free_port();
+  const int in_port = free_port({});
+  const int out_port = free_port({in_port});
+  const int ctl_port = free_port({in_port, out_port});
 
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
