@@ -92,7 +92,9 @@ TEST(SendBuffers, NoBufferIsReusedWhileLibzmqStillReadsIt) {
   std::uint32_t received = 0;
   const auto check = [&](const zmq::message_t& m) {
     ASSERT_EQ(m.size(), 300u);
-    const auto* words = static_cast<const std::uint32_t*>(m.data());
+    // A received message can start anywhere in libzmq's receive buffer.
+    std::uint32_t words[75];
+    std::memcpy(words, m.data(), sizeof words);
     for (int w = 0; w < 75; ++w)
       ASSERT_EQ(words[w], received * 75u + static_cast<std::uint32_t>(w)) << "message " << received;
     ++received;
