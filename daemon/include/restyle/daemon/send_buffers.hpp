@@ -58,8 +58,11 @@ class SendBuffers {
     unsigned char bytes[kBufferBytes];
   };
   std::unique_ptr<Buffer[]> storage_;
-  // One byte a buffer, 64 to a cache line: the line the cursor reads was
-  // last written by libzmq's thread 64 frames or more ago.
+  // One byte a buffer, 64 to a cache line. While frames flow the line is
+  // shared: libzmq's thread clears a flag in it soon after the flag was set,
+  // while this thread sets the next ones, so the line moves between the
+  // cores about once a frame. A line to each flag would end that for 128 KB
+  // of flags; not measured.
   std::unique_ptr<std::atomic<std::uint8_t>[]> busy_;
   std::size_t next_ = 0;
   std::uint64_t taken_ = 0, declined_ = 0;
