@@ -171,17 +171,20 @@ long rss_kb(pid_t pid) {
   return -1;
 }
 
-// Whether a loopback TCP port can be bound right now.
-bool bindable(int port) {
+// Binds a loopback TCP socket to `port` (0: one the kernel picks), closes
+// it and returns the port it had, or -1 when it could not be bound.
+int try_bind(int port) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return false;
+  if (fd < 0) return -1;
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   a.sin_port = htons(static_cast<std::uint16_t>(port));
-  const bool ok = ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+  socklen_t len = sizeof a;
+  const bool ok = ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+                  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0;
   ::close(fd);
-  return ok;
+  return ok ? ntohs(a.sin_port) : -1;
 }
 
 // A loopback port for a child to bind, not one of `taken`. Chosen below the
@@ -197,30 +200,17 @@ int free_port(const std::vector<int>& taken) {
   range >> ephemeral_low;
   static std::uint32_t seed = static_cast<std::uint32_t>(::getpid()) * 2654435761u;
   const int low = 10000;
-  if (ephemeral_low - low >= 1000) {
-    for (int attempt = 0; attempt < 200; ++attempt) {
+  // With a range set unusually low, the kernel's pick, as before.
+  const bool below = ephemeral_low - low >= 1000;
+  for (int attempt = 0; attempt < 200; ++attempt) {
+    int port = 0;
+    if (below) {
       seed = seed * 1664525u + 1013904223u;
-      const int port =
-          low + static_cast<int>((seed >> 8) % static_cast<std::uint32_t>(ephemeral_low - low));
-      if (std::find(taken.begin(), taken.end(), port) == taken.end() && bindable(port)) return port;
+      port = low + static_cast<int>((seed >> 8) % static_cast<std::uint32_t>(ephemeral_low - low));
     }
-  }
-  // A range set unusually low: ask the kernel, as before.
-  for (int attempt = 0; attempt < 20; ++attempt) {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    a.sin_port = 0;
-    socklen_t len = sizeof a;
-    if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
-        ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
-      if (fd >= 0) ::close(fd);
-      break;
-    }
-    const int port = ntohs(a.sin_port);
-    ::close(fd);
-    if (std::find(taken.begin(), taken.end(), port) == taken.end()) return port;
+    if (std::find(taken.begin(), taken.end(), port) != taken.end()) continue;
+    port = try_bind(port);
+    if (port > 0 && std::find(taken.begin(), taken.end(), port) == taken.end()) return port;
   }
   throw std::runtime_error("no free loopback port");
 }
