@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <new>
 #include <unordered_set>
 
@@ -108,11 +110,35 @@ std::string skeleton_topic(std::string_view subject) {
 }
 std::string eos_topic(std::string_view subject) { return std::string(kEosTopic).append(subject); }
 
+namespace {
+// True if a byte of `w` is 0 (exact for "any byte"; which one it flags may be wrong).
+constexpr std::uint64_t has_zero_byte(std::uint64_t w) noexcept {
+  constexpr std::uint64_t kOnes = 0x0101010101010101u;
+  return (w - kOnes) & ~w & (kOnes << 7);
+}
+// True if one of the 8 bytes at `p` is '/' or NUL.
+bool word_has_separator(const char* p) noexcept {
+  std::uint64_t w;
+  std::memcpy(&w, p, sizeof w);
+  return (has_zero_byte(w) | has_zero_byte(w ^ 0x2f2f2f2f2f2f2f2fu)) != 0;
+}
+}  // namespace
+
 bool valid_subject(std::string_view subject) noexcept {
-  if (subject.empty() || subject.size() > kMaxSubjectBytes) return false;
-  for (char c : subject)
-    if (c == '/' || c == '\0') return false;
-  return true;
+  const std::size_t n = subject.size();
+  if (n == 0 || n > kMaxSubjectBytes) return false;
+  const char* const p = subject.data();
+  // Every frame's topic is checked here. A loop comparing each byte with both
+  // cost 142 instructions for a 14-byte name; this takes 8 bytes a step, the
+  // last step overlapping the one before (docs/BENCHMARKS.md, stop 18).
+  if (n < 8) {
+    for (std::size_t i = 0; i < n; ++i)
+      if (p[i] == '/' || p[i] == '\0') return false;
+    return true;
+  }
+  for (std::size_t i = 0; i + 8 < n; i += 8)
+    if (word_has_separator(p + i)) return false;
+  return !word_has_separator(p + n - 8);
 }
 
 Topic parse_topic(std::string_view topic) noexcept {

@@ -230,6 +230,29 @@ TEST(StreamTopic, ParsesEnvelopes) {
   EXPECT_EQ(io::parse_topic("frame/" + std::string(65, 'x')).kind, io::TopicKind::kUnknown);
 }
 
+// valid_subject() reads 8 bytes a step; every length, every position and every
+// byte value there against the rule itself: no '/', no NUL, 1 to 64 bytes.
+TEST(StreamTopic, SubjectRuleHoldsAtEveryPositionAndByte) {
+  for (std::size_t n = 0; n <= io::kMaxSubjectBytes + 1; ++n) {
+    std::string name(n, 'a');
+    for (std::size_t i = 0; i < n; ++i) name[i] = static_cast<char>('a' + (i * 7) % 26);
+    EXPECT_EQ(io::valid_subject(name), n >= 1 && n <= io::kMaxSubjectBytes) << n;
+    for (std::size_t at = 0; at < n; ++at) {
+      const char kept = name[at];
+      for (int b = 0; b < 256; ++b) {
+        name[at] = static_cast<char>(b);
+        const bool expected = n <= io::kMaxSubjectBytes && b != '/' && b != 0;
+        ASSERT_EQ(io::valid_subject(name), expected)
+            << "length " << n << ", byte " << b << " at " << at;
+      }
+      name[at] = kept;
+    }
+  }
+  // Two separators, neither in the last word.
+  EXPECT_FALSE(io::valid_subject("ab/defghijklmnopq"));
+  EXPECT_FALSE(io::valid_subject(std::string_view("abcdefgh\0jklmnopq", 17)));
+}
+
 // The byte-level example in docs/PROTOCOL.md is this message; the test keeps
 // the document true.
 TEST(StreamProtocol, ExampleFrameBytes) {
