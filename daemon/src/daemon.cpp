@@ -270,11 +270,29 @@ struct Daemon::Impl {
   void run(const volatile std::sig_atomic_t& stop, const volatile std::sig_atomic_t* reload_gen);
 
   // Input.
+  // One input message where on_input() keeps it. Its parts' bytes are looked
+  // up once (each look is a call into libzmq) and stay valid while the
+  // message stays in its slot: messages are never moved between slots. The
+  // read-ahead parses a message's topic and hashes a frame's subject, and
+  // on_message() uses both instead of doing them again.
+  struct Input {
+    zmq::message_t topic, payload;
+    std::string_view topic_bytes, payload_bytes;
+    int parts = 0;
+    bool parsed = false;  // parsed_topic = parse_topic(topic_bytes); `hash`: a frame's subject's
+    io::Topic parsed_topic;
+    std::uint64_t hash = 0;
+    void received(int n) noexcept {
+      parts = n;
+      parsed = false;
+      topic_bytes = n > 0 ? topic.to_string_view() : std::string_view();
+      payload_bytes = n > 1 ? payload.to_string_view() : std::string_view();
+    }
+  };
   void on_input();
-  void on_message(int parts);  // topic_msg and payload_msg hold one input message
-  // `topic` is the input's whole topic part, `subject` the name in it.
-  void on_frame(std::string_view subject, zmq::message_t& topic, const zmq::message_t& payload,
-                Clock::time_point t0);
+  void on_message(Input& m);
+  // `subject` is the name in m's topic, a frame's.
+  void on_frame(std::string_view subject, const Input& m);
   // A decoded input frame: the fields the daemon reads, its channels in an
   // aligned buffer that process() restyles in place.
   struct FrameIn {
@@ -285,26 +303,20 @@ struct Daemon::Impl {
     float* channels = nullptr;
     int channel_count = 0;
   };
-  bool decode_frame(const zmq::message_t& payload, FrameIn& f);
+  bool decode_frame(std::string_view payload, FrameIn& f);
   v1::PassReason check_frame(Subject& s, const FrameIn& f) noexcept;
   void on_skeleton(std::string_view subject, const zmq::message_t& payload);
   void on_eos(std::string_view subject, const zmq::message_t& payload);
   void on_monitor();
   // The read-ahead (on_input()), in two stages a message apart: a message's
   // payload and its subject's first lines, then the filter state they point to.
-  struct Ahead {
-    zmq::message_t topic, payload;
-    int parts = 0;
-    bool frame = false;  // a frame's topic; `hash` is its subject's
-    std::uint64_t hash = 0;
-  };
-  void prefetch_subject(Ahead& a) noexcept;
-  void prefetch_state_of(const Ahead& a) noexcept;
-  // The current message's subject hash, when the read-ahead computed it
-  // (a frame's, read ahead): on_frame() finds its subject without hashing
-  // the name again.
-  bool current_hashed = false;
-  std::uint64_t current_hash = 0;
+  void prefetch_subject(Input& a) noexcept;
+  void prefetch_state_of(const Input& a) noexcept;
+  // When the daemon turned to the message it handles now: the end of the one
+  // before (its frame's processing reading, or a clock read after anything
+  // slower: a skeleton, a drop, a send of the queue), or the receipt of the
+  // first of a batch. One clock read a frame instead of two.
+  Clock::time_point ready_at;
   // The poll while frames flow (poll_busy()). input_drained: libzmq took in
   // the input's commands and found nothing to read (on_input()'s last
   // receive, or zmq::poll); a connect to the input clears it. pub_checked,
@@ -320,8 +332,7 @@ struct Daemon::Impl {
   // Output.
   void on_subscription();
   void publish(const std::string& topic, std::string_view payload);
-  void queue_frame(const zmq::message_t& topic, zmq::message_t& payload,
-                   std::int64_t capture_time_us);
+  void queue_frame(std::string_view topic, zmq::message_t& payload, std::int64_t capture_time_us);
   void send_queued() noexcept;
   void announce_due(Clock::time_point now);
   // Control.
@@ -369,8 +380,8 @@ struct Daemon::Impl {
   bool default_bypass = false;
 
   // Reused per message: the realtime path allocates nothing once warm.
-  zmq::message_t topic_msg, payload_msg;
-  std::array<Ahead, 2> ahead;       // the two messages read ahead, see on_input()
+  // The message handled and the two read ahead, in turn (on_input()).
+  std::array<Input, 3> inputs;
   zmq::message_t subscription_msg;  // see on_subscription()
   // A frame is decoded straight into the output message and restyled in
   // place (process() allows in == out): no copy of the input per frame.
@@ -587,6 +598,7 @@ void Daemon::Impl::drop(Drop why, std::string_view subject) {
   if (drop_log[i].allow(Clock::now(), &suppressed))
     spdlog::warn("dropped an input message ({}) for subject '{}' ({} more since the last report)",
                  kDropNames[i], subject, suppressed);
+  ready_at = Clock::now();  // the next frame's processing starts after this
 }
 
 void Daemon::Impl::on_input() {
@@ -604,58 +616,58 @@ void Daemon::Impl::on_input() {
     ~SendOnExit() { d.send_queued(); }
   } send_on_exit{*this};
   input_drained = false;
-  current_hashed = false;
-  int parts = io::recv_envelope(sub, topic_msg, payload_msg);
-  if (parts == 0) {
+  Input& first = inputs[0];
+  first.received(io::recv_envelope(sub, first.topic, first.payload));
+  if (first.parts == 0) {
     input_drained = true;
     return;
   }
+  ready_at = Clock::now();
   int read = 1;
   // A receive that fails after messages are held waits until they are handled.
   std::exception_ptr failed;
-  const auto read_ahead = [&](Ahead& a) noexcept {
-    a.parts = 0;
-    a.frame = false;  // set by prefetch_subject() for a frame's two parts
-    if (read >= kInputBatch || failed) return;
-    try {
-      a.parts = io::recv_envelope(sub, a.topic, a.payload);
-      input_drained = a.parts == 0;
-    } catch (...) {
-      failed = std::current_exception();
+  const auto read_ahead = [&](Input& a) noexcept {
+    int parts = 0;
+    if (read < kInputBatch && !failed) {
+      try {
+        parts = io::recv_envelope(sub, a.topic, a.payload);
+        input_drained = parts == 0;
+      } catch (...) {
+        failed = std::current_exception();
+      }
     }
-    if (a.parts != 0) ++read;
-    if (a.parts == 2) prefetch_subject(a);
+    a.received(parts);
+    if (parts != 0) ++read;
+    if (parts == 2) prefetch_subject(a);
   };
-  std::size_t next = 0;  // ahead[next] is the message after the current one
-  read_ahead(ahead[next]);
+  // inputs[at] is handled while the next two are read ahead; the slot of the
+  // one handled before takes the one after next.
+  std::size_t at = 0;
+  read_ahead(inputs[1]);
   for (;;) {
-    Ahead& after = ahead[next ^ 1];
-    if (ahead[next].parts != 0) read_ahead(after);
-    if (ahead[next].parts == 2) prefetch_state_of(ahead[next]);
+    Input& next = inputs[(at + 1) % 3];
+    if (next.parts != 0) read_ahead(inputs[(at + 2) % 3]);
+    if (next.parts == 2) prefetch_state_of(next);
     try {
-      on_message(parts);
+      on_message(inputs[at]);
     } catch (const std::bad_alloc&) {
       // Out of memory for this message only; the ones read ahead are still
       // handled (run() would have dropped them with this one).
       spdlog::error("out of memory handling an input message; it is lost");
+      ready_at = Clock::now();
     }
-    if (ahead[next].parts == 0) break;
-    topic_msg.swap(ahead[next].topic);
-    payload_msg.swap(ahead[next].payload);
-    parts = ahead[next].parts;
-    current_hashed = ahead[next].frame;
-    current_hash = ahead[next].hash;
-    next ^= 1;
+    if (next.parts == 0) break;
+    at = (at + 1) % 3;
   }
   if (failed) std::rethrow_exception(failed);
 }
 
-void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
-  prefetch_lines<0>(a.payload.data(), std::min<std::size_t>(a.payload.size(), 4096));  // a frame
-  const io::Topic topic = io::parse_topic(a.topic.to_string_view());
-  a.frame = topic.kind == io::TopicKind::kFrame;
-  if (!a.frame) return;
-  a.hash = NameIndex<Subject>::hash(topic.subject);
+void Daemon::Impl::prefetch_subject(Input& a) noexcept {
+  prefetch_lines<0>(a.payload_bytes.data(), std::min<std::size_t>(a.payload_bytes.size(), 4096));
+  a.parsed_topic = io::parse_topic(a.topic_bytes);
+  a.parsed = true;
+  if (a.parsed_topic.kind != io::TopicKind::kFrame) return;
+  a.hash = NameIndex<Subject>::hash(a.parsed_topic.subject);
   // A guess from the hash alone: comparing the name would wait for it to
   // come from memory, the very miss this is meant to hide.
   const Subject* s = by_name.guess(a.hash);
@@ -670,8 +682,8 @@ void Daemon::Impl::prefetch_subject(Ahead& a) noexcept {
   prefetch_lines<1>(base, static_cast<std::size_t>(state_head - base));
 }
 
-void Daemon::Impl::prefetch_state_of(const Ahead& a) noexcept {
-  if (!a.frame) return;
+void Daemon::Impl::prefetch_state_of(const Input& a) noexcept {
+  if (!a.parsed || a.parsed_topic.kind != io::TopicKind::kFrame) return;
   // Guessed again: the message handled since may have added or removed a
   // subject. The index's line is still in the cache from the first stage.
   const Subject* s = by_name.guess(a.hash);
@@ -684,22 +696,23 @@ void Daemon::Impl::prefetch_state_of(const Ahead& a) noexcept {
   prefetch_lines<0>(s->state.style.data(), s->state.style.size());
 }
 
-void Daemon::Impl::on_message(int parts) {
-  const Clock::time_point t0 = Clock::now();
-  const io::Topic topic = io::parse_topic(topic_msg.to_string_view());
-  if (parts != 2 || topic.kind == io::TopicKind::kUnknown) {
+void Daemon::Impl::on_message(Input& m) {
+  const io::Topic topic = m.parsed ? m.parsed_topic : io::parse_topic(m.topic_bytes);
+  if (m.parts != 2 || topic.kind == io::TopicKind::kUnknown) {
     drop(Drop::kBadEnvelope, topic.subject);
     return;
   }
   switch (topic.kind) {
     case io::TopicKind::kFrame:
-      on_frame(topic.subject, topic_msg, payload_msg, t0);
+      on_frame(topic.subject, m);
       break;
     case io::TopicKind::kSkeleton:
-      on_skeleton(topic.subject, payload_msg);
+      on_skeleton(topic.subject, m.payload);
+      ready_at = Clock::now();
       break;
     case io::TopicKind::kEos:
-      on_eos(topic.subject, payload_msg);
+      on_eos(topic.subject, m.payload);
+      ready_at = Clock::now();
       break;
     case io::TopicKind::kUnknown:
       break;
@@ -738,8 +751,7 @@ v1::PassReason Daemon::Impl::check_frame(Subject& s, const FrameIn& f) noexcept 
   return to_wire(s.last.reason);
 }
 
-bool Daemon::Impl::decode_frame(const zmq::message_t& payload, FrameIn& f) {
-  const std::string_view bytes(static_cast<const char*>(payload.data()), payload.size());
+bool Daemon::Impl::decode_frame(std::string_view bytes, FrameIn& f) {
   // The plain encoding every protobuf writer produces is read in place
   // (io/frame_wire.hpp); anything else goes through protobuf's own parser,
   // which decides whether it is a Frame at all.
@@ -763,7 +775,7 @@ bool Daemon::Impl::decode_frame(const zmq::message_t& payload, FrameIn& f) {
     f.channel_count = view.channel_count;
     return true;
   }
-  if (!in.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) return false;
+  if (!in.ParseFromArray(bytes.data(), static_cast<int>(bytes.size()))) return false;
   f.skeleton_id = in.skeleton_id();
   f.frame_number = in.frame_number();
   f.capture_time_us = in.capture_time_us();
@@ -772,15 +784,15 @@ bool Daemon::Impl::decode_frame(const zmq::message_t& payload, FrameIn& f) {
   return true;
 }
 
-void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
-                            const zmq::message_t& payload, Clock::time_point t0) {
+void Daemon::Impl::on_frame(std::string_view name, const Input& m) {
+  const Clock::time_point t0 = ready_at;
   ++frames_in;
   FrameIn f;
-  if (!decode_frame(payload, f)) {
+  if (!decode_frame(m.payload_bytes, f)) {
     drop(Drop::kUndecodableFrame, name);
     return;
   }
-  Subject* known = current_hashed ? by_name.find(name, current_hash) : find(name);
+  Subject* known = m.parsed ? by_name.find(name, m.hash) : find(name);
   Subject& s = known ? *known : subject(name, t0);
   s.last_heard = t0;
   ++s.frames_in;
@@ -805,8 +817,10 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
         spdlog::warn("subject '{}' frame {} passed through unchanged: {} ({} more since)", name,
                      f.frame_number, pass_name(reason), suppressed);
   }
+  const Clock::time_point done = Clock::now();
+  ready_at = done;
   const auto processing_us = static_cast<std::uint32_t>(
-      std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count());
+      std::chrono::duration_cast<std::chrono::microseconds>(done - t0).count());
 
   // What the daemon writes over the input, for both encoders.
   io::FrameOut o;
@@ -842,7 +856,7 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
         payload_part.swap(own);
       }
       io::encode_frame(o, static_cast<unsigned char*>(payload_part.data()));
-      queue_frame(topic, payload_part, f.capture_time_us);
+      queue_frame(m.topic_bytes, payload_part, f.capture_time_us);
     } else {
       // `out` is `in`, decoded in place and restyled in place (its unknown
       // fields, if any, go out again as protobuf keeps them).
@@ -867,7 +881,7 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
         zmq::message_t own(out_buffer.data(), out_buffer.size());
         payload_part.swap(own);
       }
-      queue_frame(topic, payload_part, f.capture_time_us);
+      queue_frame(m.topic_bytes, payload_part, f.capture_time_us);
     }
   } catch (const zmq::error_t&) {
     drop(Drop::kUndecodableFrame, name);
@@ -879,7 +893,7 @@ void Daemon::Impl::on_frame(std::string_view name, zmq::message_t& topic,
   processing.record(processing_us);  // the same reading the frame carries
 }
 
-void Daemon::Impl::queue_frame(const zmq::message_t& topic, zmq::message_t& payload,
+void Daemon::Impl::queue_frame(std::string_view topic, zmq::message_t& payload,
                                std::int64_t capture_time_us) {
   // The output's topic is the input's ("frame/" + subject), its bytes copied
   // (inline in the message up to 33 bytes). Not copy(): every message libzmq
@@ -917,6 +931,7 @@ void Daemon::Impl::send_queued() noexcept {
     if (age_us >= 0 && age_us < std::int64_t{3600} * 1000000)
       capture_to_publish.record(static_cast<std::uint64_t>(age_us));
   }
+  ready_at = Clock::now();  // 32 sends are not the next frame's processing
 }
 
 void Daemon::Impl::on_skeleton(std::string_view name, const zmq::message_t& payload) {
@@ -1490,10 +1505,12 @@ const std::string& Daemon::pub_endpoint() const { return impl_->pub_endpoint; }
 const std::string& Daemon::control_endpoint() const { return impl_->control_endpoint; }
 
 void Daemon::handle_input(std::string_view topic, std::string_view payload) {
-  impl_->topic_msg.rebuild(topic.data(), topic.size());
-  impl_->payload_msg.rebuild(payload.data(), payload.size());
-  impl_->current_hashed = false;
-  impl_->on_message(2);
+  Impl::Input& m = impl_->inputs[0];
+  m.topic.rebuild(topic.data(), topic.size());
+  m.payload.rebuild(payload.data(), payload.size());
+  m.received(2);
+  impl_->ready_at = Clock::now();
+  impl_->on_message(m);
   impl_->send_queued();  // a call publishes its output, as before
 }
 
