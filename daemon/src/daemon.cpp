@@ -271,8 +271,8 @@ struct Daemon::Impl {
 
   // Input.
   // One input message where on_input() keeps it. Its parts' bytes are looked
-  // up once (each look is a call into libzmq) and stay valid while the
-  // message stays in its slot: messages are never moved between slots. The
+  // up once (each look is a call into libzmq) and stay valid until the
+  // slot's next receive: messages are never moved between slots. The
   // read-ahead parses a message's topic and hashes a frame's subject, and
   // on_message() uses both instead of doing them again.
   struct Input {
@@ -312,10 +312,12 @@ struct Daemon::Impl {
   // payload and its subject's first lines, then the filter state they point to.
   void prefetch_subject(Input& a) noexcept;
   void prefetch_state_of(const Input& a) noexcept;
-  // When the daemon turned to the message it handles now: the end of the one
-  // before (its frame's processing reading, or a clock read after anything
-  // slower: a skeleton, a drop, a send of the queue), or the receipt of the
-  // first of a batch. One clock read a frame instead of two.
+  // Where a frame's processing_latency_us starts: the previous frame's own
+  // reading (so the figure includes that frame's encoding and queueing and
+  // the receipt of the messages read ahead), a clock read after anything
+  // slower than a frame (a skeleton, an end of stream, a drop, a send of the
+  // queue), or the receipt of the first message of a batch. One clock read a
+  // frame instead of two.
   Clock::time_point ready_at;
   // The poll while frames flow (poll_busy()). input_drained: libzmq took in
   // the input's commands and found nothing to read (on_input()'s last
@@ -586,9 +588,17 @@ Subject& Daemon::Impl::subject(std::string_view name, Clock::time_point now) {
   s->state.bypass = default_bypass;
   s->last_heard = now;
   spdlog::info("subject '{}' appeared", name);
-  by_name.insert(s->name, s.get());
+  // Listed before it is indexed: were the index's growth to fail, the index
+  // would not be left holding a record that is gone.
   subjects.push_back(std::move(s));
-  return *subjects.back();
+  Subject& added = *subjects.back();
+  try {
+    by_name.insert(added.name, &added);
+  } catch (...) {
+    subjects.pop_back();
+    throw;
+  }
+  return added;
 }
 
 void Daemon::Impl::drop(Drop why, std::string_view subject) {
@@ -617,6 +627,7 @@ void Daemon::Impl::on_input() {
   } send_on_exit{*this};
   input_drained = false;
   Input& first = inputs[0];
+  first.received(0);  // empty, should the receive throw
   first.received(io::recv_envelope(sub, first.topic, first.payload));
   if (first.parts == 0) {
     input_drained = true;
