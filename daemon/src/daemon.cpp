@@ -1251,6 +1251,9 @@ void Daemon::Impl::handle(const v1::ControlRequest& req, v1::ControlReply* reply
       st->set_uptime_s(std::chrono::duration<double>(Clock::now() - started).count());
       st->set_control_clients_refused(control_clients_refused);
       st->set_subscribers_refused(subscribers_refused);
+      st->set_frames_sent_from_buffers(send_buffers.taken());
+      st->set_frames_sent_own_message(send_buffers.declined());
+      st->set_send_buffers_held(send_buffers.held());
       for (auto& s : subjects) fill_subject(*s, reply->add_subjects());
       return;
     }

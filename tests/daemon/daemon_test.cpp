@@ -650,6 +650,28 @@ TEST_F(DaemonTest, ChannelCountDisagreeingWithTheSkeletonPassesThrough) {
   EXPECT_EQ(count(stats().passed_through(), "channel_count"), 1u);
 }
 
+// Output frames are built in fixed 1 KB send buffers; one that does not fit
+// (300 channels here, passed through for their count) gets a message of its
+// own, whole, and the stats say how many went which way.
+TEST_F(DaemonTest, AFrameOverASendBufferGetsAMessageOfItsOwnAndIsCounted) {
+  start();
+  announce("alice");
+  expect_alive(1);
+  std::vector<float> wide(300);
+  for (std::size_t c = 0; c < wide.size(); ++c) wide[c] = 0.25f * static_cast<float>(c);
+  send_frame(frame("alice", 2, 1066666, wide));
+  const v1::Frame out = next_frame("alice");
+  EXPECT_EQ(out.pass_reason(), v1::PASS_REASON_CHANNEL_COUNT);
+  ASSERT_EQ(out.channels_size(), 300);
+  for (int c = 0; c < 300; ++c) ASSERT_EQ(out.channels(c), 0.25f * static_cast<float>(c)) << c;
+  expect_alive(3);
+  const v1::Stats st = stats();
+  EXPECT_EQ(st.frames_out(), 3u);
+  EXPECT_EQ(st.frames_sent_own_message(), 1u);
+  EXPECT_EQ(st.frames_sent_from_buffers(), 2u);
+  EXPECT_LE(st.send_buffers_held(), 2u);
+}
+
 // A frame the filter refuses (bad values, time going back) reports the last
 // good frame's action and phase, as it leaves the filter's state alone.
 TEST_F(DaemonTest, ARefusedFrameKeepsTheLastGoodActionAndPhase) {
