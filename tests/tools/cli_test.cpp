@@ -7,6 +7,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "restyle/io/bvh.hpp"
@@ -81,6 +84,32 @@ TEST_F(Cli, BadInputsFailWithoutLeavingOutput) {
   for (const auto& e : std::filesystem::directory_iterator(dir_))
     EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << e.path();
   EXPECT_EQ(cli({"apply", "--model", path("lib.rslib")}), 106);  // CLI11: a required option missing
+}
+
+// An option that only the other mode reads is an error, not ignored.
+TEST_F(Cli, AnOptionOfTheOtherModeIsRefused) {
+  const std::string out = path("never.bvh");
+  const auto apply = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = {
+        "apply", "--model", path("lib.rslib"), "--style", "elderly", path("b1.bvh"), "-o", out};
+    args.insert(args.end(), extra.begin(), extra.end());
+    testing::internal::CaptureStderr();
+    const int rc = cli(args);
+    return std::make_pair(rc, testing::internal::GetCapturedStderr());
+  };
+  auto [rc, err] = apply({"--mode", "live", "--method", "interpolate"});
+  EXPECT_EQ(rc, 1);
+  EXPECT_NE(err.find("--method interpolate is offline only"), std::string::npos) << err;
+  std::tie(rc, err) = apply({"--match-hz", "10"});
+  EXPECT_EQ(rc, 1);
+  EXPECT_NE(err.find("--match-hz applies to --mode live only"), std::string::npos) << err;
+  std::tie(rc, err) = apply({"--mode", "offline", "--offset-cutoff", "2"});
+  EXPECT_EQ(rc, 1);
+  EXPECT_NE(err.find("--offset-cutoff"), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  // The same options with their own mode run.
+  EXPECT_EQ(apply({"--mode", "live", "--match-hz", "10", "--method", "gamma"}).first, 0);
+  EXPECT_EQ(apply({"--method", "interpolate"}).first, 0);
 }
 
 }  // namespace

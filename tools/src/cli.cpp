@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <iostream>
 #include <sstream>
+#include <stdexcept>
 
 #include "restyle/core/restyle.hpp"
 #include "restyle/core/score.hpp"
@@ -333,7 +334,8 @@ int run_cli(int argc, char** argv) {
       ->check(CLI::IsMember({"offline", "live"}))
       ->capture_default_str();
   apply
-      ->add_option("--method", aa.method, "gamma (eq. 13) or interpolate (eq. 14-15, the baseline)")
+      ->add_option("--method", aa.method,
+                   "gamma (eq. 13) or interpolate (eq. 14-15, the baseline; offline only)")
       ->check(CLI::IsMember({"gamma", "interpolate"}))
       ->capture_default_str();
   apply
@@ -425,7 +427,18 @@ int run_cli(int argc, char** argv) {
   }
   try {
     if (*train) return do_train(ta);
-    if (*apply) return do_apply(aa);
+    if (*apply) {
+      // An option of the other mode would be ignored without a word.
+      if (aa.mode == "live" && aa.method == "interpolate")
+        throw std::invalid_argument(
+            "--method interpolate is offline only (the live filter adds the offset, eq. 13); "
+            "drop it or use --mode offline");
+      for (const char* live_only : {"--offset-cutoff", "--match-hz"})
+        if (aa.mode == "offline" && apply->get_option(live_only)->count() > 0)
+          throw std::invalid_argument(std::string(live_only) +
+                                      " applies to --mode live only; this run is offline");
+      return do_apply(aa);
+    }
     if (*synth) return do_synth(sa);
     if (*eval) return do_eval(ea);
     if (*inspect) {
