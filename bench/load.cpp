@@ -386,7 +386,8 @@ std::string daemon_stats(zmq::context_t& ctx, const std::string& endpoint) {
   std::ostringstream o;
   o << "daemon_in=" << s.frames_in() << " daemon_out=" << s.frames_out()
     << " restyled=" << s.frames_restyled() << " passed=" << s.frames_passed_through()
-    << " dropped=" << s.frames_dropped();
+    << " dropped=" << s.frames_dropped()
+    << " own_messages=" << s.frames_sent_own_message();  // frames not in a send buffer
   std::string reasons;
   for (const auto& rc : s.passed_through())
     reasons += (reasons.empty() ? "" : ",") + rc.reason() + ":" + std::to_string(rc.count());
