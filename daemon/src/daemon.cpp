@@ -292,7 +292,7 @@ struct Daemon::Impl {
   void on_input();
   void on_message(Input& m);
   // `subject` is the name in m's topic, a frame's.
-  void on_frame(std::string_view subject, const Input& m);
+  void on_frame(std::string_view subject, const Input& m, Clock::time_point t0);
   // A decoded input frame: the fields the daemon reads, its channels in an
   // aligned buffer that process() restyles in place.
   struct FrameIn {
@@ -312,13 +312,6 @@ struct Daemon::Impl {
   // payload and its subject's first lines, then the filter state they point to.
   void prefetch_subject(Input& a) noexcept;
   void prefetch_state_of(const Input& a) noexcept;
-  // Where a frame's processing_latency_us starts: the previous frame's own
-  // reading (so the figure includes that frame's encoding and queueing and
-  // the receipt of the messages read ahead), a clock read after anything
-  // slower than a frame (a skeleton, an end of stream, a drop, a send of the
-  // queue), or the receipt of the first message of a batch. One clock read a
-  // frame instead of two.
-  Clock::time_point ready_at;
   // The poll while frames flow (poll_busy()). input_drained: libzmq took in
   // the input's commands and found nothing to read (on_input()'s last
   // receive, or zmq::poll); a connect to the input clears it. pub_checked,
@@ -608,7 +601,6 @@ void Daemon::Impl::drop(Drop why, std::string_view subject) {
   if (drop_log[i].allow(Clock::now(), &suppressed))
     spdlog::warn("dropped an input message ({}) for subject '{}' ({} more since the last report)",
                  kDropNames[i], subject, suppressed);
-  ready_at = Clock::now();  // the next frame's processing starts after this
 }
 
 void Daemon::Impl::on_input() {
@@ -633,7 +625,6 @@ void Daemon::Impl::on_input() {
     input_drained = true;
     return;
   }
-  ready_at = Clock::now();
   int read = 1;
   // A receive that fails after messages are held waits until they are handled.
   std::exception_ptr failed;
@@ -665,7 +656,6 @@ void Daemon::Impl::on_input() {
       // Out of memory for this message only; the ones read ahead are still
       // handled (run() would have dropped them with this one).
       spdlog::error("out of memory handling an input message; it is lost");
-      ready_at = Clock::now();
     }
     if (next.parts == 0) break;
     at = (at + 1) % 3;
@@ -708,6 +698,7 @@ void Daemon::Impl::prefetch_state_of(const Input& a) noexcept {
 }
 
 void Daemon::Impl::on_message(Input& m) {
+  const Clock::time_point t0 = Clock::now();
   const io::Topic topic = m.parsed ? m.parsed_topic : io::parse_topic(m.topic_bytes);
   if (m.parts != 2 || topic.kind == io::TopicKind::kUnknown) {
     drop(Drop::kBadEnvelope, topic.subject);
@@ -715,15 +706,13 @@ void Daemon::Impl::on_message(Input& m) {
   }
   switch (topic.kind) {
     case io::TopicKind::kFrame:
-      on_frame(topic.subject, m);
+      on_frame(topic.subject, m, t0);
       break;
     case io::TopicKind::kSkeleton:
       on_skeleton(topic.subject, m.payload);
-      ready_at = Clock::now();
       break;
     case io::TopicKind::kEos:
       on_eos(topic.subject, m.payload);
-      ready_at = Clock::now();
       break;
     case io::TopicKind::kUnknown:
       break;
@@ -795,8 +784,7 @@ bool Daemon::Impl::decode_frame(std::string_view bytes, FrameIn& f) {
   return true;
 }
 
-void Daemon::Impl::on_frame(std::string_view name, const Input& m) {
-  const Clock::time_point t0 = ready_at;
+void Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_point t0) {
   ++frames_in;
   FrameIn f;
   if (!decode_frame(m.payload_bytes, f)) {
@@ -828,10 +816,8 @@ void Daemon::Impl::on_frame(std::string_view name, const Input& m) {
         spdlog::warn("subject '{}' frame {} passed through unchanged: {} ({} more since)", name,
                      f.frame_number, pass_name(reason), suppressed);
   }
-  const Clock::time_point done = Clock::now();
-  ready_at = done;
   const auto processing_us = static_cast<std::uint32_t>(
-      std::chrono::duration_cast<std::chrono::microseconds>(done - t0).count());
+      std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count());
 
   // What the daemon writes over the input, for both encoders.
   io::FrameOut o;
@@ -942,7 +928,6 @@ void Daemon::Impl::send_queued() noexcept {
     if (age_us >= 0 && age_us < std::int64_t{3600} * 1000000)
       capture_to_publish.record(static_cast<std::uint64_t>(age_us));
   }
-  ready_at = Clock::now();  // 32 sends are not the next frame's processing
 }
 
 void Daemon::Impl::on_skeleton(std::string_view name, const zmq::message_t& payload) {
@@ -1523,7 +1508,6 @@ void Daemon::handle_input(std::string_view topic, std::string_view payload) {
   m.topic.rebuild(topic.data(), topic.size());
   m.payload.rebuild(payload.data(), payload.size());
   m.received(2);
-  impl_->ready_at = Clock::now();
   impl_->on_message(m);
   impl_->send_queued();  // a call publishes its output, as before
 }
