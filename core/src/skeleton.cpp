@@ -1,6 +1,9 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/core/skeleton.hpp"
 
+#include <stdexcept>
+#include <string>
+
 namespace restyle {
 
 const char* channel_name(Channel c) {
@@ -50,7 +53,11 @@ int Skeleton::joint_of_channel(int c) const {
 }
 
 Channel Skeleton::channel_at(int c) const {
-  const Joint& j = joints[static_cast<size_t>(joint_of_channel(c))];
+  const int joint = joint_of_channel(c);
+  if (joint < 0)
+    throw std::out_of_range("channel " + std::to_string(c) + " is not one of the skeleton's " +
+                            std::to_string(channel_count()) + " channels");
+  const Joint& j = joints[static_cast<size_t>(joint)];
   return j.channels[static_cast<size_t>(c - j.first_channel)];
 }
 

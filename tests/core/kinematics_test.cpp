@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <stdexcept>
+#include <string>
+
 #include "restyle/core/angles.hpp"
 
 namespace restyle {
@@ -69,6 +72,20 @@ TEST(Kinematics, ForwardKinematicsHonoursEachJointsOrder) {
   EXPECT_NEAR((p.position[1] - Eigen::Vector3d(1 - 10, 2, 3)).norm(), 0.0, 1e-9);
   // Child turned 90 about Z, under the root's 90: +X becomes -X overall.
   EXPECT_NEAR((p.position[2] - Eigen::Vector3d(1 - 10 - 5, 2, 3)).norm(), 0.0, 1e-9);
+  // Each frame channel's kind, and a clear error past either end.
+  EXPECT_EQ(s.channel_at(3), Channel::kZrotation);
+  EXPECT_EQ(s.channel_at(7), Channel::kZrotation);
+  EXPECT_EQ(s.channel_at(8), Channel::kYrotation);
+  for (int c : {-1, 9, 1000}) {
+    try {
+      (void)s.channel_at(c);
+      ADD_FAILURE() << "channel " << c << " was accepted";
+    } catch (const std::out_of_range& e) {
+      EXPECT_NE(std::string(e.what()).find("is not one of the skeleton's 9 channels"),
+                std::string::npos)
+          << e.what();
+    }
+  }
 }
 
 TEST(Heading, SplitKeepsTheRestIndependentOfHeading) {

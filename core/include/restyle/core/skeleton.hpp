@@ -53,7 +53,7 @@ struct Skeleton {
   std::vector<std::string> channel_names() const;
   // The joint that owns frame channel `c`.
   int joint_of_channel(int c) const;
-  Channel channel_at(int c) const;
+  Channel channel_at(int c) const;  // std::out_of_range for a channel no joint has
   // A hash of joint names, parents and channel layouts (not of offsets, so a
   // re-calibrated performer keeps the same layout id). FNV-1a, 64 bit.
   std::uint64_t layout_id() const;
