@@ -86,7 +86,7 @@ TEST_F(Cli, BadInputsFailWithoutLeavingOutput) {
   EXPECT_EQ(cli({"apply", "--model", path("lib.rslib")}), 106);  // CLI11: a required option missing
 }
 
-// An option that only the other mode reads is an error, not ignored.
+// An option that only the other mode reads is an error, not ignored (apply and eval).
 TEST_F(Cli, AnOptionOfTheOtherModeIsRefused) {
   const std::string out = path("never.bvh");
   const auto apply = [&](std::vector<std::string> extra) {
@@ -107,6 +107,15 @@ TEST_F(Cli, AnOptionOfTheOtherModeIsRefused) {
   EXPECT_EQ(rc, 1);
   EXPECT_NE(err.find("--offset-cutoff"), std::string::npos) << err;
   EXPECT_FALSE(std::filesystem::exists(out));
+  // eval reads the same options the same way.
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(cli({"eval", "--data", dir_, "--mode", "live", "--method", "interpolate"}), 1);
+  err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("--method interpolate is offline only"), std::string::npos) << err;
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(cli({"eval", "--data", dir_, "--offset-cutoff", "2"}), 1);
+  err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("--offset-cutoff applies to --mode live only"), std::string::npos) << err;
   // The same options with their own mode run.
   EXPECT_EQ(apply({"--mode", "live", "--match-hz", "10", "--method", "gamma"}).first, 0);
   EXPECT_EQ(apply({"--method", "interpolate"}).first, 0);

@@ -155,6 +155,19 @@ int do_apply(const ApplyArgs& a) {
   return 0;
 }
 
+// apply and eval: an option that only the other mode reads would be ignored
+// without a word.
+void check_mode_options(const CLI::App& sub, const std::string& mode, const std::string& method) {
+  if (mode == "live" && method == "interpolate")
+    throw std::invalid_argument(
+        "--method interpolate is offline only (the live filter adds the offset, eq. 13); "
+        "drop it or use --mode offline");
+  for (const char* live_only : {"--offset-cutoff", "--match-hz"})
+    if (mode == "offline" && sub.get_option(live_only)->count() > 0)
+      throw std::invalid_argument(std::string(live_only) +
+                                  " applies to --mode live only; this run is offline");
+}
+
 struct SynthArgs {
   std::string action = "walk", style = "normal", out, dataset;
   double heading = 0, duration = 10, fps = 30, tempo = 1, noise = 0, phase = 0;
@@ -394,7 +407,7 @@ int run_cli(int argc, char** argv) {
   eval->add_option("--mode", ea.mode, "offline or live")
       ->check(CLI::IsMember({"offline", "live"}))
       ->capture_default_str();
-  eval->add_option("--method", ea.method, "gamma or interpolate")
+  eval->add_option("--method", ea.method, "gamma or interpolate (offline only)")
       ->check(CLI::IsMember({"gamma", "interpolate"}))
       ->capture_default_str();
   eval->add_option("--cutoff", ea.cutoff_harmonics, "Γ cutoff, harmonics of the cycle")
@@ -428,19 +441,14 @@ int run_cli(int argc, char** argv) {
   try {
     if (*train) return do_train(ta);
     if (*apply) {
-      // An option of the other mode would be ignored without a word.
-      if (aa.mode == "live" && aa.method == "interpolate")
-        throw std::invalid_argument(
-            "--method interpolate is offline only (the live filter adds the offset, eq. 13); "
-            "drop it or use --mode offline");
-      for (const char* live_only : {"--offset-cutoff", "--match-hz"})
-        if (aa.mode == "offline" && apply->get_option(live_only)->count() > 0)
-          throw std::invalid_argument(std::string(live_only) +
-                                      " applies to --mode live only; this run is offline");
+      check_mode_options(*apply, aa.mode, aa.method);
       return do_apply(aa);
     }
     if (*synth) return do_synth(sa);
-    if (*eval) return do_eval(ea);
+    if (*eval) {
+      check_mode_options(*eval, ea.mode, ea.method);
+      return do_eval(ea);
+    }
     if (*inspect) {
       std::fputs(io::describe_library(io::load_library(inspect_path)).c_str(), stdout);
       return 0;
