@@ -40,6 +40,23 @@ constexpr int kSideBatch = 32;
 // Input messages handled in one turn (on_input()).
 constexpr int kInputBatch = 256;
 
+// Runs a libzmq bind or connect again when a signal interrupted it. libzmq
+// looks at the socket's command queue before anything else and returns
+// EINTR from there, before it has done anything, so a retry is the same
+// call. A SIGHUP as the daemon starts, or libFuzzer's timer signal, made
+// the constructor throw from the monitor's connect.
+template <typename F>
+void retrying_eintr(F&& f) {
+  for (;;) {
+    try {
+      f();
+      return;
+    } catch (const zmq::error_t& e) {
+      if (e.num() != EINTR) throw;
+    }
+  }
+}
+
 std::int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
              std::chrono::system_clock::now().time_since_epoch())
@@ -482,7 +499,7 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
 
   const auto attempt = [](const char* what, const std::string& ep, auto&& f) {
     try {
-      f();
+      retrying_eintr(f);
     } catch (const zmq::error_t& e) {
       throw ConfigError(std::string("cannot ") + what + " " + ep + ": " + e.what());
     }
@@ -504,9 +521,13 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   // so the monitor tells us, and on_monitor() reconnects.
   const std::string monitor_ep =
       "inproc://restyled-monitor-" + std::to_string(reinterpret_cast<std::uintptr_t>(this));
-  if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(), ZMQ_EVENT_DISCONNECTED) != 0)
+  int monitored;
+  do  // its bind of the monitor's endpoint can be interrupted, as below (it cleans up first)
+    monitored = zmq_socket_monitor(sub.handle(), monitor_ep.c_str(), ZMQ_EVENT_DISCONNECTED);
+  while (monitored != 0 && zmq_errno() == EINTR);
+  if (monitored != 0)
     throw ConfigError("cannot monitor the input socket: " + std::string(zmq_strerror(errno)));
-  monitor.connect(monitor_ep);
+  attempt("connect to the input's monitor", monitor_ep, [&] { monitor.connect(monitor_ep); });
   if (input_curve) {
     sub.set(zmq::sockopt::curve_serverkey, input_server_key);
     sub.set(zmq::sockopt::curve_publickey, input_keys.public_z85);
@@ -1027,11 +1048,12 @@ void Daemon::Impl::on_monitor() {
     // Both calls take in the input's commands: its events are asked again.
     input_drained = false;
     try {
-      sub.disconnect(ep);
+      retrying_eintr([&] { sub.disconnect(ep); });
     } catch (const zmq::error_t&) {
       // Already gone: libzmq terminated the session after the protocol error.
     }
-    sub.connect(ep);
+    // Not left disconnected by a signal (run() goes on after an EINTR).
+    retrying_eintr([&] { sub.connect(ep); });
   }
 }
 

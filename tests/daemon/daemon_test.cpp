@@ -5,6 +5,7 @@
 #include "restyle/daemon/daemon.hpp"
 
 #include <gtest/gtest.h>
+#include <pthread.h>
 
 #include <atomic>
 #include <chrono>
@@ -18,6 +19,7 @@
 #include <map>
 #include <new>
 #include <optional>
+#include <string>
 #include <thread>
 #include <zmq.hpp>
 
@@ -228,6 +230,47 @@ TEST(StreamTopic, ParsesEnvelopes) {
   EXPECT_EQ(io::parse_topic("frame/a/b").kind, io::TopicKind::kUnknown);
   EXPECT_EQ(io::parse_topic("pose/alice").kind, io::TopicKind::kUnknown);
   EXPECT_EQ(io::parse_topic("frame/" + std::string(65, 'x')).kind, io::TopicKind::kUnknown);
+}
+
+// A signal while the daemon binds and connects (a SIGHUP as it starts)
+// interrupts libzmq's look at its command queue with EINTR; the daemon makes
+// the call again instead of failing to start. A handler without SA_RESTART
+// and a thread sending it every 20 us, through 200 starts.
+void ignore_signal(int) {}
+
+TEST(DaemonStart, SignalsWhileStartingDoNotStopIt) {
+  struct sigaction quiet {};
+  quiet.sa_handler = ignore_signal;
+  sigemptyset(&quiet.sa_mask);
+  quiet.sa_flags = 0;
+  struct sigaction before {};
+  ASSERT_EQ(sigaction(SIGUSR2, &quiet, &before), 0);
+  const std::string model = write_library("signals");
+  std::atomic<bool> done{false};
+  const pthread_t target = pthread_self();
+  std::thread storm([&] {
+    while (!done.load()) {
+      pthread_kill(target, SIGUSR2);
+      std::this_thread::sleep_for(std::chrono::microseconds(20));
+    }
+  });
+  for (int i = 0; i < 200; ++i) {
+    daemon::DaemonConfig c;
+    c.model_path = model;
+    const std::string tag = std::to_string(i);
+    c.sub_endpoints = {"inproc://signals-in-" + tag};
+    c.pub_endpoint = "inproc://signals-out-" + tag;
+    c.control_endpoint = "inproc://signals-control-" + tag;
+    try {
+      daemon::Daemon d(c);
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "start " << i << " failed: " << e.what();
+      break;
+    }
+  }
+  done = true;
+  storm.join();
+  sigaction(SIGUSR2, &before, nullptr);
 }
 
 // valid_subject() reads 8 bytes a step; every length, every position and every
