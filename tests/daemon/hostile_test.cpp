@@ -59,7 +59,10 @@ Out out_of(const v1::Frame& f) {
 struct RunResult {
   std::vector<Out> alice, bob;                // the good frames' outputs, in order
   std::map<int, std::uint64_t> reasons_seen;  // pass_reason of every frame out
-  std::uint64_t frames_out_seen = 0;
+  std::uint64_t frames_out_seen = 0;          // of the frames sent in the run (not the probes)
+  // The handshake's probe frames that came out: one, or more when one was
+  // resent before the first came back (a loaded machine).
+  std::uint64_t probes_seen = 0;
   std::uint64_t decodable_frames_sent = 0;
   std::uint64_t oversized_sent = 0;
   v1::Stats stats;
@@ -128,8 +131,15 @@ class MatrixRun {
     EXPECT_TRUE(reply.has_value()) << "the daemon did not answer after the run";
     if (reply)
       for (const auto& s : reply->subjects()) result_.subjects.push_back(s.subject());
-    const auto st = request(control_, stats_request());
+    auto st = request(control_, stats_request());
     EXPECT_TRUE(st.has_value());
+    // A probe resent in the handshake may still be on its way out.
+    const auto deadline = Clock::now() + 2s;
+    while (st && st->stats().frames_out() > result_.frames_out_seen + result_.probes_seen &&
+           Clock::now() < deadline) {
+      auto m = receive(sink_, 20ms);
+      if (m && m->topic == "frame/probe") ++result_.probes_seen;
+    }
     if (st) result_.stats = st->stats();
     return std::move(result_);
   }
@@ -156,7 +166,7 @@ class MatrixRun {
         bob = bob || m->topic == "skeleton/bob";
         if (m->topic == "frame/probe") {
           probe = true;
-          tally(*m);
+          ++result_.probes_seen;
         }
       }
     }
@@ -255,7 +265,10 @@ class MatrixRun {
     const auto deadline = Clock::now() + 5s;
     while (result_.frames_out_seen < expected_ && Clock::now() < deadline) {
       auto m = receive(sink_, 20ms);
-      if (m && m->topic.rfind("frame/", 0) == 0) tally(*m);
+      if (m && m->topic == "frame/probe")
+        ++result_.probes_seen;  // a resent probe of the handshake
+      else if (m && m->topic.rfind("frame/", 0) == 0)
+        tally(*m);
     }
     ASSERT_EQ(result_.frames_out_seen, expected_) << "frames lost";
   }
@@ -270,7 +283,7 @@ class MatrixRun {
   zmq::socket_t control_{context_, zmq::socket_type::req};
   std::unique_ptr<RunningDaemon> daemon_;
   std::map<std::string, std::deque<bool>> pending_;  // per performer: is the next output good?
-  std::uint64_t expected_ = 1;                       // the probe of the handshake
+  std::uint64_t expected_ = 0;                       // frames sent in the run
   int flood_ = 0;
   RunResult result_;
 };
@@ -321,14 +334,15 @@ TEST(HostileInput, GoodSubjectsAreUntouchedAndEveryBadKindIsCounted) {
 
   // One in, one out, nothing lost, and the books balance, in both runs.
   for (const RunResult* r : {&clean, &hostile}) {
-    EXPECT_EQ(r->stats.frames_out(), r->frames_out_seen);
-    EXPECT_EQ(r->frames_out_seen, r->decodable_frames_sent + 1);  // + the probe
+    EXPECT_GE(r->probes_seen, 1u);
+    EXPECT_EQ(r->stats.frames_out(), r->frames_out_seen + r->probes_seen);
+    EXPECT_EQ(r->frames_out_seen, r->decodable_frames_sent);
     EXPECT_EQ(r->stats.frames_in(), r->stats.frames_out() + r->stats.frames_dropped());
     EXPECT_EQ(r->stats.frames_out(), r->stats.frames_restyled() + r->stats.frames_passed_through());
     std::uint64_t seen_passed = 0;
     for (const auto& [reason, n] : r->reasons_seen)
       if (reason != v1::PASS_REASON_NONE) seen_passed += n;
-    EXPECT_EQ(seen_passed, r->stats.frames_passed_through());
+    EXPECT_EQ(seen_passed + r->probes_seen, r->stats.frames_passed_through());  // unknown skeleton
   }
   EXPECT_EQ(count(clean.stats.dropped(), "oversized"), 0u);
   EXPECT_TRUE(clean.stats.dropped().empty());
@@ -343,7 +357,8 @@ TEST(HostileInput, GoodSubjectsAreUntouchedAndEveryBadKindIsCounted) {
   EXPECT_EQ(count(h.dropped(), "bad_envelope"), 2 * batches);  // empty subject, missing part
   EXPECT_GE(count(h.dropped(), "oversized"), static_cast<std::uint64_t>(kOversizedRounds));
   EXPECT_LE(count(h.dropped(), "oversized"), hostile.oversized_sent);
-  EXPECT_EQ(delta(hostile, clean, "unknown_skeleton"), (2 + kFloodPerBatch) * batches);
+  EXPECT_EQ(delta(hostile, clean, "unknown_skeleton") + clean.probes_seen,
+            (2 + kFloodPerBatch) * batches + hostile.probes_seen);
   EXPECT_EQ(delta(hostile, clean, "channel_count"), 2 * batches);  // 5 values, zero-length
   EXPECT_EQ(delta(hostile, clean, "bad_values"), batches);
   EXPECT_EQ(delta(hostile, clean, "frame_number"), 2 * batches);  // repeated, backwards
