@@ -521,12 +521,11 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   // so the monitor tells us, and on_monitor() reconnects.
   const std::string monitor_ep =
       "inproc://restyled-monitor-" + std::to_string(reinterpret_cast<std::uintptr_t>(this));
-  int monitored;
-  do  // its bind of the monitor's endpoint can be interrupted, as below (it cleans up first)
-    monitored = zmq_socket_monitor(sub.handle(), monitor_ep.c_str(), ZMQ_EVENT_DISCONNECTED);
-  while (monitored != 0 && zmq_errno() == EINTR);
-  if (monitored != 0)
-    throw ConfigError("cannot monitor the input socket: " + std::string(zmq_strerror(errno)));
+  // Its bind of the monitor's endpoint can be interrupted as well (it cleans up first).
+  attempt("monitor the input socket at", monitor_ep, [&] {
+    if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(), ZMQ_EVENT_DISCONNECTED) != 0)
+      throw zmq::error_t();
+  });
   attempt("connect to the input's monitor", monitor_ep, [&] { monitor.connect(monitor_ep); });
   if (input_curve) {
     sub.set(zmq::sockopt::curve_serverkey, input_server_key);
