@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
-// restyle_process_loop [bandai|cmu] [FRAMES] [hash]: warms one subject up, then runs
-// process() on FRAMES frames of a looping walk between callgrind's start and
-// stop requests, so that
+// restyle_process_loop [bandai|cmu] [FRAMES] [hash|nohash] [FRAME_US]: warms one subject up, then
+// runs process() on FRAMES frames of a looping walk between callgrind's start and stop requests, so
+// that
 //   valgrind --tool=callgrind --instr-atstart=no build-h5/bench/restyle_process_loop bandai 10000
 // counts exactly the instructions of those frames (scripts/bench divides).
 // Without valgrind it prints wall time per frame and the allocations counted.
@@ -14,6 +14,7 @@
 #include "alloc_count.hpp"
 #include "bench_support.hpp"
 #include "restyle/core/live_filter.hpp"
+#include "restyle/core/resample.hpp"
 
 #if __has_include(<valgrind/callgrind.h>)
 #include <valgrind/callgrind.h>
@@ -28,18 +29,27 @@ int main(int argc, char** argv) {
   const long frames = argc > 2 ? std::atol(argv[2]) : 10000;
   // "hash" hashes every output (slower): to show that an optimisation changed no bit.
   const bool check = argc > 3 && std::string(argv[3]) == "hash";
-  if ((which != "bandai" && which != "cmu") || frames <= 0) {
-    std::fprintf(stderr, "usage: restyle_process_loop [bandai|cmu] [FRAMES]\n");
+  // The interval between one subject's frames: the clip's own (33,333 us Bandai, 8,333 us
+  // CMU) unless given, e.g. 4000 for a subject of the load generator's flat-out phase at
+  // 1000 subjects (pose matching then comes due on about one frame in six).
+  const long frame_us_arg = argc > 4 ? std::atol(argv[4]) : 0;
+  if ((which != "bandai" && which != "cmu") || frames <= 0 || frame_us_arg < 0) {
+    std::fprintf(stderr,
+                 "usage: restyle_process_loop [bandai|cmu] [FRAMES] [hash|nohash] [FRAME_US]\n");
     return 2;
   }
   const bool bandai = which == "bandai";
   const StyleLibrary lib = bandai ? bench::bandai_library() : bench::cmu_library();
   const LiveModel model = LiveModel::compile(lib);
-  const Motion walk = bandai ? bench::bandai_walk(10, 0.2, 7)
-                             : bench::cmu_gait(10, 120, 32.0 / 30.0 * 1.05, 1.0, 0.13);
+  Motion walk = bandai ? bench::bandai_walk(10, 0.2, 7)
+                       : bench::cmu_gait(10, 120, 32.0 / 30.0 * 1.05, 1.0, 0.13);
+  // At another interval the walk is resampled to it, so that it keeps its pace.
+  const std::int64_t clip_us = bandai ? 33333 : 8333;
+  if (frame_us_arg > 0 && frame_us_arg != clip_us)
+    walk = resample(walk, static_cast<double>(frame_us_arg) * 1e-6);
   const std::vector<float> clip = bench::float_frames(walk);
   const int channels = walk.channel_count(), count = walk.frame_count();
-  const std::int64_t frame_us = bandai ? 33333 : 8333;
+  const std::int64_t frame_us = frame_us_arg > 0 ? frame_us_arg : clip_us;
   SubjectState s = make_subject_state(model);
   set_style(model, s, "elderly", 1.0f, 0.0f);
   std::vector<float> out(static_cast<std::size_t>(channels));

@@ -196,6 +196,19 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
         la.phi_reference[i * static_cast<size_t>(la.phi_stride) + static_cast<size_t>(j)] =
             la.reference[static_cast<size_t>(j % rows) * static_cast<size_t>(m.channels) +
                          static_cast<size_t>(m.phi_index[i])];
+    // A pose within phi_near of phi_middle is within 179 degrees of every
+    // value of the channel (and of every value a block of rows loads): the
+    // degree to spare covers the rounding of both differences many times over.
+    la.phi_middle.assign(m.phi_index.size(), 0.0f);
+    la.phi_near.assign(m.phi_index.size(), -1.0f);
+    for (size_t i = 0; i < m.phi_index.size() && rows > 0; ++i) {
+      const float* v = la.phi_reference.data() + i * static_cast<size_t>(la.phi_stride);
+      const auto [lo, hi] = std::minmax_element(v, v + la.phi_stride);
+      const double half = 0.5 * (static_cast<double>(*hi) - *lo);
+      if (!std::isfinite(half) || half >= 179.0) continue;  // never near: always wrapped
+      la.phi_middle[i] = static_cast<float>(0.5 * (static_cast<double>(*hi) + *lo));
+      la.phi_near[i] = static_cast<float>(179.0 - half);
+    }
   }
   return m;
 }
@@ -352,37 +365,62 @@ inline float wrapped_sq(float x, float sc) {
     const F8 e_ = (x_ - k_ * 360.0f) * sc;           \
     acc += e_ * e_;                                  \
   } while (0)
+// The same term for a channel whose pose is near the reference's range
+// (LiveAction::phi_near): every difference is inside a half turn, where the
+// wrap above rounds to 0 turns and subtracts 0, so leaving it out gives the
+// same bits.
+#define RESTYLE_POSE_TERM_NEAR(acc, row) \
+  do {                                   \
+    F8 r_;                               \
+    RESTYLE_LOAD8(r_, row);              \
+    const F8 e_ = (p - r_) * sc;         \
+    acc += e_ * e_;                      \
+  } while (0)
 
-__attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances24(
-    const LiveModel& m, const LiveAction& a, const float* pose, int start, float* out) {
+// 8 * B rows a block of lanes each (B = 1 or 3), each accumulator in its own
+// register; each channel's term without the wrap when its pose is near the
+// reference's range, which is the same value (a walk's joints always are).
+#define RESTYLE_POSE_ROW(TERM, row) \
+  do {                              \
+    TERM(acc0, row);                \
+    if (kBlocks == 3) {             \
+      TERM(acc1, row + 8);          \
+      TERM(acc2, row + 16);         \
+    }                               \
+  } while (0)
+template <int kBlocks>
+__attribute__((always_inline)) inline void pose_blocks(const LiveModel& m, const LiveAction& a,
+                                                       const float* pose, int start, float* out) {
   const int n = static_cast<int>(m.phi_index.size());
   const float* w = m.phi_inv_std.data();
   const float* ref = a.phi_reference.data() + start;
   const size_t stride = static_cast<size_t>(a.phi_stride);
+  const float* middle = a.phi_middle.data();
+  const float* near = a.phi_near.data();
   F8 acc0 = {}, acc1 = {}, acc2 = {};
   for (int i = 0; i < n; ++i) {
     const float p = pose[i], sc = w[i];
     const float* row = ref + static_cast<size_t>(i) * stride;
-    RESTYLE_POSE_TERM(acc0, row);
-    RESTYLE_POSE_TERM(acc1, row + 8);
-    RESTYLE_POSE_TERM(acc2, row + 16);
+    if (std::fabs(p - middle[i]) <= near[i])
+      RESTYLE_POSE_ROW(RESTYLE_POSE_TERM_NEAR, row);
+    else
+      RESTYLE_POSE_ROW(RESTYLE_POSE_TERM, row);
   }
   RESTYLE_STORE8(out, acc0);
-  RESTYLE_STORE8(out + 8, acc1);
-  RESTYLE_STORE8(out + 16, acc2);
+  if (kBlocks == 3) {
+    RESTYLE_STORE8(out + 8, acc1);
+    RESTYLE_STORE8(out + 16, acc2);
+  }
+}
+#undef RESTYLE_POSE_ROW
+
+__attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances24(
+    const LiveModel& m, const LiveAction& a, const float* pose, int start, float* out) {
+  pose_blocks<3>(m, a, pose, start, out);
 }
 __attribute__((target_clones("arch=x86-64-v3", "default"))) void pose_distances8(
     const LiveModel& m, const LiveAction& a, const float* pose, int start, float* out) {
-  const int n = static_cast<int>(m.phi_index.size());
-  const float* w = m.phi_inv_std.data();
-  const float* ref = a.phi_reference.data() + start;
-  const size_t stride = static_cast<size_t>(a.phi_stride);
-  F8 acc0 = {};
-  for (int i = 0; i < n; ++i) {
-    const float p = pose[i], sc = w[i];
-    RESTYLE_POSE_TERM(acc0, ref + static_cast<size_t>(i) * stride);
-  }
-  RESTYLE_STORE8(out, acc0);
+  pose_blocks<1>(m, a, pose, start, out);
 }
 
 // Squared z-distances of `pose` (on the Φ channels, in phi_index order) to

@@ -828,6 +828,43 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
   }
 }
 
+// Pose matching compares angles modulo a turn: a walk whose Φ channels read
+// whole turns away from the training takes' (+360 on some, -720 on others,
+// as an unwrapped stream can after spins) is matched, tracked and restyled
+// as the walk itself. The channels near the reference take the wrap-free
+// term and the shifted ones the wrapped term, both in one pose.
+TEST_F(LiveFilter, PoseMatchingIgnoresWholeTurnsOnAnyChannel) {
+  const Motion in = synth("walk", "normal", 0, 0.2, 8, 1.1);
+  const Stream plain = stream_of(in);
+  Stream turned = plain;
+  const std::vector<int>& phi = model().phi_index;
+  ASSERT_GE(phi.size(), 4u);
+  int shifted = 0;
+  for (size_t i = 0; i < phi.size(); ++i) {
+    if (!model().angle_channels[static_cast<size_t>(phi[i])] || i % 4 == 0) continue;
+    const float turns = i % 4 == 2 ? -720.0f : 360.0f;
+    for (int f = 0; f < turned.frames(); ++f) turned.frame(f)[phi[i]] += turns;
+    ++shifted;
+  }
+  ASSERT_GT(shifted, 0);
+  SubjectState a = fresh(), b = fresh();
+  const Filtered ra = run_stream(model(), a, plain);
+  const Filtered rb = run_stream(model(), b, turned);
+  int restyled = 0;
+  float worst = 0;
+  for (int f = 0; f < plain.frames(); ++f) {
+    ASSERT_EQ(ra.result[f].status, rb.result[f].status) << f;
+    ASSERT_EQ(ra.result[f].action, rb.result[f].action) << f;
+    restyled += ra.result[f].status == FrameStatus::kRestyled ? 1 : 0;
+    for (int c = 0; c < plain.channels; ++c)
+      worst = std::max(worst, std::fabs(ra.off(f, c) - rb.off(f, c)));
+  }
+  EXPECT_GT(restyled, plain.frames() / 2);
+  EXPECT_LT(worst, 1e-3f);  // the offsets' rounding on values 720 degrees larger
+  EXPECT_NEAR(a.tracks[static_cast<size_t>(walk_action())].phase,
+              b.tracks[static_cast<size_t>(walk_action())].phase, 1e-3);
+}
+
 TEST_F(LiveFilter, RecognisesWalkRunWalk) {
   // walk 6 s, run 4 s, walk 6 s, continuous time; each part starts at the
   // phase the previous one ended at, as a performer changing gait would.

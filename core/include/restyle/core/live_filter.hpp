@@ -53,6 +53,12 @@ struct LiveAction {
   // any window of rows is contiguous). Filled by LiveModel::compile.
   std::vector<float> phi_reference;
   int phi_stride = 0;
+  // Per Φ channel: the middle of the reference's range and how far a pose
+  // may be from it (179 degrees less half the range) for its difference to
+  // every reference row to be inside a half turn, so that pose matching can
+  // skip the wrap there (it would subtract 0 turns). Filled by LiveModel::compile.
+  std::vector<float> phi_middle;
+  std::vector<float> phi_near;
 };
 
 struct LiveOptions {
