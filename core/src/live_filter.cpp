@@ -343,8 +343,12 @@ typedef double D4 __attribute__((vector_size(32)));
 // One term of a pose distance: the angle difference x wrapped to a half turn
 // (x - 360 round(x / 360), the rounding by the 1.5 * 2^23 trick, exact to the
 // last bit for |x| up to thousands of degrees), in z units, squared. The same
-// float operations in the lanes below and in the scalar remainder, so a row
-// gets the same value whichever computes it.
+// float operations in the lanes below and in the scalar remainder, except
+// that the blocks' x86-64-v3 clone fuses multiply-adds (GCC's default
+// contraction): on a host with FMA a row's distance from a block can differ
+// in its last bits from the same row's from the scalar remainder. Only the
+// nearest row and its neighbours' distances are used: the phase they give
+// moves by a rounding error, unless two rows tie to the last bit.
 constexpr float kRound = 12582912.0f;  // 1.5 * 2^23
 constexpr float kInvTurn = 1.0f / 360.0f;
 inline float wrapped_sq(float x, float sc) {
