@@ -40,23 +40,6 @@ constexpr int kSideBatch = 32;
 // Input messages handled in one turn (on_input()).
 constexpr int kInputBatch = 256;
 
-// Runs a libzmq bind or connect again when a signal interrupted it. libzmq
-// looks at the socket's command queue before anything else and returns
-// EINTR from there, before it has done anything, so a retry is the same
-// call. A SIGHUP as the daemon starts, or libFuzzer's timer signal, made
-// the constructor throw from the monitor's connect.
-template <typename F>
-void retrying_eintr(F&& f) {
-  for (;;) {
-    try {
-      f();
-      return;
-    } catch (const zmq::error_t& e) {
-      if (e.num() != EINTR) throw;
-    }
-  }
-}
-
 std::int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
              std::chrono::system_clock::now().time_since_epoch())
@@ -499,7 +482,7 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
 
   const auto attempt = [](const char* what, const std::string& ep, auto&& f) {
     try {
-      retrying_eintr(f);
+      io::retrying_eintr(f);
     } catch (const zmq::error_t& e) {
       throw ConfigError(std::string("cannot ") + what + " " + ep + ": " + e.what());
     }
@@ -1047,12 +1030,12 @@ void Daemon::Impl::on_monitor() {
     // Both calls take in the input's commands: its events are asked again.
     input_drained = false;
     try {
-      retrying_eintr([&] { sub.disconnect(ep); });
+      io::retrying_eintr([&] { sub.disconnect(ep); });
     } catch (const zmq::error_t&) {
       // Already gone: libzmq terminated the session after the protocol error.
     }
     // Not left disconnected by a signal (run() goes on after an EINTR).
-    retrying_eintr([&] { sub.connect(ep); });
+    io::retrying_eintr([&] { sub.connect(ep); });
   }
 }
 

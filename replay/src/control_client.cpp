@@ -52,7 +52,7 @@ v1::ControlReply control_request(const std::string& endpoint, v1::ControlRequest
   zmq::socket_t req{context, zmq::socket_type::req};
   req.set(zmq::sockopt::linger, 0);
   try {
-    req.connect(endpoint);
+    io::retrying_eintr([&] { req.connect(endpoint); });
   } catch (const zmq::error_t& e) {
     throw std::runtime_error("cannot connect to " + endpoint + ": " + e.what());
   }

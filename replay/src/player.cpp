@@ -261,7 +261,7 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
   // that subscribers can be counted.
   pub.set(zmq::sockopt::xpub_verboser, 1);
   try {
-    pub.bind(options.pub_endpoint);
+    io::retrying_eintr([&] { pub.bind(options.pub_endpoint); });
   } catch (const zmq::error_t& e) {
     throw std::runtime_error("cannot bind " + options.pub_endpoint + ": " + e.what());
   }

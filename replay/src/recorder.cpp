@@ -180,13 +180,21 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
   subscribe(io::kSkeletonTopic);
   const std::string monitor_ep =
       "inproc://restyle-record-monitor-" + std::to_string(reinterpret_cast<std::uintptr_t>(this));
-  if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(),
-                         ZMQ_EVENT_HANDSHAKE_SUCCEEDED | ZMQ_EVENT_DISCONNECTED) != 0)
-    throw std::runtime_error("cannot monitor the input socket: " +
-                             std::string(zmq_strerror(errno)));
-  monitor.connect(monitor_ep);
+  // A signal (Ctrl-C as the recorder starts) can interrupt each of these:
+  // they are made again, and the run loop then sees the stop.
   try {
-    sub.connect(options.sub_endpoint);
+    io::retrying_eintr([&] {
+      if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(),
+                             ZMQ_EVENT_HANDSHAKE_SUCCEEDED | ZMQ_EVENT_DISCONNECTED) != 0)
+        throw zmq::error_t();
+    });
+    io::retrying_eintr([&] { monitor.connect(monitor_ep); });
+  } catch (const zmq::error_t& e) {
+    if (created_folder) fs::remove(folder, ec);
+    throw std::runtime_error("cannot monitor the input socket: " + std::string(e.what()));
+  }
+  try {
+    io::retrying_eintr([&] { sub.connect(options.sub_endpoint); });
   } catch (const zmq::error_t& e) {
     if (created_folder) fs::remove(folder, ec);
     throw std::runtime_error("cannot connect to " + options.sub_endpoint + ": " + e.what());

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 
+#include <cerrno>
 #include <cstddef>
 #include <cstdint>
 #include <stdexcept>
@@ -74,5 +75,23 @@ bool send_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t&
 // counted), so the socket is left at a message boundary. zmq::error_t on a
 // real error (EINTR included: the caller re-checks its stop flag).
 int recv_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t& payload);
+
+// Runs a libzmq bind, connect, disconnect or zmq_socket_monitor (through
+// `f`, which throws zmq::error_t) again when a signal interrupted it. libzmq
+// looks at the socket's command queue before anything else and returns EINTR
+// from there, before it has done anything, so a retry is the same call. A
+// SIGHUP or Ctrl-C as a program starts, or libFuzzer's timer signal, would
+// otherwise fail the start with "Interrupted system call".
+template <typename F>
+void retrying_eintr(F&& f) {
+  for (;;) {
+    try {
+      f();
+      return;
+    } catch (const zmq::error_t& e) {
+      if (e.num() != EINTR) throw;
+    }
+  }
+}
 
 }  // namespace restyle::io
