@@ -121,7 +121,14 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical or off")
       ->capture_default_str()
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // CLI11's own codes (105 a bad value, 106 a missing or unknown option)
+    // become 2, bad usage, as for restyle and restyle-replay; --help stays 0.
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
 
   spdlog::set_level(spdlog::level::from_str(log_level));
   if (restyle::daemon::heap_pages_failed(heap_pages))

@@ -34,6 +34,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -522,6 +523,37 @@ void RestyledProcess::two_subjects_match_restyle_live(const LibraryFile& lib, co
   EXPECT_EQ(st.frames_in(), a.frames.size() + b.frames.size());
   EXPECT_EQ(st.frames_out(), st.frames_in());
   EXPECT_EQ(st.frames_dropped(), 0u);
+}
+
+// Bad usage exits 2, as for restyle and restyle-replay (CLI11's own codes
+// are 105 and 106); --help exits 0 and lists the options; a model that
+// cannot be loaded is a failed start, 1.
+TEST(RestyledCommandLine, BadUsageExitsTwoAndABadModelOne) {
+  const auto run = [](std::vector<std::string> args) {
+    args.insert(args.begin(), RESTYLED_BIN);
+    Child c(args);
+    const auto status = c.wait_exit(10s);
+    EXPECT_TRUE(status) << "restyled did not exit: " << c.log();
+    const int code = status && WIFEXITED(*status) ? WEXITSTATUS(*status) : -1;
+    return std::make_pair(code, c.log());
+  };
+  auto [code, log] = run({"--no-such-option"});
+  EXPECT_EQ(code, 2) << log;  // CLI11 names the missing --model first
+  EXPECT_NE(log.find("--model is required"), std::string::npos) << log;
+  std::tie(code, log) =
+      run({"--model", "m.rslib", "--sub", "tcp://127.0.0.1:1", "--no-such-option"});
+  EXPECT_EQ(code, 2) << log;
+  EXPECT_NE(log.find("--no-such-option"), std::string::npos) << log;
+  std::tie(code, log) = run({"--model", "m.rslib", "--sub-hwm", "many"});
+  EXPECT_EQ(code, 2) << log;
+  std::tie(code, log) = run({"--help"});
+  EXPECT_EQ(code, 0) << log;
+  EXPECT_NE(log.find("--match-hz"), std::string::npos) << log;
+  const std::string dir = test::temp_dir("cmdline");
+  std::ofstream(dir + "/bad.rslib") << "not a library";
+  std::tie(code, log) = run({"--model", dir + "/bad.rslib", "--sub", "tcp://127.0.0.1:1", "--pub",
+                             "tcp://127.0.0.1:*", "--control", "tcp://127.0.0.1:*"});
+  EXPECT_EQ(code, 1) << log;
 }
 
 TEST_F(RestyledProcess, TwoSubjectsAtOnceEqualRestyleLive) {

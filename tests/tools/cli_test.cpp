@@ -83,7 +83,31 @@ TEST_F(Cli, BadInputsFailWithoutLeavingOutput) {
   // Nothing half-written stays in the folder either.
   for (const auto& e : std::filesystem::directory_iterator(dir_))
     EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << e.path();
-  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib")}), 106);  // CLI11: a required option missing
+}
+
+// Bad usage exits 2 (README), whichever part finds it: CLI11 (a missing
+// option, an unknown one, a value of the wrong kind or out of its set) or
+// the check of the mode's options; --help exits 0.
+TEST_F(Cli, BadUsageExitsTwo) {
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib")}), 2);  // the input and -o missing
+  EXPECT_EQ(cli({"train", "--no-such-option"}), 2);            // its required options missing first
+  EXPECT_EQ(cli({"synth", "-o", path("x.bvh"), "--no-such-option"}), 2);
+  EXPECT_EQ(cli({"synth", "--duration", "ten", "-o", path("x.bvh")}), 2);
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--mode", "sideways",
+                 path("b1.bvh"), "-o", path("x.bvh")}),
+            2);
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--mode", "live",
+                 "--method", "interpolate", path("b1.bvh"), "-o", path("x.bvh")}),
+            2);
+  EXPECT_EQ(cli({}), 2);  // no subcommand
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("--no-such-option"), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(path("x.bvh")));
+  testing::internal::CaptureStdout();
+  EXPECT_EQ(cli({"--help"}), 0);
+  EXPECT_EQ(cli({"apply", "--help"}), 0);
+  EXPECT_NE(testing::internal::GetCapturedStdout().find("--model"), std::string::npos);
 }
 
 // An option that only the other mode reads is an error, not ignored (apply and eval).
@@ -98,22 +122,22 @@ TEST_F(Cli, AnOptionOfTheOtherModeIsRefused) {
     return std::make_pair(rc, testing::internal::GetCapturedStderr());
   };
   auto [rc, err] = apply({"--mode", "live", "--method", "interpolate"});
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, 2);
   EXPECT_NE(err.find("--method interpolate is offline only"), std::string::npos) << err;
   std::tie(rc, err) = apply({"--match-hz", "10"});
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, 2);
   EXPECT_NE(err.find("--match-hz applies to --mode live only"), std::string::npos) << err;
   std::tie(rc, err) = apply({"--mode", "offline", "--offset-cutoff", "2"});
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, 2);
   EXPECT_NE(err.find("--offset-cutoff"), std::string::npos) << err;
   EXPECT_FALSE(std::filesystem::exists(out));
   // eval reads the same options the same way.
   testing::internal::CaptureStderr();
-  EXPECT_EQ(cli({"eval", "--data", dir_, "--mode", "live", "--method", "interpolate"}), 1);
+  EXPECT_EQ(cli({"eval", "--data", dir_, "--mode", "live", "--method", "interpolate"}), 2);
   err = testing::internal::GetCapturedStderr();
   EXPECT_NE(err.find("--method interpolate is offline only"), std::string::npos) << err;
   testing::internal::CaptureStderr();
-  EXPECT_EQ(cli({"eval", "--data", dir_, "--offset-cutoff", "2"}), 1);
+  EXPECT_EQ(cli({"eval", "--data", dir_, "--offset-cutoff", "2"}), 2);
   err = testing::internal::GetCapturedStderr();
   EXPECT_NE(err.find("--offset-cutoff applies to --mode live only"), std::string::npos) << err;
   // The same options with their own mode run.

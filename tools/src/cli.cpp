@@ -157,15 +157,29 @@ int do_apply(const ApplyArgs& a) {
 
 // apply and eval: an option that only the other mode reads would be ignored
 // without a word.
+// A command line that asks for something its own options rule out: bad
+// usage (exit 2, as for every error CLI11 finds), not a failed step (1).
+struct UsageError : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
 void check_mode_options(const CLI::App& sub, const std::string& mode, const std::string& method) {
   if (mode == "live" && method == "interpolate")
-    throw std::invalid_argument(
+    throw UsageError(
         "--method interpolate is offline only (the live filter adds the offset, eq. 13); "
         "drop it or use --mode offline");
   for (const char* live_only : {"--offset-cutoff", "--match-hz"})
     if (mode == "offline" && sub.get_option(live_only)->count() > 0)
-      throw std::invalid_argument(std::string(live_only) +
-                                  " applies to --mode live only; this run is offline");
+      throw UsageError(std::string(live_only) +
+                       " applies to --mode live only; this run is offline");
+}
+
+// CLI11 prints the error and exits with codes of its own (105 for a bad
+// value, 106 for a missing option, ...); the README promises 2 for bad
+// usage, and 0 stays 0 (--help).
+int usage_exit(const CLI::App& app, const CLI::Error& e) {
+  const int code = app.exit(e);
+  return code == 0 ? 0 : 2;
 }
 
 struct SynthArgs {
@@ -436,7 +450,7 @@ int run_cli(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    return usage_exit(app, e);
   }
   try {
     if (*train) return do_train(ta);
@@ -456,8 +470,11 @@ int run_cli(int argc, char** argv) {
   } catch (const NotAvailable& e) {
     std::fprintf(stderr, "restyle: %s\n", e.what());
     return 2;
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "restyle: %s\n", e.what());
+    return 2;
   } catch (const CLI::Error& e) {
-    return app.exit(e);
+    return usage_exit(app, e);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "restyle: %s\n", e.what());
     return 1;
