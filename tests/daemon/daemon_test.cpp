@@ -236,24 +236,10 @@ TEST(StreamTopic, ParsesEnvelopes) {
 // interrupts libzmq's look at its command queue with EINTR; the daemon makes
 // the call again instead of failing to start. A handler without SA_RESTART
 // and a thread sending it every 20 us, through 200 starts.
-void ignore_signal(int) {}
-
 TEST(DaemonStart, SignalsWhileStartingDoNotStopIt) {
-  struct sigaction quiet {};
-  quiet.sa_handler = ignore_signal;
-  sigemptyset(&quiet.sa_mask);
-  quiet.sa_flags = 0;
-  struct sigaction before {};
-  ASSERT_EQ(sigaction(SIGUSR2, &quiet, &before), 0);
   const std::string model = write_library("signals");
-  std::atomic<bool> done{false};
-  const pthread_t target = pthread_self();
-  std::thread storm([&] {
-    while (!done.load()) {
-      pthread_kill(target, SIGUSR2);
-      std::this_thread::sleep_for(std::chrono::microseconds(20));
-    }
-  });
+  const test::SignalStorm storm;
+  ASSERT_TRUE(storm.installed());
   for (int i = 0; i < 200; ++i) {
     daemon::DaemonConfig c;
     c.model_path = model;
@@ -268,9 +254,6 @@ TEST(DaemonStart, SignalsWhileStartingDoNotStopIt) {
       break;
     }
   }
-  done = true;
-  storm.join();
-  sigaction(SIGUSR2, &before, nullptr);
 }
 
 // valid_subject() reads 8 bytes a step; every length, every position and every

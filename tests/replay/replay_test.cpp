@@ -492,27 +492,13 @@ TEST(ReplayPacing, LoopKeepsTimeAndFrameNumbersIncreasing) {
 // start) interrupts libzmq with EINTR; they make the call again rather than
 // fail to start ("cannot bind ...: Interrupted system call"). A handler
 // without SA_RESTART, sent every 20 us, through 100 starts of each.
-void ignore_signal(int) {}
-
 TEST(ReplayStart, SignalsWhileStartingDoNotStopThem) {
   const std::string dir = test::temp_dir("signals");
   SynthOptions a;
   a.duration_s = 0.2;
   const std::string clip = write_clip(dir + "/ivy.bvh", a);
-  struct sigaction quiet {};
-  quiet.sa_handler = ignore_signal;
-  sigemptyset(&quiet.sa_mask);
-  quiet.sa_flags = 0;
-  struct sigaction before {};
-  ASSERT_EQ(sigaction(SIGUSR2, &quiet, &before), 0);
-  std::atomic<bool> done{false};
-  const pthread_t target = pthread_self();
-  std::thread storm([&] {
-    while (!done.load()) {
-      pthread_kill(target, SIGUSR2);
-      std::this_thread::sleep_for(std::chrono::microseconds(20));
-    }
-  });
+  const test::SignalStorm storm;
+  ASSERT_TRUE(storm.installed());
   for (int i = 0; i < 100; ++i) {
     try {
       replay::Player player(play_options({clip}));
@@ -524,9 +510,6 @@ TEST(ReplayStart, SignalsWhileStartingDoNotStopThem) {
       break;
     }
   }
-  done = true;
-  storm.join();
-  sigaction(SIGUSR2, &before, nullptr);
 }
 
 TEST(ReplayRecord, FrameLimitStopsWithACompleteFile) {

@@ -1,7 +1,12 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 
+#include <pthread.h>
+#include <signal.h>
+
+#include <atomic>
 #include <string>
+#include <thread>
 
 namespace restyle::test {
 
@@ -11,6 +16,25 @@ std::string shared_data(const std::string& relative);
 
 // A fresh temporary folder for one test, removed by the OS's tmp cleaning.
 std::string temp_dir(const std::string& tag);
+
+// While it lives, SIGUSR2 reaches the thread that made it every 20 us, with
+// a handler installed without SA_RESTART: every blocking or interruptible
+// call on that thread sees EINTR as often as it can. The handler before is
+// put back at the end. `installed()` is false if sigaction failed.
+class SignalStorm {
+ public:
+  SignalStorm();
+  ~SignalStorm();
+  SignalStorm(const SignalStorm&) = delete;
+  SignalStorm& operator=(const SignalStorm&) = delete;
+  bool installed() const { return installed_; }
+
+ private:
+  struct sigaction before_ {};
+  bool installed_ = false;
+  std::atomic<bool> done_{false};
+  std::thread storm_;
+};
 
 }  // namespace restyle::test
 
