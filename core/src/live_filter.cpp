@@ -198,14 +198,19 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
                          static_cast<size_t>(m.phi_index[i])];
     // A pose within phi_near of phi_middle is within 179 degrees of every
     // value of the channel (and of every value a block of rows loads): the
-    // degree to spare covers the rounding of both differences many times over.
+    // degree to spare covers the rounding of the middle and of both
+    // differences while the values are below 2^22 degrees (a float's step
+    // there is 0.5); a channel with larger values is always wrapped.
     la.phi_middle.assign(m.phi_index.size(), 0.0f);
     la.phi_near.assign(m.phi_index.size(), -1.0f);
     for (size_t i = 0; i < m.phi_index.size() && rows > 0; ++i) {
       const float* v = la.phi_reference.data() + i * static_cast<size_t>(la.phi_stride);
       const auto [lo, hi] = std::minmax_element(v, v + la.phi_stride);
       const double half = 0.5 * (static_cast<double>(*hi) - *lo);
-      if (!std::isfinite(half) || half >= 179.0) continue;  // never near: always wrapped
+      const double largest =
+          std::max(std::fabs(static_cast<double>(*lo)), std::fabs(static_cast<double>(*hi)));
+      if (!std::isfinite(half) || half >= 179.0 || !(largest < 4194304.0))
+        continue;  // never near: always wrapped
       la.phi_middle[i] = static_cast<float>(0.5 * (static_cast<double>(*hi) + *lo));
       la.phi_near[i] = static_cast<float>(179.0 - half);
     }

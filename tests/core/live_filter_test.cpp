@@ -865,6 +865,51 @@ TEST_F(LiveFilter, PoseMatchingIgnoresWholeTurnsOnAnyChannel) {
               b.tracks[static_cast<size_t>(walk_action())].phase, 1e-3);
 }
 
+// The wrap-free term of a channel near the reference's range is the wrapped
+// term to the bit. The same walk, with some Φ channels moved by about their
+// bound (LiveAction::phi_near) so that the pose crosses it back and forth,
+// through the model as compiled and through a copy told that no channel is
+// ever near (every term wrapped): every track's phase, rate and match
+// distance, and every output value, are the same bits on every frame.
+TEST_F(LiveFilter, WrapFreeTermsAreTheWrappedTermsBitForBitAcrossTheBound) {
+  LiveModel wrapped = model();
+  for (LiveAction& a : wrapped.actions) std::fill(a.phi_near.begin(), a.phi_near.end(), -1.0f);
+  const LiveAction& walk = model().actions[static_cast<size_t>(walk_action())];
+  const std::vector<int>& phi = model().phi_index;
+  Stream s = stream_of(synth("walk", "normal", 0, 0.1, 8, 1.05));
+  int near_frames = 0, far_frames = 0;
+  int moved = 0;
+  for (size_t i = 0; i < phi.size(); ++i) {
+    // Channels the walk moves (a still one's bound is 179 and never crossed),
+    // every other one, up and down in turn.
+    if (walk.phi_near[i] < 0 || walk.phi_near[i] > 178.0f || moved++ % 2 != 0) continue;
+    const float shift = (moved % 4 == 1 ? 1.0f : -1.0f) * walk.phi_near[i];
+    for (int f = 0; f < s.frames(); ++f) {
+      float& v = s.frame(f)[phi[i]];
+      v += shift;
+      (std::fabs(v - walk.phi_middle[i]) <= walk.phi_near[i] ? near_frames : far_frames) += 1;
+    }
+  }
+  // Both sides of the bound are crossed many times.
+  ASSERT_GT(near_frames, s.frames());
+  ASSERT_GT(far_frames, s.frames());
+  SubjectState a = fresh(), b = fresh("elderly", &wrapped);
+  std::vector<float> out_a(static_cast<size_t>(s.channels)), out_b(out_a.size());
+  for (int f = 0; f < s.frames(); ++f) {
+    const FrameResult ra =
+        process(model(), a, s.time_us[static_cast<size_t>(f)], s.frame(f), out_a.data());
+    const FrameResult rb =
+        process(wrapped, b, s.time_us[static_cast<size_t>(f)], s.frame(f), out_b.data());
+    ASSERT_EQ(ra.status, rb.status) << f;
+    ASSERT_EQ(0, std::memcmp(out_a.data(), out_b.data(), sizeof(float) * out_a.size())) << f;
+    for (size_t k = 0; k < a.tracks.size(); ++k) {
+      ASSERT_EQ(0, std::memcmp(&a.tracks[k].phase, &b.tracks[k].phase, sizeof(double))) << f;
+      ASSERT_EQ(0, std::memcmp(&a.tracks[k].rate, &b.tracks[k].rate, sizeof(double))) << f;
+      ASSERT_EQ(0, std::memcmp(&a.tracks[k].match, &b.tracks[k].match, sizeof(double))) << f;
+    }
+  }
+}
+
 TEST_F(LiveFilter, RecognisesWalkRunWalk) {
   // walk 6 s, run 4 s, walk 6 s, continuous time; each part starts at the
   // phase the previous one ended at, as a performer changing gait would.
