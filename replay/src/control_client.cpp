@@ -61,7 +61,11 @@ v1::ControlReply control_request(const std::string& endpoint, v1::ControlRequest
       std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::milliseconds>(
                                              std::chrono::duration<double>(timeout_s));
   // REQ queues the request until the connection is up, so send never blocks long.
-  (void)req.send(zmq::buffer(bytes), zmq::send_flags::dontwait);
+  try {
+    io::retrying_eintr([&] { (void)req.send(zmq::buffer(bytes), zmq::send_flags::dontwait); });
+  } catch (const zmq::error_t& e) {
+    throw std::runtime_error("cannot send the request to " + endpoint + ": " + e.what());
+  }
   zmq::pollitem_t item{req.handle(), 0, ZMQ_POLLIN, 0};
   while (true) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(

@@ -271,11 +271,17 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
 
 void Player::Impl::drain_subscriptions() {
   zmq::message_t msg;
-  while (pub.recv(msg, zmq::recv_flags::dontwait)) {
-    const std::string_view m = msg.to_string_view();
-    if (m.empty() || (m[0] != 0 && m[0] != 1)) continue;
-    int& n = subscriptions[std::string(m.substr(1))];
-    n += m[0] == 1 ? 1 : -1;
+  try {
+    while (pub.recv(msg, zmq::recv_flags::dontwait)) {
+      const std::string_view m = msg.to_string_view();
+      if (m.empty() || (m[0] != 0 && m[0] != 1)) continue;
+      int& n = subscriptions[std::string(m.substr(1))];
+      n += m[0] == 1 ? 1 : -1;
+    }
+  } catch (const zmq::error_t& e) {
+    // A signal (Ctrl-C) interrupted the look at libzmq's command queue: the
+    // rest is read on the next call, after the caller has seen its stop flag.
+    if (e.num() != EINTR) throw;
   }
 }
 

@@ -512,6 +512,44 @@ TEST(ReplayStart, SignalsWhileStartingDoNotStopThem) {
   }
 }
 
+// A whole play under the same signals: the wait for a subscriber, the
+// reading of subscriptions between frames and the sends see EINTR and go
+// on; every frame is sent and the play ends as a play, not an error.
+TEST(ReplayStart, APlayUnderSignalsSendsEveryFrame) {
+  const std::string dir = test::temp_dir("signals-play");
+  SynthOptions a;
+  a.duration_s = 1;
+  const std::string clip = write_clip(dir + "/jo.bvh", a);
+  const Motion m = io::read_bvh(clip);
+  const auto frames =  // resampled to the default 20 Hz
+      static_cast<std::uint64_t>(resampled_frame_count(m.frame_count(), m.frame_time_s, 0.05));
+  for (int i = 0; i < 20; ++i) {
+    replay::PlayOptions o = play_options({clip});
+    o.wait_subscribers = 1;
+    replay::Player player(o);
+    std::atomic<bool> done{false};
+    std::thread tap_thread([&] {
+      Tap tap(player.endpoint());
+      while (!done.load()) tap.poll(20ms);
+    });
+    replay::PlaySummary sum;
+    {
+      const test::SignalStorm storm;
+      ASSERT_TRUE(storm.installed());
+      try {
+        sum = player.run(kNever);
+      } catch (const std::exception& e) {
+        ADD_FAILURE() << "play " << i << " failed: " << e.what();
+      }
+    }
+    done = true;
+    tap_thread.join();
+    EXPECT_FALSE(sum.interrupted) << i;
+    EXPECT_EQ(sum.frames_sent, frames) << i;
+    if (HasFailure()) break;
+  }
+}
+
 TEST(ReplayRecord, FrameLimitStopsWithACompleteFile) {
   const std::string dir = test::temp_dir("limit");
   SynthOptions a;
