@@ -124,8 +124,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    // CLI11's own codes (105 a bad value, 106 a missing or unknown option)
-    // become 2, bad usage, as for restyle and restyle-replay; --help stays 0.
+    // CLI11's own codes (104 not a number, 105 out of its set, 106 missing,
+    // 109 unknown) become 2, bad usage, as for restyle and restyle-replay;
+    // --help stays 0.
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
   }

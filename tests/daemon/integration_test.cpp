@@ -526,7 +526,7 @@ void RestyledProcess::two_subjects_match_restyle_live(const LibraryFile& lib, co
 }
 
 // Bad usage exits 2, as for restyle and restyle-replay (CLI11's own codes
-// are 105 and 106); --help exits 0 and lists the options; a model that
+// are 104 to 109); --help exits 0 and lists the options; a model that
 // cannot be loaded is a failed start, 1.
 TEST(RestyledCommandLine, BadUsageExitsTwoAndABadModelOne) {
   const auto run = [](std::vector<std::string> args) {

@@ -101,6 +101,19 @@ TEST_F(Cli, BadUsageExitsTwo) {
                  "--method", "interpolate", path("b1.bvh"), "-o", path("x.bvh")}),
             2);
   EXPECT_EQ(cli({}), 2);  // no subcommand
+  // ... and what the options rule out, found after CLI11 is done.
+  EXPECT_EQ(cli({"synth", "--style", "normal"}), 2);       // neither -o nor --dataset
+  EXPECT_EQ(cli({"eval", "--input", path("b1.bvh")}), 2);  // --input without the other three
+  EXPECT_EQ(cli({"eval"}), 2);                             // neither --data nor --input
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly:0.5+elderly:0.5",
+                 "--mode", "live", path("b1.bvh"), "-o", path("x.bvh")}),
+            2);  // a mix, live
+  // A weight is the whole text after its colon ("0.5,active:0.5" was read as 0.5).
+  for (const char* style : {"elderly:0.5,active:0.5", "elderly:0.5x", "elderly:", "elderly:nan"})
+    EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", style, path("b1.bvh"), "-o",
+                   path("x.bvh")}),
+              2)
+        << style;
   const std::string err = testing::internal::GetCapturedStderr();
   EXPECT_NE(err.find("--no-such-option"), std::string::npos) << err;
   EXPECT_FALSE(std::filesystem::exists(path("x.bvh")));

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -34,12 +35,16 @@ std::vector<StyleWeight> parse_mix(const std::string& text, double weight) {
     w.style = part.substr(0, colon);
     w.weight = weight;
     if (colon != std::string::npos) {
+      // The whole text after the colon: stod alone took "0.5,active:0.5" as 0.5.
+      const std::string text_w = part.substr(colon + 1);
+      std::size_t used = 0;
       try {
-        w.weight = std::stod(part.substr(colon + 1));
+        w.weight = std::stod(text_w, &used);
       } catch (const std::exception&) {
-        throw CLI::ValidationError("--style",
-                                   "weight '" + part.substr(colon + 1) + "' is not a number");
+        used = 0;
       }
+      if (used == 0 || used != text_w.size() || !std::isfinite(w.weight))
+        throw CLI::ValidationError("--style", "weight '" + text_w + "' is not a number");
     }
     if (w.style.empty())
       throw CLI::ValidationError("--style", "empty style name in '" + text + "'");
@@ -157,12 +162,6 @@ int do_apply(const ApplyArgs& a) {
 
 // apply and eval: an option that only the other mode reads would be ignored
 // without a word.
-// A command line that asks for something its own options rule out: bad
-// usage (exit 2, as for every error CLI11 finds), not a failed step (1).
-struct UsageError : std::invalid_argument {
-  using std::invalid_argument::invalid_argument;
-};
-
 void check_mode_options(const CLI::App& sub, const std::string& mode, const std::string& method) {
   if (mode == "live" && method == "interpolate")
     throw UsageError(
@@ -174,9 +173,9 @@ void check_mode_options(const CLI::App& sub, const std::string& mode, const std:
                        " applies to --mode live only; this run is offline");
 }
 
-// CLI11 prints the error and exits with codes of its own (105 for a bad
-// value, 106 for a missing option, ...); the README promises 2 for bad
-// usage, and 0 stays 0 (--help).
+// CLI11 prints the error and returns codes of its own (104 a value that is
+// not a number, 105 one out of its set, 106 a missing option, 109 an unknown
+// one, ...); the README promises 2 for bad usage, and 0 stays 0 (--help).
 int usage_exit(const CLI::App& app, const CLI::Error& e) {
   const int code = app.exit(e);
   return code == 0 ? 0 : 2;
@@ -219,7 +218,7 @@ int do_synth(const SynthArgs& a) {
     std::printf("wrote %d synthetic clips to %s\n", n, a.dataset.c_str());
     return 0;
   }
-  if (a.out.empty()) throw std::invalid_argument("synth: give -o FILE (or --dataset DIR)");
+  if (a.out.empty()) throw UsageError("synth: give -o FILE (or --dataset DIR)");
   SynthOptions o;
   o.action = a.action;
   o.style = style_preset(a.style);
@@ -259,7 +258,7 @@ std::vector<std::string> split(const std::string& s) {
 int do_eval(EvalArgs& a) {
   if (!a.input.empty()) {
     if (a.base_ref.empty() || a.output.empty() || a.truth.empty())
-      throw std::invalid_argument("eval --input needs --base-ref, --output and --truth too");
+      throw UsageError("eval --input needs --base-ref, --output and --truth too");
     const Motion ref = io::read_bvh(a.base_ref), in = io::read_bvh(a.input),
                  out = io::read_bvh(a.output), tru = io::read_bvh(a.truth);
     Motion other;
@@ -279,7 +278,7 @@ int do_eval(EvalArgs& a) {
     return 0;
   }
   EvalConfig& c = a.config;
-  if (c.data_dir.empty()) throw std::invalid_argument("eval: give --data DIR or --input ...");
+  if (c.data_dir.empty()) throw UsageError("eval: give --data DIR or --input ...");
   if (!std::filesystem::is_directory(c.data_dir))
     throw std::invalid_argument("eval: " + c.data_dir + " is not a folder");
   c.train_takes = parse_takes(a.train_takes);

@@ -11,8 +11,7 @@ namespace restyle::tools {
 Motion restyle_live(const StyleLibrary& library, const Motion& clip,
                     const std::vector<StyleWeight>& styles, const std::string& action,
                     const LiveOptions& options) {
-  if (styles.size() != 1)
-    throw std::invalid_argument("--mode live takes one style (mixes are offline only)");
+  if (styles.size() != 1) throw UsageError("--mode live takes one style (mixes are offline only)");
   StyleLibrary lib = library;
   if (!action.empty()) {
     // A named action: the filter tracks that action alone.
