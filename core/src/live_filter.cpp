@@ -392,7 +392,7 @@ inline float wrapped_sq(float x, float sc) {
 #define RESTYLE_POSE_ROW(TERM, row) \
   do {                              \
     TERM(acc0, row);                \
-    if (kBlocks == 3) {             \
+    if constexpr (kBlocks == 3) {   \
       TERM(acc1, row + 8);          \
       TERM(acc2, row + 16);         \
     }                               \
@@ -416,7 +416,7 @@ __attribute__((always_inline)) inline void pose_blocks(const LiveModel& m, const
       RESTYLE_POSE_ROW(RESTYLE_POSE_TERM, row);
   }
   RESTYLE_STORE8(out, acc0);
-  if (kBlocks == 3) {
+  if constexpr (kBlocks == 3) {
     RESTYLE_STORE8(out + 8, acc1);
     RESTYLE_STORE8(out + 16, acc2);
   }

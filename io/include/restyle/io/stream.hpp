@@ -76,8 +76,9 @@ bool send_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t&
 // real error (EINTR included: the caller re-checks its stop flag).
 int recv_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t& payload);
 
-// Runs a libzmq bind, connect, disconnect or zmq_socket_monitor (through
-// `f`, which throws zmq::error_t) again when a signal interrupted it. libzmq
+// Runs a libzmq bind, connect, disconnect, zmq_socket_monitor or
+// non-blocking send (through `f`, which throws zmq::error_t) again when a
+// signal interrupted it. libzmq
 // looks at the socket's command queue before anything else and returns EINTR
 // from there, before it has done anything, so a retry is the same call. A
 // SIGHUP or Ctrl-C as a program starts, or libFuzzer's timer signal, would
