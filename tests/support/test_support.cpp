@@ -1,12 +1,18 @@
 // SPDX-License-Identifier: MIT
 #include "support/test_support.hpp"
 
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <mutex>
 #include <stdexcept>
+#include <system_error>
+#include <vector>
 
 namespace restyle::test {
 
@@ -18,9 +24,50 @@ std::string shared_data(const std::string& relative) {
   return stat(path.c_str(), &st) == 0 ? path : std::string();
 }
 
+namespace {
+
+// The folders temp_dir made in this process, removed when it exits (never
+// destroyed itself: the exit handler reads it).
+struct TempDirs {
+  std::mutex mutex;
+  std::vector<std::string> paths;
+  pid_t owner = 0;
+};
+TempDirs& temp_dirs() {
+  static TempDirs* dirs = new TempDirs;
+  return *dirs;
+}
+
+void remove_temp_dirs() {
+  TempDirs& dirs = temp_dirs();
+  const std::lock_guard<std::mutex> lock(dirs.mutex);
+  if (::getpid() != dirs.owner) return;  // a forked child's exit leaves them to its parent
+  const bool keep = std::getenv("RESTYLE_KEEP_TEST_DIRS") != nullptr ||
+                    ::testing::UnitTest::GetInstance()->Failed();
+  for (const std::string& path : dirs.paths) {
+    if (keep) {
+      std::fprintf(stderr, "test folder kept: %s\n", path.c_str());
+    } else {
+      std::error_code ec;  // a file a child still writes is not worth a failed exit
+      std::filesystem::remove_all(path, ec);
+    }
+  }
+  dirs.paths.clear();
+}
+
+}  // namespace
+
 std::string temp_dir(const std::string& tag) {
   std::string templ = "/tmp/restyle-" + tag + "-XXXXXX";
   if (!mkdtemp(templ.data())) throw std::runtime_error("mkdtemp failed");
+  TempDirs& dirs = temp_dirs();
+  const std::lock_guard<std::mutex> lock(dirs.mutex);
+  if (dirs.owner != ::getpid()) {  // the first folder of this process
+    dirs.owner = ::getpid();
+    dirs.paths.clear();
+    std::atexit(remove_temp_dirs);
+  }
+  dirs.paths.push_back(templ);
   return templ;
 }
 

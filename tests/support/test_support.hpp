@@ -14,7 +14,9 @@ namespace restyle::test {
 // (the caller then skips with GTEST_SKIP and says why).
 std::string shared_data(const std::string& relative);
 
-// A fresh temporary folder for one test, removed by the OS's tmp cleaning.
+// A fresh temporary folder for one test under /tmp. Removed with what it
+// holds when the test program exits, unless a test failed or
+// RESTYLE_KEEP_TEST_DIRS is set: then kept, and its path printed on stderr.
 std::string temp_dir(const std::string& tag);
 
 // While it lives, SIGUSR2 reaches the thread that made it every 20 us, with
