@@ -2,7 +2,6 @@
 # `restyled`, the live filter service: a thin main over restyle_daemon.
 add_library(restyle_daemon
   src/daemon.cpp
-  src/curve.cpp
   src/heap_pages.cpp
   src/slab.cpp
   src/send_buffers.cpp

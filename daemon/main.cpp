@@ -8,9 +8,9 @@
 #include <exception>
 #include <string_view>
 
-#include "restyle/daemon/curve.hpp"
 #include "restyle/daemon/daemon.hpp"
 #include "restyle/daemon/heap_pages.hpp"
+#include "restyle/io/curve_keys.hpp"
 
 namespace {
 
@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
   // FILE.pub; nothing else runs.
   if (argc == 3 && std::string_view(argv[1]) == "--curve-keygen") {
     try {
-      restyle::daemon::write_key_pair(argv[2]);
+      restyle::io::write_key_pair(argv[2]);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "restyled: %s\n", e.what());
       return 1;

@@ -4,6 +4,7 @@
 add_library(restyle_replay
   src/cli.cpp
   src/control_client.cpp
+  src/curve_client.cpp
   src/player.cpp
   src/recorder.cpp
 )

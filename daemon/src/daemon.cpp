@@ -18,10 +18,10 @@
 
 #include "restyle/core/live_filter.hpp"
 #include "restyle/core/prefetch.hpp"
-#include "restyle/daemon/curve.hpp"
 #include "restyle/daemon/name_index.hpp"
 #include "restyle/daemon/send_buffers.hpp"
 #include "restyle/daemon/slab.hpp"
+#include "restyle/io/curve_keys.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/frame_wire.hpp"
 #include "restyle/io/model_file.hpp"
@@ -442,13 +442,8 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
     throw ConfigError(
         "CURVE on the control socket needs both --control-curve-secret FILE and "
         "--control-curve-clients DIR");
-  if (curve && !curve_available())
+  if (curve && !io::curve_available())
     throw ConfigError("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
-  CurveKeyPair server_keys;
-  if (curve) {
-    server_keys = read_secret_key_file(config.control_curve_secret);
-    allowed_clients = read_client_keys(config.control_curve_clients);
-  }
   const bool output_curve =
       !config.output_curve_secret.empty() || !config.output_curve_clients.empty();
   const bool input_curve = !config.input_curve_secret.empty() || !config.input_curve_server.empty();
@@ -458,17 +453,25 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   if (input_curve && (config.input_curve_secret.empty() || config.input_curve_server.empty()))
     throw ConfigError(
         "CURVE on the inputs needs both --input-curve-secret FILE and --input-curve-server FILE");
-  if ((output_curve || input_curve) && !curve_available())
+  if ((output_curve || input_curve) && !io::curve_available())
     throw ConfigError("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
-  CurveKeyPair output_keys, input_keys;
+  io::CurveKeyPair server_keys, output_keys, input_keys;
   std::string input_server_key;
-  if (output_curve) {
-    output_keys = read_secret_key_file(config.output_curve_secret);
-    allowed_subscribers = read_client_keys(config.output_curve_clients);
-  }
-  if (input_curve) {
-    input_keys = read_secret_key_file(config.input_curve_secret);
-    input_server_key = read_public_key_file(config.input_curve_server);
+  try {  // a bad key file is a bad setting of the daemon's
+    if (curve) {
+      server_keys = io::read_secret_key_file(config.control_curve_secret);
+      allowed_clients = io::read_client_keys(config.control_curve_clients);
+    }
+    if (output_curve) {
+      output_keys = io::read_secret_key_file(config.output_curve_secret);
+      allowed_subscribers = io::read_client_keys(config.output_curve_clients);
+    }
+    if (input_curve) {
+      input_keys = io::read_secret_key_file(config.input_curve_secret);
+      input_server_key = io::read_public_key_file(config.input_curve_server);
+    }
+  } catch (const io::KeyFileError& e) {
+    throw ConfigError(e.what());
   }
 
   static std::once_flag protobuf_log_once;

@@ -119,7 +119,27 @@ int do_play(const PlayArgs& a) {
   return 0;
 }
 
+// --curve-server and --curve-key on a client command: CLI11 checks that both
+// or neither are given, and that the files exist.
+void add_curve_client_options(CLI::App* command, CurveClient& curve, const std::string& side) {
+  CLI::Option* server =
+      command
+          ->add_option("--curve-server", curve.server_key_file,
+                       "CURVE: restyled's public key file (the FILE.pub of `restyled "
+                       "--curve-keygen FILE`), when its " +
+                           side + " uses CURVE")
+          ->check(CLI::ExistingFile);
+  CLI::Option* key = command
+                         ->add_option("--curve-key", curve.key_file,
+                                      "CURVE: this client's key pair file (mode 0600); restyled "
+                                      "must hold its public key in its allowed folder")
+                         ->check(CLI::ExistingFile);
+  server->needs(key);
+  key->needs(server);
+}
+
 struct RecordArgs {
+  CurveClient curve;
   std::string sub, out, format = "bvh";
   std::vector<std::string> subjects;
   std::uint64_t frames = 0;
@@ -129,6 +149,7 @@ struct RecordArgs {
 int do_record(const RecordArgs& a) {
   RecordOptions o;
   o.sub_endpoint = a.sub;
+  o.curve = a.curve;
   o.output = a.out;
   o.subjects = a.subjects;
   o.format = a.format == "native" ? RecordFormat::kNative : RecordFormat::kBvh;
@@ -144,6 +165,7 @@ int do_record(const RecordArgs& a) {
 }
 
 struct ControlArgs {
+  CurveClient curve;
   std::string endpoint = "tcp://127.0.0.1:5571";
   double timeout_s = 2;
   std::string subject, style, reload_path;
@@ -181,7 +203,7 @@ int do_control(const ControlArgs& a, const std::string& command) {
   } else {
     req.mutable_reload()->set_path(a.reload_path);
   }
-  const v1::ControlReply reply = control_request(a.endpoint, req, a.timeout_s);
+  const v1::ControlReply reply = control_request(a.endpoint, req, a.timeout_s, a.curve);
   if (!reply.ok()) {
     std::fprintf(stderr, "restyle-replay: control %s: %s\n", command.c_str(),
                  reply.error().c_str());
@@ -269,6 +291,7 @@ int run_replay_cli(int argc, char** argv) {
   record->add_option("--duration", ra.duration, "stop after S seconds (0 = no limit)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  add_curve_client_options(record, ra.curve, "output (--output-curve-secret)");
 
   ControlArgs ca;
   CLI::App* control = app.add_subcommand(
@@ -280,6 +303,7 @@ int run_replay_cli(int argc, char** argv) {
   control->add_option("--timeout", ca.timeout_s, "seconds to wait for the reply")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  add_curve_client_options(control, ca.curve, "control socket (--control-curve-secret)");
   CLI::App* c_list = control->add_subcommand("list", "styles, actions and subjects");
   CLI::App* c_stats =
       control->add_subcommand("stats", "frame counts, pass-through reasons, latency percentiles");

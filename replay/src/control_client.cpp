@@ -46,11 +46,12 @@ std::string subject_line(const v1::SubjectStatus& s) {
 }  // namespace
 
 v1::ControlReply control_request(const std::string& endpoint, v1::ControlRequest request,
-                                 double timeout_s) {
+                                 double timeout_s, const CurveClient& curve) {
   request.set_version(io::kStreamProtocolVersion);
   zmq::context_t context{1};
   zmq::socket_t req{context, zmq::socket_type::req};
   req.set(zmq::sockopt::linger, 0);
+  apply_curve_client(req, curve);
   try {
     io::retrying_eintr([&] { req.connect(endpoint); });
   } catch (const zmq::error_t& e) {
@@ -87,7 +88,8 @@ v1::ControlReply control_request(const std::string& endpoint, v1::ControlRequest
     }
   }
   throw std::runtime_error("no reply from " + endpoint + " within " + fmt("%g", timeout_s) +
-                           " s (is restyled running with --control " + endpoint + "?)");
+                           " s. Is restyled running with --control " + endpoint + "? " +
+                           curve_client_hint(curve));
 }
 
 std::string format_stats(const v1::ControlReply& r) {

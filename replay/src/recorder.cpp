@@ -165,6 +165,12 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
 
   sub.set(zmq::sockopt::linger, 0);
   sub.set(zmq::sockopt::rcvhwm, options.receive_hwm);
+  try {
+    apply_curve_client(sub, options.curve);
+  } catch (...) {
+    if (created_folder) fs::remove(folder, ec);
+    throw;
+  }
   // End of stream first and skeletons last: when a skeleton arrives, the
   // other two subscriptions are already in place upstream.
   const auto subscribe = [&](std::string_view prefix) {
@@ -185,7 +191,10 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
   try {
     io::retrying_eintr([&] {
       if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(),
-                             ZMQ_EVENT_HANDSHAKE_SUCCEEDED | ZMQ_EVENT_DISCONNECTED) != 0)
+                             ZMQ_EVENT_HANDSHAKE_SUCCEEDED | ZMQ_EVENT_DISCONNECTED |
+                                 ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL |
+                                 ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
+                                 ZMQ_EVENT_HANDSHAKE_FAILED_AUTH) != 0)
         throw zmq::error_t();
     });
     io::retrying_eintr([&] { monitor.connect(monitor_ep); });
@@ -365,6 +374,13 @@ void Recorder::Impl::on_monitor() {
       status("connected to " + address.to_string());
     else if (id == ZMQ_EVENT_DISCONNECTED)
       status(address.to_string() + " went away; reconnecting");
+    else if (id == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH)
+      status(address.to_string() + " refused this client's key; trying again. " +
+             curve_client_hint(options.curve));
+    else if (id == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL ||
+             id == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL)
+      status("the handshake with " + address.to_string() + " failed; trying again. " +
+             curve_client_hint(options.curve));
   }
 }
 

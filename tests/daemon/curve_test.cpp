@@ -2,18 +2,25 @@
 // The CURVE-authenticated control socket (issue 6): key files and their
 // permissions, a client whose key is allowed gets answers, one whose key is
 // not (or who speaks no CURVE at all) gets no answer and changes nothing, and
-// no key material reaches the log or an error message.
-#include "restyle/daemon/curve.hpp"
-
+// no key material reaches the log or an error message. restyle-replay's
+// control and record speak CURVE with the same key files.
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
 #include <sys/stat.h>
 #include <zmq.h>
 
+#include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <sstream>
+#include <thread>
 
 #include "live_fixture.hpp"
+#include "restyle/io/curve_keys.hpp"
+#include "restyle/io/recording.hpp"
+#include "restyle/replay/control_client.hpp"
+#include "restyle/replay/player.hpp"
+#include "restyle/replay/recorder.hpp"
 
 namespace restyle {
 namespace {
@@ -23,7 +30,7 @@ using namespace live_test;
 struct Keys {
   std::string dir;
   std::string server_file;  // secret key file of the daemon
-  daemon::CurveKeyPair server, client, stranger;
+  io::CurveKeyPair server, client, stranger;
   std::string clients;  // folder of allowed public keys
 };
 
@@ -31,12 +38,12 @@ Keys make_keys(const std::string& tag) {
   Keys k;
   k.dir = test::temp_dir(tag);
   k.server_file = k.dir + "/restyled.key";
-  k.server = daemon::write_key_pair(k.server_file);
+  k.server = io::write_key_pair(k.server_file);
   k.clients = k.dir + "/clients";
   ::mkdir(k.clients.c_str(), 0755);
-  k.client = daemon::write_key_pair(k.dir + "/console.key");
+  k.client = io::write_key_pair(k.dir + "/console.key");
   std::rename((k.dir + "/console.key.pub").c_str(), (k.clients + "/console.pub").c_str());
-  k.stranger = daemon::write_key_pair(k.dir + "/stranger.key");
+  k.stranger = io::write_key_pair(k.dir + "/stranger.key");
   return k;
 }
 
@@ -45,18 +52,26 @@ void write_text(const std::string& path, const std::string& text, mode_t mode) {
   ::chmod(path.c_str(), mode);
 }
 
-void expect_config_error(const std::function<void()>& f, const std::string& fragment,
-                         const Keys& k) {
+// f throws Error (and nothing else) with `fragment` in what() and no key in it.
+template <class Error>
+void expect_error(const std::function<void()>& f, const std::string& fragment, const Keys& k) {
   try {
     f();
     ADD_FAILURE() << "accepted; expected an error containing: " << fragment;
-  } catch (const daemon::ConfigError& e) {
+  } catch (const Error& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find(fragment), std::string::npos) << what;
     for (const std::string& key :
          {k.server.secret_z85, k.server.public_z85, k.client.public_z85, k.client.secret_z85})
       EXPECT_EQ(what.find(key), std::string::npos) << "key material in: " << what;
   }
+}
+void expect_key_error(const std::function<void()>& f, const std::string& fragment, const Keys& k) {
+  expect_error<io::KeyFileError>(f, fragment, k);
+}
+void expect_config_error(const std::function<void()>& f, const std::string& fragment,
+                         const Keys& k) {
+  expect_error<daemon::ConfigError>(f, fragment, k);
 }
 
 TEST(CurveKeys, KeyPairFilesHaveTightModesAndReadBack) {
@@ -66,59 +81,58 @@ TEST(CurveKeys, KeyPairFilesHaveTightModesAndReadBack) {
   EXPECT_EQ(st.st_mode & 0777, 0600u);
   ASSERT_EQ(::stat((k.server_file + ".pub").c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 0777, 0644u);
-  const daemon::CurveKeyPair back = daemon::read_secret_key_file(k.server_file);
+  const io::CurveKeyPair back = io::read_secret_key_file(k.server_file);
   EXPECT_EQ(back.public_z85, k.server.public_z85);
   EXPECT_EQ(back.secret_z85, k.server.secret_z85);
-  const std::vector<std::string> allowed = daemon::read_client_keys(k.clients);
+  const std::vector<std::string> allowed = io::read_client_keys(k.clients);
   ASSERT_EQ(allowed.size(), 1u);
   std::string bin(32, '\0');
   zmq_z85_decode(reinterpret_cast<std::uint8_t*>(bin.data()), k.client.public_z85.c_str());
   EXPECT_EQ(allowed[0], bin);
   // A bare key line is accepted too.
   write_text(k.dir + "/bare.key", "# a bare secret key\n" + k.server.secret_z85 + "\n", 0600);
-  EXPECT_EQ(daemon::read_secret_key_file(k.dir + "/bare.key").public_z85, k.server.public_z85);
+  EXPECT_EQ(io::read_secret_key_file(k.dir + "/bare.key").public_z85, k.server.public_z85);
 }
 
 TEST(CurveKeys, LooseOrWrongKeyFilesAreRefusedWithoutShowingTheKey) {
   const Keys k = make_keys("curve-loose");
   ::chmod(k.server_file.c_str(), 0640);
-  expect_config_error([&] { daemon::read_secret_key_file(k.server_file); }, "has mode 0640", k);
+  expect_key_error([&] { io::read_secret_key_file(k.server_file); }, "has mode 0640", k);
   ::chmod(k.server_file.c_str(), 0604);
-  expect_config_error([&] { daemon::read_secret_key_file(k.server_file); }, "chmod 600", k);
+  expect_key_error([&] { io::read_secret_key_file(k.server_file); }, "chmod 600", k);
   ::chmod(k.server_file.c_str(), 0600);
 
   ::chmod(k.clients.c_str(), 0777);
-  expect_config_error([&] { daemon::read_client_keys(k.clients); }, "may add a key", k);
+  expect_key_error([&] { io::read_client_keys(k.clients); }, "may add a key", k);
   ::chmod(k.clients.c_str(), 0755);
   ::chmod((k.clients + "/console.pub").c_str(), 0666);
-  expect_config_error([&] { daemon::read_client_keys(k.clients); }, "has mode 0666", k);
+  expect_key_error([&] { io::read_client_keys(k.clients); }, "has mode 0666", k);
   ::chmod((k.clients + "/console.pub").c_str(), 0644);
 
   write_text(k.clients + "/oops.key",
              "public-key = \"" + k.client.public_z85 + "\"\nsecret-key = \"" + k.client.secret_z85 +
                  "\"\n",
              0600);
-  expect_config_error([&] { daemon::read_client_keys(k.clients); }, "holds a secret key", k);
+  expect_key_error([&] { io::read_client_keys(k.clients); }, "holds a secret key", k);
   ::unlink((k.clients + "/oops.key").c_str());
   write_text(k.clients + "/typo.pub", "public-key = \"tooshort\"\n", 0644);
-  expect_config_error([&] { daemon::read_client_keys(k.clients); }, "not 40 Z85 characters", k);
+  expect_key_error([&] { io::read_client_keys(k.clients); }, "not 40 Z85 characters", k);
   ::unlink((k.clients + "/typo.pub").c_str());
 
   const std::string empty = k.dir + "/empty";
   ::mkdir(empty.c_str(), 0755);
-  expect_config_error([&] { daemon::read_client_keys(empty); }, "holds no key", k);
-  expect_config_error([&] { daemon::read_secret_key_file(k.dir + "/missing.key"); }, "cannot open",
-                      k);
+  expect_key_error([&] { io::read_client_keys(empty); }, "holds no key", k);
+  expect_key_error([&] { io::read_secret_key_file(k.dir + "/missing.key"); }, "cannot open", k);
   write_text(k.dir + "/mismatch.key",
              "public-key = \"" + k.client.public_z85 + "\"\nsecret-key = \"" + k.server.secret_z85 +
                  "\"\n",
              0600);
-  expect_config_error([&] { daemon::read_secret_key_file(k.dir + "/mismatch.key"); },
-                      "does not belong", k);
+  expect_key_error([&] { io::read_secret_key_file(k.dir + "/mismatch.key"); }, "does not belong",
+                   k);
 }
 
 TEST(CurveStartup, NonLoopbackControlNeedsCurveAndBothFiles) {
-  EXPECT_TRUE(daemon::curve_available()) << "this libzmq has no CURVE";
+  EXPECT_TRUE(io::curve_available()) << "this libzmq has no CURVE";
   EXPECT_TRUE(daemon::control_needs_curve("tcp://*:5571"));
   EXPECT_TRUE(daemon::control_needs_curve("tcp://0.0.0.0:5571"));
   EXPECT_TRUE(daemon::control_needs_curve("tcp://10.1.2.3:5571"));
@@ -178,7 +192,7 @@ class CurveControl : public ::testing::Test {
 
   // A REQ socket to the control endpoint with the given client keys (none:
   // no CURVE at all).
-  zmq::socket_t client(const daemon::CurveKeyPair* keys) {
+  zmq::socket_t client(const io::CurveKeyPair* keys) {
     zmq::socket_t s(context_, zmq::socket_type::req);
     s.set(zmq::sockopt::linger, 0);
     if (keys) {
@@ -247,13 +261,62 @@ TEST_F(CurveControl, AnAllowedKeyIsAnsweredAStrangerIsNotAndChangesNothing) {
   EXPECT_NE(log_->str().find("refused a CURVE client"), std::string::npos) << log_->str();
 }
 
+// restyle-replay control with --curve-server and --curve-key: the allowed
+// key pair is answered; a stranger's, none, half the options or a key file
+// others may read are refused with an error that says what to check.
+TEST_F(CurveControl, ReplayControlSpeaksCurveWithTheKeyFiles) {
+  const std::string endpoint = (*daemon_)->control_endpoint();
+  const replay::CurveClient console{keys_.server_file + ".pub", keys_.dir + "/console.key"};
+  const v1::ControlReply ok =
+      replay::control_request(endpoint, set_style("elderly", 0.5f), 2.0, console);
+  EXPECT_TRUE(ok.ok()) << ok.error();
+  zmq::socket_t check = client(&keys_.client);
+  EXPECT_FLOAT_EQ(alice(check).target_weight(), 0.5f);
+
+  const auto refused = [&](const replay::CurveClient& curve, double timeout_s) {
+    try {
+      (void)replay::control_request(endpoint, set_style("", 0.0f), timeout_s, curve);
+      ADD_FAILURE() << "answered";
+      return std::string();
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+  };
+  const std::string stranger =
+      refused({keys_.server_file + ".pub", keys_.dir + "/stranger.key"}, 1.0);
+  EXPECT_NE(stranger.find("no reply from " + endpoint), std::string::npos) << stranger;
+  EXPECT_NE(stranger.find("allowed folder"), std::string::npos) << stranger;
+  const std::string plain = refused({}, 0.5);
+  EXPECT_NE(plain.find("--curve-server FILE and --curve-key FILE"), std::string::npos) << plain;
+  EXPECT_THROW((void)replay::control_request(endpoint, set_style("", 0.0f), 0.5,
+                                             {keys_.server_file + ".pub", ""}),
+               replay::UsageError);
+  const std::string loose = keys_.dir + "/loose.key";
+  std::filesystem::copy_file(keys_.dir + "/console.key", loose);
+  ::chmod(loose.c_str(), 0644);
+  expect_key_error(
+      [&] {
+        (void)replay::control_request(endpoint, set_style("", 0.0f), 0.5,
+                                      {keys_.server_file + ".pub", loose});
+      },
+      "has mode 0644", keys_);
+  for (const std::string& what : {stranger, plain})
+    for (const std::string& key : {keys_.client.secret_z85, keys_.stranger.secret_z85,
+                                   keys_.client.public_z85, keys_.server.public_z85})
+      EXPECT_EQ(what.find(key), std::string::npos) << "key material in: " << what;
+
+  const v1::SubjectStatus after = alice(check);
+  EXPECT_EQ(after.style(), "elderly");
+  EXPECT_FLOAT_EQ(after.target_weight(), 0.5f);
+}
+
 // Optional CURVE on the stream: the source is a CURVE server the daemon
 // connects to with its input key pair; the output lets in only subscribers
 // whose key is allowed.
 TEST(CurveStream, InputsSpeakCurveAndTheOutputLetsInOnlyAllowedSubscribers) {
   const Keys k = make_keys("curve-stream");  // server = output key, client = allowed subscriber
-  const daemon::CurveKeyPair source = daemon::write_key_pair(k.dir + "/source.key");
-  const daemon::CurveKeyPair input = daemon::write_key_pair(k.dir + "/input.key");
+  const io::CurveKeyPair source = io::write_key_pair(k.dir + "/source.key");
+  const io::CurveKeyPair input = io::write_key_pair(k.dir + "/input.key");
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
   pub.set(zmq::sockopt::linger, 0);
@@ -267,7 +330,7 @@ TEST(CurveStream, InputsSpeakCurveAndTheOutputLetsInOnlyAllowedSubscribers) {
   c.input_curve_secret = k.dir + "/input.key";
   c.input_curve_server = k.dir + "/source.key.pub";
   RunningDaemon d(c);
-  const auto sink = [&](const daemon::CurveKeyPair* keys) {
+  const auto sink = [&](const io::CurveKeyPair* keys) {
     zmq::socket_t s(ctx, zmq::socket_type::sub);
     s.set(zmq::sockopt::linger, 0);
     if (keys) {
@@ -314,6 +377,90 @@ TEST(CurveStream, InputsSpeakCurveAndTheOutputLetsInOnlyAllowedSubscribers) {
   ASSERT_TRUE(st.has_value());
   EXPECT_GE(st->stats().subscribers_refused(), 1u);
   EXPECT_EQ(st->stats().control_clients_refused(), 0u);
+}
+
+// restyle-replay record with --curve-server and --curve-key records a CURVE
+// output; a recorder with a stranger's key records nothing and says that the
+// daemon refused its key.
+TEST(CurveStream, ReplayRecordsACurveOutputWithAnAllowedKeyOnly) {
+  const Keys k = make_keys("curve-record");
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.bind("tcp://127.0.0.1:*");
+  daemon::DaemonConfig c =
+      loopback_config(write_walk_library("curve-record"), {pub.get(zmq::sockopt::last_endpoint)});
+  c.output_curve_secret = k.server_file;
+  c.output_curve_clients = k.clients;
+  RunningDaemon d(c);
+
+  struct Run {
+    replay::RecordSummary summary;
+    std::vector<std::string> status;
+    std::mutex mutex;
+    std::string error;
+  };
+  volatile std::sig_atomic_t stop = 0;
+  const auto start = [&](Run& run, const std::string& key, const std::string& out) {
+    replay::RecordOptions o;
+    o.sub_endpoint = d->pub_endpoint();
+    o.curve = {k.server_file + ".pub", key};
+    o.output = out;
+    o.subjects = {"alice"};
+    o.format = replay::RecordFormat::kNative;
+    o.max_frames = 20;
+    return std::thread([&run, &stop, o] {
+      try {
+        replay::Recorder recorder(o);
+        recorder.set_status([&run](const std::string& line) {
+          const std::lock_guard<std::mutex> lock(run.mutex);
+          run.status.push_back(line);
+        });
+        replay::RecordSummary summary = recorder.run(stop);
+        const std::lock_guard<std::mutex> lock(run.mutex);
+        run.summary = std::move(summary);
+      } catch (const std::exception& e) {
+        const std::lock_guard<std::mutex> lock(run.mutex);
+        run.error = e.what();
+      }
+    });
+  };
+  Run allowed, stranger;
+  std::thread a = start(allowed, k.dir + "/console.key", k.dir + "/allowed.rsrec");
+  std::thread b = start(stranger, k.dir + "/stranger.key", k.dir + "/stranger.rsrec");
+  // The daemon forwards what arrives once its subscriptions reach the source:
+  // the skeleton and then frames, again until the allowed recorder has 20.
+  const Motion m = walk(2, 0, 1.0, 11);
+  const std::string sk = skeleton_payload("alice", m.skeleton);
+  int i = 0;
+  for (const auto deadline = Clock::now() + 10s; Clock::now() < deadline; ++i) {
+    {
+      const std::lock_guard<std::mutex> lock(allowed.mutex);
+      if (!allowed.summary.stopped_by.empty() || !allowed.error.empty()) break;
+    }
+    if (i % 10 == 0) {
+      ASSERT_TRUE(io::send_envelope(pub, "skeleton/alice", sk));
+    }
+    ASSERT_TRUE(io::send_envelope(
+        pub, "frame/alice",
+        frame_of(m, i % m.frame_count(), 1 + i, kEpochUs + i * 33333LL).SerializeAsString()));
+    std::this_thread::sleep_for(10ms);
+  }
+  stop = 1;
+  a.join();
+  b.join();
+  EXPECT_EQ(allowed.error, "");
+  ASSERT_EQ(allowed.summary.subjects.size(), 1u);
+  EXPECT_EQ(allowed.summary.subjects[0].frames, 20u);
+  EXPECT_EQ(allowed.summary.stopped_by, "--frames");
+  EXPECT_TRUE(std::filesystem::exists(k.dir + "/allowed.rsrec"));
+  // Nothing reached the stranger, so it has no file to write.
+  EXPECT_NE(stranger.error.find("nothing recorded"), std::string::npos) << stranger.error;
+  EXPECT_FALSE(std::filesystem::exists(k.dir + "/stranger.rsrec"));
+  bool told = false;
+  for (const std::string& line : stranger.status)
+    told |= line.find("refused this client's key") != std::string::npos;
+  EXPECT_TRUE(told) << "the stranger's recorder did not say its key was refused";
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 
 #include "restyle/core/synth.hpp"
 #include "restyle/io/bvh.hpp"
+#include "restyle/io/curve_keys.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/recording.hpp"
 #include "restyle/replay/cli.hpp"
@@ -192,6 +193,26 @@ TEST_F(ReplayCli, ControlWithoutADaemon) {
   EXPECT_EQ(cli({"control", "set-style", "--style", "x"}).code, 2);  // neither --subject nor --all
   EXPECT_EQ(cli({"control"}).code, 2);
   EXPECT_EQ(cli({"--help"}).code, 0);
+}
+
+// CURVE on the client commands: the two key files go together and must
+// exist (bad usage); a key file others may read is refused naming it.
+TEST_F(ReplayCli, CurveClientOptions) {
+  const std::string key = path("me.key"), server = path("me.key.pub");
+  (void)io::write_key_pair(key);
+  const CliRun half = cli({"control", "--curve-server", server, "stats"});
+  EXPECT_EQ(half.code, 2);
+  EXPECT_TRUE(has(half.err, "--curve-server requires --curve-key")) << half.err;
+  EXPECT_EQ(cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("x"), "--curve-key", key}).code,
+            2);
+  EXPECT_EQ(cli({"control", "--curve-server", path("none.pub"), "--curve-key", key, "stats"}).code,
+            2);
+  ::chmod(key.c_str(), 0644);
+  const CliRun loose = cli({"control", "--control", "tcp://127.0.0.1:1", "--timeout", "0.2",
+                            "--curve-server", server, "--curve-key", key, "stats"});
+  EXPECT_EQ(loose.code, 1);
+  EXPECT_EQ(lines(loose.err), 1) << loose.err;
+  EXPECT_TRUE(has(loose.err, "key file " + key + ": has mode 0644")) << loose.err;
 }
 
 }  // namespace

@@ -18,7 +18,7 @@ struct DaemonConfig {
   std::vector<std::string> sub_endpoints;                 // capture sources, connected (SUB)
   std::string pub_endpoint = "tcp://127.0.0.1:5570";      // restyled frames, bound (XPUB)
   std::string control_endpoint = "tcp://127.0.0.1:5571";  // control, bound (REP)
-  // ZeroMQ CURVE on the control socket (daemon/include/restyle/daemon/curve.hpp
+  // ZeroMQ CURVE on the control socket (io/include/restyle/io/curve_keys.hpp
   // describes the files): the daemon's secret key file and a folder of the
   // client public keys allowed in; a client with any other key gets no
   // connection. Required, both, when control_endpoint is not loopback or

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "restyle/replay/curve_client.hpp"
+
 namespace restyle::replay {
 
 enum class RecordFormat : std::uint8_t {
@@ -18,6 +20,7 @@ enum class RecordFormat : std::uint8_t {
 
 struct RecordOptions {
   std::string sub_endpoint;  // connected (SUB)
+  CurveClient curve;         // for a restyled started with --output-curve-*
   // A file when one subject is recorded; a folder (created when missing, one
   // SUBJECT.bvh or SUBJECT.rsrec per subject) when it is an existing folder,
   // ends in '/', or several --subject names are given. A file records the one

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-#include "restyle/daemon/curve.hpp"
+#include "restyle/io/curve_keys.hpp"
 
 #include <dirent.h>
 #include <fcntl.h>
@@ -14,15 +14,13 @@
 #include <memory>
 #include <string_view>
 
-#include "restyle/daemon/daemon.hpp"
-
-namespace restyle::daemon {
+namespace restyle::io {
 namespace {
 
 constexpr std::size_t kZ85Chars = 40;
 
 [[noreturn]] void fail(const std::string& path, const std::string& what) {
-  throw ConfigError("key file " + path + ": " + what);
+  throw KeyFileError("key file " + path + ": " + what);
 }
 
 std::string mode_text(mode_t mode) {
@@ -151,13 +149,13 @@ CurveKeyPair read_secret_key_file(const std::string& path) {
 std::vector<std::string> read_client_keys(const std::string& dir) {
   struct stat st {};
   if (::stat(dir.c_str(), &st) != 0)
-    throw ConfigError("client key folder " + dir + ": " + std::strerror(errno));
-  if (!S_ISDIR(st.st_mode)) throw ConfigError("client key folder " + dir + ": is not a folder");
+    throw KeyFileError("client key folder " + dir + ": " + std::strerror(errno));
+  if (!S_ISDIR(st.st_mode)) throw KeyFileError("client key folder " + dir + ": is not a folder");
   if (st.st_mode & 0022)
-    throw ConfigError("client key folder " + dir + ": has mode " + mode_text(st.st_mode) +
-                      ", so group or others may add a key; refused (chmod 755 it)");
+    throw KeyFileError("client key folder " + dir + ": has mode " + mode_text(st.st_mode) +
+                       ", so group or others may add a key; refused (chmod 755 it)");
   std::unique_ptr<DIR, int (*)(DIR*)> d(::opendir(dir.c_str()), &::closedir);
-  if (!d) throw ConfigError("client key folder " + dir + ": " + std::strerror(errno));
+  if (!d) throw KeyFileError("client key folder " + dir + ": " + std::strerror(errno));
   std::vector<std::string> names;
   while (const dirent* e = ::readdir(d.get()))
     if (e->d_name[0] != '.') names.emplace_back(e->d_name);
@@ -178,13 +176,13 @@ std::vector<std::string> read_client_keys(const std::string& dir) {
     keys.push_back(std::move(bin));
   }
   if (keys.empty())
-    throw ConfigError("client key folder " + dir + ": holds no key, so no client could connect");
+    throw KeyFileError("client key folder " + dir + ": holds no key, so no client could connect");
   return keys;
 }
 
 std::string read_public_key_file(const std::string& path) {
   struct stat st {};
-  Fd f{open_checked(path, 0022, "so group or others may change whom the daemon trusts", &st)};
+  Fd f{open_checked(path, 0022, "so group or others may change which server is trusted", &st)};
   const KeyFile k = parse_key_file(path, f.fd);
   if (!k.secret_z85.empty())
     fail(path, "holds a secret key; give the other side's public key only");
@@ -198,7 +196,7 @@ CurveKeyPair write_key_pair(const std::string& path) {
   CurveKeyPair k;
   char pub[kZ85Chars + 1], sec[kZ85Chars + 1];
   if (zmq_curve_keypair(pub, sec) != 0)
-    throw ConfigError(std::string("cannot make a CURVE key pair: ") + zmq_strerror(zmq_errno()));
+    throw KeyFileError(std::string("cannot make a CURVE key pair: ") + zmq_strerror(zmq_errno()));
   k.public_z85 = pub;
   k.secret_z85 = sec;
   const auto write = [](const std::string& file, const std::string& text, mode_t mode) {
@@ -227,4 +225,4 @@ CurveKeyPair write_key_pair(const std::string& path) {
   return k;
 }
 
-}  // namespace restyle::daemon
+}  // namespace restyle::io

@@ -1,11 +1,13 @@
 // SPDX-License-Identifier: MIT
-// ZeroMQ CURVE keys for restyled's control socket (docs/PROTOCOL.md section 5).
+// ZeroMQ CURVE key files, for restyled's sockets and restyle-replay's
+// (docs/PROTOCOL.md section 1).
 #pragma once
 
+#include <stdexcept>
 #include <string>
 #include <vector>
 
-namespace restyle::daemon {
+namespace restyle::io {
 
 // A key file is text. The key is either a line of 40 Z85 characters, or the
 // form czmq's certificates use (and `restyled --curve-keygen` writes):
@@ -15,15 +17,19 @@ namespace restyle::daemon {
 // ignored. A bare key line means the secret key in a secret key file and the
 // public key in a client key file.
 //
-// Errors (ConfigError) name the file and what is wrong; they never contain
+// Errors (KeyFileError) name the file and what is wrong; they never contain
 // key material.
+class KeyFileError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 struct CurveKeyPair {
   std::string public_z85;  // 40 characters
   std::string secret_z85;  // 40 characters
 };
 
-// The daemon's own key pair from its secret key file (the public key is
+// A program's own key pair from its secret key file (the public key is
 // derived from the secret one, and must equal a public-key line if there is
 // one). Refused when the file is readable or writable by group or others.
 CurveKeyPair read_secret_key_file(const std::string& path);
@@ -42,10 +48,10 @@ std::string read_public_key_file(const std::string& path);
 
 // Writes a fresh key pair: `path` (both keys, mode 0600) and `path`.pub (the
 // public key only, mode 0644), through temporary files and renames. Throws
-// ConfigError naming the file.
+// KeyFileError naming the file.
 CurveKeyPair write_key_pair(const std::string& path);
 
 // True when libzmq was built with CURVE (zmq_has("curve")).
 bool curve_available();
 
-}  // namespace restyle::daemon
+}  // namespace restyle::io
