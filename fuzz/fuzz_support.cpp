@@ -2,6 +2,7 @@
 #include "fuzz_support.hpp"
 
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -47,10 +48,14 @@ const StyleLibrary& synth_library() {
 const std::string& model_path() {
   static const std::string path = [] {
     if (const char* env = std::getenv("RESTYLE_FUZZ_MODEL"); env && *env) return std::string(env);
-    char dir[] = "/tmp/restyle-fuzz-XXXXXX";
+    static char dir[] = "/tmp/restyle-fuzz-XXXXXX";
     if (!mkdtemp(dir)) fail("cannot make a temporary folder");
     const std::string p = std::string(dir) + "/synth.rslib";
     io::save_library(p, synth_library());
+    std::atexit([] {  // a fuzz run ends with exit(): leave nothing in /tmp
+      std::remove((std::string(dir) + "/synth.rslib").c_str());
+      ::rmdir(dir);
+    });
     return p;
   }();
   return path;
