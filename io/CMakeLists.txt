@@ -8,6 +8,7 @@ add_library(restyle_io
   src/recording.cpp
   src/frame_wire.cpp
   src/curve_keys.cpp
+  src/zap.cpp
 )
 add_library(restyle::io ALIAS restyle_io)
 target_include_directories(restyle_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -26,6 +26,7 @@
 #include "restyle/io/frame_wire.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
+#include "restyle/io/zap.hpp"
 
 namespace restyle::daemon {
 namespace {
@@ -1294,31 +1295,12 @@ void Daemon::Impl::on_zap() {
 }
 
 bool Daemon::Impl::zap_once() {
-  // ZAP request: version, request id, domain, address, identity, mechanism,
-  // then the credentials (CURVE: the client's 32-byte public key).
-  std::vector<zmq::message_t> parts;
-  zmq::message_t part;
-  if (!zap.recv(part, zmq::recv_flags::dontwait)) return false;
-  parts.push_back(std::move(part));
-  while (parts.back().more() && parts.size() < 16) {
-    zmq::message_t next;
-    (void)zap.recv(next, zmq::recv_flags::none);
-    parts.push_back(std::move(next));
-  }
-  for (bool more = parts.back().more(); more; more = part.more())
-    (void)zap.recv(part, zmq::recv_flags::none);  // parts past 16: read, not used
-  const auto text = [&](std::size_t i) {
-    return i < parts.size() ? parts[i].to_string() : std::string();
-  };
+  io::ZapRequest r;
+  if (!io::read_zap_request(zap, r)) return false;
   // The domain says which socket asks: the control socket or the output.
-  const bool output = text(2) == "restyled-output";
-  const std::vector<std::string>& keys = output ? allowed_subscribers : allowed_clients;
-  bool allowed = false;
-  if (parts.size() >= 7 && text(0) == "1.0" && text(5) == "CURVE" && parts[6].size() == 32 &&
-      (output || text(2) == "restyled-control")) {
-    const std::string key = parts[6].to_string();
-    allowed = std::find(keys.begin(), keys.end(), key) != keys.end();
-  }
+  const bool output = r.domain == "restyled-output";
+  const bool allowed = (output || r.domain == "restyled-control") &&
+                       io::zap_key_allowed(r, output ? allowed_subscribers : allowed_clients);
   if (!allowed) {
     ++(output ? subscribers_refused : control_clients_refused);
     std::uint64_t suppressed = 0;
@@ -1326,19 +1308,11 @@ bool Daemon::Impl::zap_once() {
       spdlog::warn(
           "{}: refused a {} client from {}: its key is not in {} ({} more refused since the "
           "last report)",
-          output ? "output" : "control", text(5).empty() ? "?" : text(5),
-          text(3).empty() ? "?" : text(3),
+          output ? "output" : "control", r.mechanism.empty() ? "?" : r.mechanism,
+          r.address.empty() ? "?" : r.address,
           output ? config.output_curve_clients : config.control_curve_clients, suppressed);
   }
-  const std::string status = allowed ? "200" : "400";
-  const std::string reason = allowed ? "OK" : "client key not allowed";
-  const std::string request_id = text(1);
-  (void)zap.send(zmq::buffer(std::string("1.0")), zmq::send_flags::sndmore);
-  (void)zap.send(zmq::buffer(request_id), zmq::send_flags::sndmore);
-  (void)zap.send(zmq::buffer(status), zmq::send_flags::sndmore);
-  (void)zap.send(zmq::buffer(reason), zmq::send_flags::sndmore);
-  (void)zap.send(zmq::buffer(std::string()), zmq::send_flags::sndmore);  // user id
-  (void)zap.send(zmq::buffer(std::string()), zmq::send_flags::none);     // metadata
+  io::send_zap_reply(zap, r, allowed);
   return true;
 }
 

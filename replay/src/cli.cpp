@@ -83,6 +83,7 @@ class ProgressBar {
 };
 
 struct PlayArgs {
+  std::string curve_secret, curve_clients;
   std::vector<std::string> files, subjects;
   std::string pub, rate = "20", speed = "1";
   bool loop = false, no_wait = false;
@@ -94,6 +95,8 @@ int do_play(const PlayArgs& a) {
   o.files = a.files;
   o.subjects = a.subjects;
   o.pub_endpoint = a.pub;
+  o.curve_secret = a.curve_secret;
+  o.curve_clients = a.curve_clients;
   o.rate_hz =
       a.rate == "native" ? 0.0 : parse_number(a.rate, "--rate", "'native' or a frame rate in Hz");
   if (a.rate != "native" && !(o.rate_hz > 0))
@@ -120,20 +123,17 @@ int do_play(const PlayArgs& a) {
 }
 
 // --curve-server and --curve-key on a client command: CLI11 checks that both
-// or neither are given, and that the files exist.
+// or neither are given (bad usage, exit 2); a missing or bad file is a key
+// file error (exit 1, as in restyled).
 void add_curve_client_options(CLI::App* command, CurveClient& curve, const std::string& side) {
   CLI::Option* server =
-      command
-          ->add_option("--curve-server", curve.server_key_file,
-                       "CURVE: restyled's public key file (the FILE.pub of `restyled "
-                       "--curve-keygen FILE`), when its " +
-                           side + " uses CURVE")
-          ->check(CLI::ExistingFile);
-  CLI::Option* key = command
-                         ->add_option("--curve-key", curve.key_file,
-                                      "CURVE: this client's key pair file (mode 0600); restyled "
-                                      "must hold its public key in its allowed folder")
-                         ->check(CLI::ExistingFile);
+      command->add_option("--curve-server", curve.server_key_file,
+                          "CURVE: restyled's public key file (the FILE.pub of `restyled "
+                          "--curve-keygen FILE`), when its " +
+                              side + " uses CURVE");
+  CLI::Option* key = command->add_option("--curve-key", curve.key_file,
+                                         "CURVE: this client's key pair file (mode 0600); restyled "
+                                         "must hold its public key in its allowed folder");
   server->needs(key);
   key->needs(server);
 }
@@ -267,6 +267,15 @@ int run_replay_cli(int argc, char** argv) {
           ->capture_default_str()
           ->check(CLI::NonNegativeNumber);
   play->add_flag("--no-wait", pa.no_wait, "start at once, subscribed or not")->excludes(wait);
+  CLI::Option* secret = play->add_option(
+      "--curve-secret", pa.curve_secret,
+      "CURVE server: this player's key pair file (mode 0600, from `restyled --curve-keygen`); "
+      "its FILE.pub is restyled's --input-curve-server");
+  CLI::Option* clients = play->add_option(
+      "--curve-clients", pa.curve_clients,
+      "CURVE server: folder of the public keys let in (restyled's --input-curve-secret FILE.pub)");
+  secret->needs(clients);
+  clients->needs(secret);
 
   RecordArgs ra;
   CLI::App* record = app.add_subcommand(

@@ -8,12 +8,16 @@
 
 namespace restyle::replay {
 
-void apply_curve_client(zmq::socket_t& socket, const CurveClient& curve) {
-  if (!curve.enabled()) return;
-  if (curve.server_key_file.empty() || curve.key_file.empty())
+void check_curve_client(const CurveClient& curve) {
+  if (curve.enabled() && (curve.server_key_file.empty() || curve.key_file.empty()))
     throw UsageError(
         "CURVE needs both --curve-server FILE (restyled's public key) and --curve-key FILE "
         "(this client's key pair)");
+}
+
+void apply_curve_client(zmq::socket_t& socket, const CurveClient& curve) {
+  check_curve_client(curve);
+  if (!curve.enabled()) return;
   if (!io::curve_available())
     throw std::runtime_error("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
   const std::string server = io::read_public_key_file(curve.server_key_file);

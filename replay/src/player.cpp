@@ -15,9 +15,11 @@
 
 #include "restyle/core/resample.hpp"
 #include "restyle/io/bvh.hpp"
+#include "restyle/io/curve_keys.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/recording.hpp"
 #include "restyle/io/stream.hpp"
+#include "restyle/io/zap.hpp"
 
 namespace restyle::replay {
 namespace {
@@ -171,6 +173,10 @@ void check_options(const PlayOptions& o) {
   if (!(o.announce_every_s > 0)) throw UsageError("the skeleton repeat must be > 0 s");
   if (o.send_hwm < 1) throw UsageError("the send HWM must be at least 1");
   if (o.pub_endpoint.empty()) throw UsageError("no endpoint to publish on (--pub)");
+  if (o.curve_secret.empty() != o.curve_clients.empty())
+    throw UsageError(
+        "CURVE needs both --curve-secret FILE (this player's key pair) and --curve-clients DIR "
+        "(the public keys let in)");
 }
 
 void sleep_until(Clock::time_point t) {
@@ -203,6 +209,7 @@ struct Player::Impl {
   PlayOptions options;
   std::vector<std::unique_ptr<Source>> sources;
   zmq::context_t context{1};
+  std::unique_ptr<io::ZapHandler> zap;  // with CURVE: answers pub's handshakes
   zmq::socket_t pub{context, zmq::socket_type::xpub};
   std::string endpoint;
   std::map<std::string, int> subscriptions;  // prefix -> live subscriptions
@@ -260,6 +267,20 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
   // Every subscription and unsubscription reaches us, duplicates included, so
   // that subscribers can be counted.
   pub.set(zmq::sockopt::xpub_verboser, 1);
+  if (!options.curve_secret.empty()) {
+    if (!io::curve_available())
+      throw std::runtime_error("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
+    const io::CurveKeyPair keys = io::read_secret_key_file(options.curve_secret);
+    // The handler is bound before pub: a handshake without one would be let in.
+    try {
+      zap = std::make_unique<io::ZapHandler>(context, io::read_client_keys(options.curve_clients));
+    } catch (const zmq::error_t& e) {
+      throw std::runtime_error(std::string("cannot start the CURVE key check: ") + e.what());
+    }
+    pub.set(zmq::sockopt::curve_server, 1);
+    pub.set(zmq::sockopt::curve_secretkey, keys.secret_z85);
+    pub.set(zmq::sockopt::zap_domain, "restyle-replay");
+  }
   try {
     io::retrying_eintr([&] { pub.bind(options.pub_endpoint); });
   } catch (const zmq::error_t& e) {
@@ -453,6 +474,7 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
       if (stop) {
         sum.never_started = true;
         sum.interrupted = true;
+        if (p.zap) sum.subscribers_refused = p.zap->refused();
         return sum;
       }
       zmq::pollitem_t item{p.pub.handle(), 0, ZMQ_POLLIN, 0};
@@ -530,6 +552,7 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
     p.send_eos(*s);
   }
   sum.elapsed_s = std::chrono::duration<double>(last_send - sum.start_clock).count();
+  if (p.zap) sum.subscribers_refused = p.zap->refused();
   for (auto& s : p.sources) {
     PlaySubjectSummary ss;
     ss.subject = s->name;
@@ -555,7 +578,12 @@ std::string format_summary(const PlaySummary& sum) {
                   s.passes > 1 ? (", " + std::to_string(s.passes) + " passes").c_str() : "");
     line += b;
   }
-  if (sum.never_started) return line + ": stopped while waiting for subscribers, nothing sent";
+  const std::string refused = sum.subscribers_refused == 0
+                                  ? ""
+                                  : "; " + std::to_string(sum.subscribers_refused) +
+                                        " CURVE handshake(s) refused (key not in --curve-clients)";
+  if (sum.never_started)
+    return line + ": stopped while waiting for subscribers, nothing sent" + refused;
   std::snprintf(b, sizeof b, ": %llu frames in %.2f s",
                 static_cast<unsigned long long>(sum.frames_sent), sum.elapsed_s);
   line += b;
@@ -581,7 +609,7 @@ std::string format_summary(const PlaySummary& sum) {
     }
   }
   line += sum.interrupted ? "; stopped early, end of stream sent" : "; end of stream sent";
-  return line;
+  return line + refused;
 }
 
 }  // namespace restyle::replay

@@ -120,6 +120,9 @@ struct Recorder::Impl {
   std::atomic<int> ready{0};
   std::atomic<std::uint64_t> recorded{0};
   std::function<void(const std::string&)> status;
+  // A disconnect is told only after a handshake succeeded. A refused CURVE
+  // key stops recording: libzmq does not try that connection again.
+  bool handshake_up = false, key_refused = false;
   v1::SkeletonUpdate update_msg;
   v1::Frame frame_msg;
   v1::EndOfStream eos_msg;
@@ -135,6 +138,7 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
   if (!(std::isfinite(options.duration_s) && options.duration_s >= 0))
     throw UsageError("--duration must be a number of seconds >= 0");
   if (options.receive_hwm < 0) throw UsageError("the receive HWM must be >= 0");
+  check_curve_client(options.curve);
 
   std::error_code ec;
   folder_mode = fs::is_directory(options.output, ec) || options.output.back() == '/' ||
@@ -369,18 +373,23 @@ void Recorder::Impl::on_monitor() {
     (void)monitor.recv(address, zmq::recv_flags::none);
     std::uint16_t id = 0;
     if (event.size() >= 2) std::memcpy(&id, event.data(), 2);
-    if (!status) continue;
-    if (id == ZMQ_EVENT_HANDSHAKE_SUCCEEDED)
-      status("connected to " + address.to_string());
-    else if (id == ZMQ_EVENT_DISCONNECTED)
-      status(address.to_string() + " went away; reconnecting");
-    else if (id == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH)
-      status(address.to_string() + " refused this client's key; trying again. " +
-             curve_client_hint(options.curve));
-    else if (id == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL ||
-             id == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL)
-      status("the handshake with " + address.to_string() + " failed; trying again. " +
-             curve_client_hint(options.curve));
+    std::string line;
+    if (id == ZMQ_EVENT_HANDSHAKE_SUCCEEDED) {
+      line = "connected to " + address.to_string();
+      handshake_up = true;
+    } else if (id == ZMQ_EVENT_DISCONNECTED) {
+      if (handshake_up) line = address.to_string() + " went away; reconnecting";
+      handshake_up = false;
+    } else if (id == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH) {
+      line = address.to_string() + " refused this client's key, so recording stops. " +
+             curve_client_hint(options.curve);
+      key_refused = true;
+    } else if (id == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL ||
+               id == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL) {
+      line = "the handshake with " + address.to_string() + " failed";
+      if (options.curve.enabled()) line += ". " + curve_client_hint(options.curve);
+    }
+    if (status && !line.empty()) status(line);
   }
 }
 
@@ -487,6 +496,10 @@ RecordSummary Recorder::run(const volatile std::sig_atomic_t& stop) {
   while (true) {
     if (stop) {
       sum.stopped_by = "a signal";
+      break;
+    }
+    if (p.key_refused) {
+      sum.stopped_by = "the refusal of this client's CURVE key";
       break;
     }
     if (p.options.duration_s > 0 &&

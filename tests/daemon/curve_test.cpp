@@ -9,6 +9,8 @@
 #include <sys/stat.h>
 #include <zmq.h>
 
+#include <atomic>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -16,6 +18,7 @@
 #include <thread>
 
 #include "live_fixture.hpp"
+#include "restyle/io/bvh.hpp"
 #include "restyle/io/curve_keys.hpp"
 #include "restyle/io/recording.hpp"
 #include "restyle/replay/control_client.hpp"
@@ -380,8 +383,9 @@ TEST(CurveStream, InputsSpeakCurveAndTheOutputLetsInOnlyAllowedSubscribers) {
 }
 
 // restyle-replay record with --curve-server and --curve-key records a CURVE
-// output; a recorder with a stranger's key records nothing and says that the
-// daemon refused its key.
+// output; a recorder with a stranger's key says once that the daemon refused
+// its key and stops by itself (libzmq does not try a refused key again),
+// having recorded nothing.
 TEST(CurveStream, ReplayRecordsACurveOutputWithAnAllowedKeyOnly) {
   const Keys k = make_keys("curve-record");
   zmq::context_t ctx(1);
@@ -428,27 +432,45 @@ TEST(CurveStream, ReplayRecordsACurveOutputWithAnAllowedKeyOnly) {
   Run allowed, stranger;
   std::thread a = start(allowed, k.dir + "/console.key", k.dir + "/allowed.rsrec");
   std::thread b = start(stranger, k.dir + "/stranger.key", k.dir + "/stranger.rsrec");
+  const auto refusals = [&] {
+    const std::lock_guard<std::mutex> lock(stranger.mutex);
+    int n = 0;
+    for (const std::string& line : stranger.status)
+      n += line.find("refused this client's key") != std::string::npos;
+    return n;
+  };
   // The daemon forwards what arrives once its subscriptions reach the source:
-  // the skeleton and then frames, again until the allowed recorder has 20.
+  // the skeleton and then frames, again until the allowed recorder has 20
+  // and the stranger's has heard that its key was refused.
   const Motion m = walk(2, 0, 1.0, 11);
   const std::string sk = skeleton_payload("alice", m.skeleton);
-  int i = 0;
-  for (const auto deadline = Clock::now() + 10s; Clock::now() < deadline; ++i) {
+  bool sent = true;
+  for (int i = 0; sent; ++i) {
+    bool done;
     {
       const std::lock_guard<std::mutex> lock(allowed.mutex);
-      if (!allowed.summary.stopped_by.empty() || !allowed.error.empty()) break;
+      done = !allowed.summary.stopped_by.empty() || !allowed.error.empty();
     }
-    if (i % 10 == 0) {
-      ASSERT_TRUE(io::send_envelope(pub, "skeleton/alice", sk));
-    }
-    ASSERT_TRUE(io::send_envelope(
-        pub, "frame/alice",
-        frame_of(m, i % m.frame_count(), 1 + i, kEpochUs + i * 33333LL).SerializeAsString()));
+    if ((done && refusals() > 0) || i == 1000) break;  // 10 s at most
+    if (i % 10 == 0) sent = io::send_envelope(pub, "skeleton/alice", sk);
+    sent = sent &&
+           io::send_envelope(
+               pub, "frame/alice",
+               frame_of(m, i % m.frame_count(), 1 + i, kEpochUs + i * 33333LL).SerializeAsString());
     std::this_thread::sleep_for(10ms);
   }
+  // The stranger's recorder ends by itself (5 s at most here; `stop` would
+  // end it by "a signal", which the checks below tell apart).
+  const auto ended = [](Run& run) {
+    const std::lock_guard<std::mutex> lock(run.mutex);
+    return !run.summary.stopped_by.empty() || !run.error.empty();
+  };
+  for (int i = 0; i < 500 && !ended(stranger); ++i) std::this_thread::sleep_for(10ms);
   stop = 1;
   a.join();
   b.join();
+  EXPECT_TRUE(sent) << "the source could not send";
+  EXPECT_EQ(refusals(), 1) << "the stranger's recorder did not say once that its key was refused";
   EXPECT_EQ(allowed.error, "");
   ASSERT_EQ(allowed.summary.subjects.size(), 1u);
   EXPECT_EQ(allowed.summary.subjects[0].frames, 20u);
@@ -456,11 +478,69 @@ TEST(CurveStream, ReplayRecordsACurveOutputWithAnAllowedKeyOnly) {
   EXPECT_TRUE(std::filesystem::exists(k.dir + "/allowed.rsrec"));
   // Nothing reached the stranger, so it has no file to write.
   EXPECT_NE(stranger.error.find("nothing recorded"), std::string::npos) << stranger.error;
+  EXPECT_NE(stranger.error.find("the refusal of this client's CURVE key"), std::string::npos)
+      << stranger.error;
   EXPECT_FALSE(std::filesystem::exists(k.dir + "/stranger.rsrec"));
-  bool told = false;
-  for (const std::string& line : stranger.status)
-    told |= line.find("refused this client's key") != std::string::npos;
-  EXPECT_TRUE(told) << "the stranger's recorder did not say its key was refused";
+}
+
+// restyle-replay play with --curve-secret and --curve-clients is a CURVE
+// source for a daemon started with --input-curve-*: the daemon's input key
+// is let in and every frame comes out restyled; a subscriber whose key is
+// not in the folder gets nothing and is counted as refused.
+TEST(CurveStream, ReplayPlaysIntoACurveInputAndLetsInOnlyItsClients) {
+  const Keys k = make_keys("curve-play");  // client = the daemon's input key pair
+  const io::CurveKeyPair player_keys = io::write_key_pair(k.dir + "/player.key");
+  const std::string clip = k.dir + "/alice.bvh";
+  const Motion m = walk(2, 0, 1.0, 11);
+  io::write_bvh(clip, m);
+  replay::PlayOptions po;
+  po.files = {clip};
+  po.pub_endpoint = "tcp://127.0.0.1:*";
+  po.rate_hz = 0;  // the clip's own rate
+  po.speed = 0;    // flat out, as fast as the daemon takes
+  po.curve_secret = k.dir + "/player.key";
+  po.curve_clients = k.clients;
+  replay::Player player(po);
+
+  zmq::context_t ctx(1);
+  zmq::socket_t stranger(ctx, zmq::socket_type::sub);
+  stranger.set(zmq::sockopt::linger, 0);
+  stranger.set(zmq::sockopt::curve_serverkey, player_keys.public_z85);
+  stranger.set(zmq::sockopt::curve_publickey, k.stranger.public_z85);
+  stranger.set(zmq::sockopt::curve_secretkey, k.stranger.secret_z85);
+  stranger.set(zmq::sockopt::subscribe, "");
+  stranger.connect(player.endpoint());
+
+  daemon::DaemonConfig c = loopback_config(write_walk_library("curve-play"), {player.endpoint()});
+  c.input_curve_secret = k.dir + "/console.key";
+  c.input_curve_server = k.dir + "/player.key.pub";
+  RunningDaemon d(c);
+  zmq::socket_t sink(ctx, zmq::socket_type::sub);
+  sink.set(zmq::sockopt::linger, 0);
+  sink.set(zmq::sockopt::subscribe, "frame/alice");
+  sink.connect(d->pub_endpoint());
+  std::this_thread::sleep_for(200ms);  // the sink's subscription reaches the daemon
+
+  // Stopped after 10 s should the daemon never be let in (the player would
+  // wait for its subscriptions for ever).
+  volatile std::sig_atomic_t stop = 0;
+  std::atomic<bool> done{false};
+  std::thread watchdog([&] {
+    for (int i = 0; i < 100 && !done.load(); ++i) std::this_thread::sleep_for(100ms);
+    stop = 1;
+  });
+  const replay::PlaySummary played = player.run(stop);
+  done = true;
+  watchdog.join();
+  EXPECT_FALSE(played.never_started) << "the daemon's input key was not let in";
+  EXPECT_EQ(played.frames_sent, static_cast<std::uint64_t>(m.frame_count()));
+  int frames = 0;
+  while (receive(sink, 1s)) ++frames;
+  EXPECT_EQ(frames, m.frame_count()) << "frames lost between the CURVE player and the daemon";
+  EXPECT_FALSE(receive(stranger, 100ms).has_value()) << "a subscriber with another key got data";
+  EXPECT_GE(played.subscribers_refused, 1u);
+  EXPECT_NE(replay::format_summary(played).find("CURVE handshake(s) refused"), std::string::npos)
+      << replay::format_summary(played);
 }
 
 }  // namespace

@@ -203,10 +203,16 @@ TEST_F(ReplayCli, CurveClientOptions) {
   const CliRun half = cli({"control", "--curve-server", server, "stats"});
   EXPECT_EQ(half.code, 2);
   EXPECT_TRUE(has(half.err, "--curve-server requires --curve-key")) << half.err;
-  EXPECT_EQ(cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("x"), "--curve-key", key}).code,
-            2);
-  EXPECT_EQ(cli({"control", "--curve-server", path("none.pub"), "--curve-key", key, "stats"}).code,
-            2);
+  const CliRun half_record =
+      cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("x"), "--curve-key", key});
+  EXPECT_EQ(half_record.code, 2);
+  EXPECT_TRUE(has(half_record.err, "--curve-key requires --curve-server")) << half_record.err;
+  EXPECT_FALSE(fs::exists(path("x")));
+  const CliRun missing =
+      cli({"control", "--curve-server", path("none.pub"), "--curve-key", key, "stats"});
+  EXPECT_EQ(missing.code, 1);
+  EXPECT_EQ(lines(missing.err), 1) << missing.err;
+  EXPECT_TRUE(has(missing.err, "key file " + path("none.pub") + ": cannot open")) << missing.err;
   ::chmod(key.c_str(), 0644);
   const CliRun loose = cli({"control", "--control", "tcp://127.0.0.1:1", "--timeout", "0.2",
                             "--curve-server", server, "--curve-key", key, "stats"});

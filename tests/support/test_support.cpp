@@ -50,6 +50,9 @@ void remove_temp_dirs() {
     } else {
       std::error_code ec;  // a file a child still writes is not worth a failed exit
       std::filesystem::remove_all(path, ec);
+      if (ec)
+        std::fprintf(stderr, "test folder %s not removed: %s\n", path.c_str(),
+                     ec.message().c_str());
     }
   }
   dirs.paths.clear();

@@ -17,10 +17,13 @@ struct CurveClient {
   bool enabled() const { return !server_key_file.empty() || !key_file.empty(); }
 };
 
+// Throws UsageError when only one of the two files is given.
+void check_curve_client(const CurveClient& curve);
+
 // Sets the CURVE client options of `socket` (before it connects) when
-// `curve` is enabled; does nothing otherwise. Throws UsageError when only one
-// of the two files is given, io::KeyFileError naming a bad file (never any
-// key), and std::runtime_error when libzmq has no CURVE.
+// `curve` is enabled; does nothing otherwise. Throws as check_curve_client,
+// io::KeyFileError naming a bad or missing file (never any key), and
+// std::runtime_error when libzmq has no CURVE.
 void apply_curve_client(zmq::socket_t& socket, const CurveClient& curve);
 
 // What to check when a peer never answers or refuses the handshake: one

@@ -41,6 +41,11 @@ struct PlayOptions {
   int wait_subscribers = 1;
   double announce_every_s = 1.0;  // skeletons are re-sent this often
   int send_hwm = 1000;            // messages queued per subscriber before send blocks
+  // CURVE on the stream, for a restyled started with --input-curve-*: this
+  // player's key pair file (mode 0600; its public key is the daemon's
+  // --input-curve-server FILE) and a folder of the client public keys let in
+  // (the daemon's input key's FILE.pub). Both or neither; others get nothing.
+  std::string curve_secret, curve_clients;
   // capture_time_us of frame 0 of a BVH clip; unset = the wall clock when
   // playing starts. Frame k is stamped start + llround(k · dt · 1e6) exactly,
   // whatever the speed (the clock scale paces sending, not the timeline).
@@ -71,8 +76,9 @@ struct PlaySummary {
   double elapsed_s = 0;  // from the first frame's slot to the last send
   bool paced = false;    // speed > 0
   double speed = 1;
-  bool interrupted = false;    // stopped by the stop flag before the files ended
-  bool never_started = false;  // stopped while waiting for subscribers
+  bool interrupted = false;               // stopped by the stop flag before the files ended
+  bool never_started = false;             // stopped while waiting for subscribers
+  std::uint64_t subscribers_refused = 0;  // CURVE handshakes refused (key not let in)
   // Lateness of each frame: how long after its slot (start + t / speed) it
   // left, in microseconds, in sending order (paced only; negative = early).
   std::vector<std::int64_t> lateness_us;

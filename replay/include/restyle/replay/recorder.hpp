@@ -55,7 +55,9 @@ struct RecordSubjectSummary {
 struct RecordSummary {
   std::vector<RecordSubjectSummary> subjects;
   std::vector<std::string> not_recorded;  // subjects seen but not recorded (-o is one file)
-  std::string stopped_by;                 // "end of stream", "--frames", "--duration", "signal"
+  // "end of stream", "--frames", "--duration", "a signal", "the refusal of
+  // this client's CURVE key" (libzmq does not try a refused key again)
+  std::string stopped_by;
   double elapsed_s = 0;
 };
 
@@ -77,8 +79,9 @@ class Recorder {
   Recorder& operator=(const Recorder&) = delete;
 
   // Records until every recorded subject has ended its stream (the subjects
-  // named, or every one seen), each has max_frames, duration_s has passed, or
-  // `stop` becomes non-zero (checked every 100 ms); then writes the files.
+  // named, or every one seen), each has max_frames, duration_s has passed,
+  // the daemon refuses this client's CURVE key, or `stop` becomes non-zero
+  // (checked every 100 ms); then writes the files.
   // Throws io::FileError when a file cannot be written or nothing was
   // recorded (no file is left behind then).
   RecordSummary run(const volatile std::sig_atomic_t& stop);
