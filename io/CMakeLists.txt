@@ -12,5 +12,6 @@ add_library(restyle_io
 )
 add_library(restyle::io ALIAS restyle_io)
 target_include_directories(restyle_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(restyle_io PUBLIC restyle::core restyle::proto cppzmq)
+find_package(Threads REQUIRED)
+target_link_libraries(restyle_io PUBLIC restyle::core restyle::proto cppzmq Threads::Threads)
 restyle_target_defaults(restyle_io)

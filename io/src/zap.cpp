@@ -1,6 +1,9 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/io/zap.hpp"
 
+#include <pthread.h>
+#include <signal.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
@@ -54,6 +57,12 @@ ZapHandler::ZapHandler(zmq::context_t& context, std::vector<std::string> keys)
     : socket_(context, zmq::socket_type::rep), keys_(std::move(keys)) {
   socket_.set(zmq::sockopt::linger, 0);
   retrying_eintr([&] { socket_.bind("inproc://zeromq.zap.01"); });
+  // The thread takes no signals (its mask is inherited from here): a Ctrl-C
+  // is for the thread that plays, and an EINTR between the parts of a reply
+  // would leave the REP socket unable to answer again.
+  sigset_t all, before;
+  sigfillset(&all);
+  pthread_sigmask(SIG_SETMASK, &all, &before);
   thread_ = std::thread([this] {
     zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
     while (!stop_.load()) {
@@ -66,10 +75,14 @@ ZapHandler::ZapHandler(zmq::context_t& context, std::vector<std::string> keys)
           send_zap_reply(socket_, request, allowed);
         }
       } catch (const zmq::error_t& e) {
-        if (e.num() != EINTR) return;  // the context is going away
+        if (e.num() == ETERM) return;  // the context is going away
+      } catch (...) {
+        // Out of memory for one request: that client's handshake times out;
+        // the next one is answered.
       }
     }
   });
+  pthread_sigmask(SIG_SETMASK, &before, nullptr);
 }
 
 ZapHandler::~ZapHandler() {

@@ -483,6 +483,17 @@ TEST(CurveStream, ReplayRecordsACurveOutputWithAnAllowedKeyOnly) {
   EXPECT_FALSE(std::filesystem::exists(k.dir + "/stranger.rsrec"));
 }
 
+// Half the CURVE options is bad usage, and the recorder leaves no folder.
+TEST(CurveStream, ARecorderWithHalfItsCurveOptionsLeavesNothing) {
+  const std::string dir = test::temp_dir("curve-half");
+  replay::RecordOptions o;
+  o.sub_endpoint = "tcp://127.0.0.1:1";
+  o.output = dir + "/out/";
+  o.curve.server_key_file = dir + "/restyled.key.pub";
+  EXPECT_THROW(replay::Recorder r(o), replay::UsageError);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/out"));
+}
+
 // restyle-replay play with --curve-secret and --curve-clients is a CURVE
 // source for a daemon started with --input-curve-*: the daemon's input key
 // is let in and every frame comes out restyled; a subscriber whose key is
@@ -518,8 +529,17 @@ TEST(CurveStream, ReplayPlaysIntoACurveInputAndLetsInOnlyItsClients) {
   zmq::socket_t sink(ctx, zmq::socket_type::sub);
   sink.set(zmq::sockopt::linger, 0);
   sink.set(zmq::sockopt::subscribe, "frame/alice");
+  sink.set(zmq::sockopt::subscribe, "skeleton/alice");
   sink.connect(d->pub_endpoint());
-  std::this_thread::sleep_for(200ms);  // the sink's subscription reaches the daemon
+  // The whole path is up once a skeleton announced by the player comes out
+  // of the daemon: only then are frames played (flat out, none may be lost).
+  bool up = false;
+  for (const auto deadline = Clock::now() + 10s; !up && Clock::now() < deadline;) {
+    player.announce();
+    const auto msg = receive(sink, 100ms);
+    up = msg && msg->topic == "skeleton/alice";
+  }
+  ASSERT_TRUE(up) << "no skeleton came through the CURVE player and the daemon";
 
   // Stopped after 10 s should the daemon never be let in (the player would
   // wait for its subscriptions for ever).
@@ -535,7 +555,7 @@ TEST(CurveStream, ReplayPlaysIntoACurveInputAndLetsInOnlyItsClients) {
   EXPECT_FALSE(played.never_started) << "the daemon's input key was not let in";
   EXPECT_EQ(played.frames_sent, static_cast<std::uint64_t>(m.frame_count()));
   int frames = 0;
-  while (receive(sink, 1s)) ++frames;
+  while (const auto msg = receive(sink, 1s)) frames += msg->topic == "frame/alice";
   EXPECT_EQ(frames, m.frame_count()) << "frames lost between the CURVE player and the daemon";
   EXPECT_FALSE(receive(stranger, 100ms).has_value()) << "a subscriber with another key got data";
   EXPECT_GE(played.subscribers_refused, 1u);

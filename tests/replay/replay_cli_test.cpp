@@ -195,8 +195,8 @@ TEST_F(ReplayCli, ControlWithoutADaemon) {
   EXPECT_EQ(cli({"--help"}).code, 0);
 }
 
-// CURVE on the client commands: the two key files go together and must
-// exist (bad usage); a key file others may read is refused naming it.
+// CURVE on the client commands: the two key files go together (bad usage);
+// a key file that is missing or that others may read is refused naming it.
 TEST_F(ReplayCli, CurveClientOptions) {
   const std::string key = path("me.key"), server = path("me.key.pub");
   (void)io::write_key_pair(key);
@@ -219,6 +219,33 @@ TEST_F(ReplayCli, CurveClientOptions) {
   EXPECT_EQ(loose.code, 1);
   EXPECT_EQ(lines(loose.err), 1) << loose.err;
   EXPECT_TRUE(has(loose.err, "key file " + key + ": has mode 0644")) << loose.err;
+}
+
+// CURVE on play: the key pair and the client folder go together (bad
+// usage); a missing or loose key file and an empty folder are refused naming
+// them, before anything is bound.
+TEST_F(ReplayCli, PlayCurveOptions) {
+  const std::string key = path("player.key"), clients = path("clients");
+  (void)io::write_key_pair(key);
+  fs::create_directory(clients);
+  ::chmod(clients.c_str(), 0755);
+  const CliRun half = cli(
+      {"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--no-wait", "--curve-secret", key});
+  EXPECT_EQ(half.code, 2);
+  EXPECT_TRUE(has(half.err, "--curve-secret requires --curve-clients")) << half.err;
+  const auto refused = [&](const std::string& secret, const std::string& what) {
+    const CliRun r = cli({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--no-wait",
+                          "--curve-secret", secret, "--curve-clients", clients});
+    EXPECT_EQ(r.code, 1) << r.err;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+    EXPECT_TRUE(has(r.err, what)) << r.err;
+  };
+  refused(path("none.key"), "key file " + path("none.key") + ": cannot open");
+  refused(key, "client key folder " + clients + ": holds no key");
+  (void)io::write_key_pair(path("daemon.key"));
+  fs::copy_file(path("daemon.key.pub"), clients + "/daemon.pub");
+  ::chmod(key.c_str(), 0644);
+  refused(key, "key file " + key + ": has mode 0644");
 }
 
 }  // namespace

@@ -35,7 +35,8 @@ void send_zap_reply(zmq::socket_t& zap, const ZapRequest& request, bool allowed)
 // keys are in `keys`, for every CURVE server socket of `context`. Bound in
 // the constructor (throws zmq::error_t when another handler is bound there),
 // so make it before the server socket binds; stopped and joined by the
-// destructor.
+// destructor, which must run before the context is closed (the context waits
+// for the handler's socket). Its thread takes no signals.
 class ZapHandler {
  public:
   ZapHandler(zmq::context_t& context, std::vector<std::string> keys);
