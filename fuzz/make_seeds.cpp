@@ -297,6 +297,9 @@ int main(int argc, char** argv) {
   control_seeds(out / "control", walk);
 
   put(out / "recording", "synth", io::encode_recording(recording_of(walk, 30), "synth.rsrec"));
+  // Format 1 has no checksums: mutations there reach the payload checks too.
+  put(out / "recording", "synth-v1",
+      io::encode_recording(recording_of(walk, 30), "synth.rsrec", 1));
   for (std::size_t i = 0; i < clips.size() && i < 3; ++i)
     put(out / "recording", "real-" + std::to_string(i),
         io::encode_recording(recording_of(clips[i], 20), "real.rsrec"));

@@ -12,6 +12,22 @@ namespace {
 // version (4), subject length (2); the subject follows.
 constexpr std::size_t kFixedHeaderBytes = 18;
 
+// CRC-32C, reflected, polynomial 0x1EDC6F41 (0x82F63B78 reversed), a byte at a time.
+struct Crc32cTable {
+  std::uint32_t t[256];
+  constexpr Crc32cTable() : t() {
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? (c >> 1) ^ 0x82F63B78u : c >> 1;
+      t[i] = c;
+    }
+  }
+};
+constexpr Crc32cTable kCrc32c;
+
+// Where a record's CRC-32C sits (version 2): after kind, length and received_us.
+constexpr std::size_t kCrcOffset = 13;
+
 void put_le(std::string& out, std::uint64_t v, int bytes) {
   for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
 }
@@ -87,25 +103,48 @@ std::size_t Recording::frame_count() const {
   return n;
 }
 
+std::uint32_t crc32c(std::uint32_t crc, std::string_view bytes) {
+  std::uint32_t c = ~crc;
+  for (const char b : bytes) c = kCrc32c.t[(c ^ static_cast<unsigned char>(b)) & 0xffu] ^ (c >> 8);
+  return ~c;
+}
+
 bool is_recording(std::string_view head) {
   return head.substr(0, kRecordingMagic.size()) == kRecordingMagic;
 }
 
-std::string encode_recording(const Recording& r, const std::string& path) {
+std::string encode_recording(const Recording& r, const std::string& path, std::uint32_t version) {
+  if (version != 1 && version != kRecordingFormatVersion)
+    throw FileError(path, 0, "cannot write recording format version " + std::to_string(version));
   if (!valid_subject(r.subject))
     throw FileError(
         path, 0,
         "cannot record subject '" + r.subject + "': a subject is 1 to 64 bytes without '/' or NUL");
-  std::size_t size =
-      kFixedHeaderBytes + r.subject.size() + kRecordHeaderBytes + kEndRecordPayloadBytes;
-  for (const RecordedMessage& m : r.messages) size += kRecordHeaderBytes + m.payload.size();
+  const bool checked = version >= 2;
+  const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
+  std::size_t size = kFixedHeaderBytes + r.subject.size() + head + kEndRecordPayloadBytes;
+  for (const RecordedMessage& m : r.messages) size += head + m.payload.size();
   std::string out;
   out.reserve(size);
   out.append(kRecordingMagic);
-  put_le(out, kRecordingFormatVersion, 4);
+  put_le(out, version, 4);
   put_le(out, r.protocol_version, 4);
   put_le(out, r.subject.size(), 2);
   out.append(r.subject);
+  // Version 2: each record's CRC-32C continues the one before it, from the
+  // header's, so that a record moved, dropped or damaged anywhere is found.
+  std::uint32_t crc = crc32c(0, out);
+  const auto put_record = [&](RecordKind kind, std::int64_t received_us, std::string_view payload) {
+    const std::size_t at = out.size();
+    out.push_back(static_cast<char>(kind));
+    put_le(out, payload.size(), 4);
+    put_le(out, static_cast<std::uint64_t>(received_us), 8);
+    if (checked) {
+      crc = crc32c(crc32c(crc, std::string_view(out).substr(at, kCrcOffset)), payload);
+      put_le(out, crc, 4);
+    }
+    out.append(payload);
+  };
   std::size_t frames = 0;
   for (std::size_t i = 0; i < r.messages.size(); ++i) {
     const RecordedMessage& m = r.messages[i];
@@ -115,17 +154,13 @@ std::string encode_recording(const Recording& r, const std::string& path) {
         !payload_decodes(m.kind, m.payload))
       throw FileError(path, 0,
                       record_name(m.kind, frames) + " is not a valid " + kind_message(m.kind));
-    out.push_back(static_cast<char>(m.kind));
-    put_le(out, m.payload.size(), 4);
-    put_le(out, static_cast<std::uint64_t>(m.received_us), 8);
-    out.append(m.payload);
+    put_record(m.kind, m.received_us, m.payload);
     frames += m.kind == RecordKind::kFrame;
   }
-  out.push_back(static_cast<char>(RecordKind::kEnd));
-  put_le(out, kEndRecordPayloadBytes, 4);
-  put_le(out, static_cast<std::uint64_t>(r.closed_us), 8);
-  put_le(out, frames, 8);
-  put_le(out, r.messages.size(), 8);
+  std::string counts;
+  put_le(counts, frames, 8);
+  put_le(counts, r.messages.size(), 8);
+  put_record(RecordKind::kEnd, r.closed_us, counts);
   return out;
 }
 
@@ -150,6 +185,8 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
   if (version > kRecordingFormatVersion)
     fail("recording format version " + std::to_string(version) +
          " is newer than this build reads (" + std::to_string(kRecordingFormatVersion) + ")");
+  const bool checked = version >= 2;
+  const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
   r.protocol_version = static_cast<std::uint32_t>(get_le(bytes, 12, 4));
   const auto subject_bytes = static_cast<std::size_t>(get_le(bytes, 16, 2));
   if (bytes.size() < kFixedHeaderBytes + subject_bytes)
@@ -161,6 +198,7 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
     fail("the subject at byte offset 18 is not 1 to 64 bytes without '/' or NUL");
 
   std::size_t at = kFixedHeaderBytes + subject_bytes;
+  std::uint32_t crc = crc32c(0, bytes.substr(0, at));
   std::size_t frames = 0;
   while (true) {
     const std::size_t left = bytes.size() - at;
@@ -175,17 +213,23 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
            std::to_string(kind_byte) + " (after frame " + std::to_string(frames) +
            "); the file is corrupt");
     const auto kind = static_cast<RecordKind>(kind_byte);
-    if (left < kRecordHeaderBytes)
+    if (left < head)
       fail("truncated inside " + record_name(kind, frames) + ": its header at byte offset " +
-           std::to_string(at) + " needs " + std::to_string(kRecordHeaderBytes) + " bytes, " +
+           std::to_string(at) + " needs " + std::to_string(head) + " bytes, " +
            std::to_string(left) + " remain");
     const std::uint64_t length = get_le(bytes, at + 1, 4);
-    if (length > left - kRecordHeaderBytes)
+    if (length > left - head)
       fail("truncated inside " + record_name(kind, frames) + ": the record at byte offset " +
-           std::to_string(at) + " needs " + std::to_string(kRecordHeaderBytes + length) +
-           " bytes, " + std::to_string(left) + " remain");
+           std::to_string(at) + " needs " + std::to_string(head + length) + " bytes, " +
+           std::to_string(left) + " remain");
     const auto received_us = static_cast<std::int64_t>(get_le(bytes, at + 5, 8));
-    const std::string_view payload = bytes.substr(at + kRecordHeaderBytes, length);
+    const std::string_view payload = bytes.substr(at + head, length);
+    if (checked) {
+      crc = crc32c(crc32c(crc, bytes.substr(at, kCrcOffset)), payload);
+      if (crc != get_le(bytes, at + kCrcOffset, 4))
+        fail(record_name(kind, frames) + " at byte offset " + std::to_string(at) +
+             ": checksum mismatch, the file is damaged in this record or before it");
+    }
     if (kind == RecordKind::kEnd) {
       if (length != kEndRecordPayloadBytes)
         fail("the end record at byte offset " + std::to_string(at) + " has " +
@@ -198,7 +242,7 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
              std::to_string(said_frames) + " frames in " + std::to_string(said_messages) +
              " records, the file holds " + std::to_string(frames) + " in " +
              std::to_string(r.messages.size()) + "; the file is corrupt");
-      const std::size_t end = at + kRecordHeaderBytes + length;
+      const std::size_t end = at + head + length;
       if (end != bytes.size())
         fail(std::to_string(bytes.size() - end) +
              " stray bytes after the end record (at byte offset " + std::to_string(end) + ")");
@@ -210,7 +254,7 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
            " is not a valid " + kind_message(kind));
     r.messages.push_back({kind, received_us, std::string(payload)});
     frames += kind == RecordKind::kFrame;
-    at += kRecordHeaderBytes + length;
+    at += head + length;
   }
 }
 

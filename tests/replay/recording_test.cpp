@@ -2,6 +2,7 @@
 // io/recording: the native recording format, byte level.
 #include "restyle/io/recording.hpp"
 
+#include <google/protobuf/stubs/logging.h>
 #include <gtest/gtest.h>
 
 #include <string>
@@ -112,25 +113,97 @@ TEST(Recording, RoundTripKeepsEveryMessageByteForByte) {
   EXPECT_EQ(f.processing_latency_us(), 42u);
 }
 
-// The layout docs/PROTOCOL.md section 9 describes.
-TEST(Recording, HeaderAndRecordLayout) {
+Recording tiny_recording() {
   Recording r;
   r.subject = "bo";
   v1::EndOfStream e;
   e.set_last_frame_number(7);
   r.messages.push_back({RecordKind::kEndOfStream, 0x0102030405060708, e.SerializeAsString()});
   r.closed_us = 9;
-  const std::string b = encode_recording(r, "x");
+  return r;
+}
+
+std::string le32(std::uint32_t v) {
+  std::string out;
+  for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
+  return out;
+}
+
+// The published check value of CRC-32C, and continuing a CRC over a split.
+TEST(Recording, Crc32cIsTheCastagnoliChecksum) {
+  EXPECT_EQ(crc32c(0, "123456789"), 0xE3069283u);
+  EXPECT_EQ(crc32c(0, ""), 0u);
+  EXPECT_EQ(crc32c(crc32c(0, "1234"), "56789"), 0xE3069283u);
+}
+
+// The layout docs/PROTOCOL.md section 9 describes: format 2, each record's
+// CRC-32C continuing the previous one from the header's.
+TEST(Recording, HeaderAndRecordLayout) {
+  const std::string b = encode_recording(tiny_recording(), "x");
+  const std::string header = std::string("RSTYREC\n") + std::string("\x02\x00\x00\x00", 4) +
+                             std::string("\x01\x00\x00\x00", 4) + std::string("\x02\x00", 2) + "bo";
+  // record: kind 3, length 2, received_us, CRC, payload 18 07
+  const std::string head1 =
+      std::string("\x03\x02\x00\x00\x00", 5) + std::string("\x08\x07\x06\x05\x04\x03\x02\x01", 8);
+  const std::string payload1("\x18\x07", 2);
+  const std::uint32_t crc1 = crc32c(0, header + head1 + payload1);
+  // end record: kind ff, length 16, closed_us 9, CRC, 0 frames, 1 record
+  const std::string head2 =
+      std::string("\xff\x10\x00\x00\x00", 5) + std::string("\x09\x00\x00\x00\x00\x00\x00\x00", 8);
+  const std::string payload2 =
+      std::string(8, '\0') + std::string("\x01\x00\x00\x00\x00\x00\x00\x00", 8);
+  const std::uint32_t crc2 = crc32c(crc1, head2 + payload2);
+  EXPECT_EQ(b, header + head1 + le32(crc1) + payload1 + head2 + le32(crc2) + payload2);
+}
+
+// Format 1, without checksums, is still written on request and read.
+TEST(Recording, FormatOneIsStillRead) {
+  const std::string b = encode_recording(tiny_recording(), "x", 1);
   const std::string expected =
       std::string("RSTYREC\n") + std::string("\x01\x00\x00\x00", 4) +
       std::string("\x01\x00\x00\x00", 4) + std::string("\x02\x00", 2) + "bo" +
-      // record: kind 3, length 2, received_us, payload 18 07
       std::string("\x03\x02\x00\x00\x00", 5) + std::string("\x08\x07\x06\x05\x04\x03\x02\x01", 8) +
-      std::string("\x18\x07", 2) +
-      // end record: kind ff, length 16, closed_us 9, 0 frames, 1 record
-      std::string("\xff\x10\x00\x00\x00", 5) + std::string("\x09\x00\x00\x00\x00\x00\x00\x00", 8) +
-      std::string(8, '\0') + std::string("\x01\x00\x00\x00\x00\x00\x00\x00", 8);
+      std::string("\x18\x07", 2) + std::string("\xff\x10\x00\x00\x00", 5) +
+      std::string("\x09\x00\x00\x00\x00\x00\x00\x00", 8) + std::string(8, '\0') +
+      std::string("\x01\x00\x00\x00\x00\x00\x00\x00", 8);
   EXPECT_EQ(b, expected);
+  const Recording back = decode_recording(b, "x");
+  ASSERT_EQ(back.messages.size(), 1u);
+  EXPECT_EQ(back.messages[0].received_us, 0x0102030405060708);
+  EXPECT_EQ(back.closed_us, 9);
+  const Recording sample = decode_recording(encode_recording(sample_recording(), "x", 1), "x");
+  EXPECT_EQ(sample.frame_count(), 5u);
+}
+
+// Every single bit flipped anywhere in a format 2 file is an error; format 1
+// lets some through (a channel's float decodes whatever its bits).
+TEST(Recording, EveryFlippedBitIsFound) {
+  const std::string good = encode_recording(sample_recording(), "rec.rsrec");
+  for (std::size_t i = 0; i < good.size(); ++i)
+    for (int bit = 0; bit < 8; ++bit) {
+      std::string b = good;
+      b[i] = static_cast<char>(b[i] ^ (1 << bit));
+      EXPECT_FALSE(error_of(b).empty()) << "bit " << bit << " of byte " << i << " was not found";
+    }
+  const std::string old = encode_recording(sample_recording(), "rec.rsrec", 1);
+  int accepted = 0;
+  const google::protobuf::LogSilencer quiet;  // strings made invalid UTF-8 are logged
+  for (std::size_t i = 0; i < old.size(); ++i) {
+    std::string b = old;
+    b[i] = static_cast<char>(b[i] ^ 1);
+    accepted += error_of(b).empty();
+  }
+  EXPECT_GT(accepted, 0);
+  // Where: the record, named, at its offset.
+  const Recording r = sample_recording();
+  const std::size_t frame2 = 18 + 5 + kRecordHeaderBytes + r.messages[0].payload.size() +
+                             kRecordHeaderBytes + r.messages[1].payload.size();
+  std::string b = good;
+  b[frame2 + kRecordHeaderBytes + 30] ^= 0x10;
+  const std::string e = error_of(b);
+  EXPECT_TRUE(contains(e, "frame 2 (counting from 1) at byte offset " + std::to_string(frame2) +
+                              ": checksum mismatch"))
+      << e;
 }
 
 TEST(Recording, EveryTruncationIsAnErrorNamingWhere) {
@@ -165,8 +238,8 @@ TEST(Recording, CorruptFilesAreRejectedByName) {
   EXPECT_TRUE(contains(error_of("HIERARCHY\nROOT Hips\n"), "not a restyle recording"));
   {
     std::string b = good;
-    b[8] = 2;  // format version 2
-    EXPECT_TRUE(contains(error_of(b), "format version 2 is newer than this build reads (1)"))
+    b[8] = 3;  // format version 3
+    EXPECT_TRUE(contains(error_of(b), "format version 3 is newer than this build reads (2)"))
         << error_of(b);
   }
   {
@@ -178,8 +251,10 @@ TEST(Recording, CorruptFilesAreRejectedByName) {
     std::string b = good + "x";
     EXPECT_TRUE(contains(error_of(b), "1 stray bytes after the end record")) << error_of(b);
   }
+  // Format 1 (no checksum to stop them first): the checks on what the records say.
+  const std::string old = encode_recording(sample_recording(), "rec.rsrec", 1);
   {
-    std::string b = good;
+    std::string b = old;
     b[b.size() - 16] = 9;  // the end record's frame count
     EXPECT_TRUE(contains(error_of(b), "counts 9 frames")) << error_of(b);
   }
@@ -189,9 +264,10 @@ TEST(Recording, CorruptFilesAreRejectedByName) {
     // The writer refuses it too.
     EXPECT_THROW(encode_recording(r, "x"), FileError);
     // Built by hand: the record holds bytes that do not decode as a Frame.
-    std::string b = good;
-    const std::size_t at = 18 + 5 + kRecordHeaderBytes + r.messages[0].payload.size() +
-                           kRecordHeaderBytes + r.messages[1].payload.size() + kRecordHeaderBytes;
+    std::string b = old;
+    const std::size_t at = 18 + 5 + kRecordHeaderBytesV1 + r.messages[0].payload.size() +
+                           kRecordHeaderBytesV1 + r.messages[1].payload.size() +
+                           kRecordHeaderBytesV1;
     b[at] = '\xff';  // a field header with a wire type that does not exist
     const std::string e = error_of(b);
     EXPECT_TRUE(contains(e, "frame 2 (counting from 1)")) << e;

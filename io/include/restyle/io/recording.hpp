@@ -20,10 +20,12 @@ namespace restyle::io {
 
 inline constexpr std::string_view kRecordingMagic{"RSTYREC\n", 8};
 // The newest format version this build writes and reads; newer files are
-// rejected by name.
-inline constexpr std::uint32_t kRecordingFormatVersion = 1;
-// Bytes of a record's header: kind (1), payload length (4), received_us (8).
-inline constexpr std::size_t kRecordHeaderBytes = 13;
+// rejected by name. Version 1 (no checksums) is still read.
+inline constexpr std::uint32_t kRecordingFormatVersion = 2;
+// Bytes of a record's header: kind (1), payload length (4), received_us (8)
+// and, from version 2 on, the CRC-32C (4).
+inline constexpr std::size_t kRecordHeaderBytes = 17;
+inline constexpr std::size_t kRecordHeaderBytesV1 = 13;
 // Payload bytes of the end record: frame count (8), record count (8).
 inline constexpr std::size_t kEndRecordPayloadBytes = 16;
 
@@ -52,11 +54,19 @@ struct Recording {
   std::size_t frame_count() const;
 };
 
-// The bytes of a recording file. Every payload must decode as its kind's
-// message, the subject must be valid and no message may be kEnd; otherwise
-// throws FileError(path_for_errors, ...) naming the first bad message, so that
-// a file that could not be read back is never written. Allocates the file.
-std::string encode_recording(const Recording& recording, const std::string& path_for_errors);
+// CRC-32C (Castagnoli, the checksum of iSCSI and ext4) of `bytes`, continuing
+// `crc`, the CRC-32C of what came before them (0 before anything):
+// crc32c(crc32c(0, a), b) == crc32c(0, a + b).
+std::uint32_t crc32c(std::uint32_t crc, std::string_view bytes);
+
+// The bytes of a recording file, in format `version` (the current one, or 1
+// for a tool or a test that needs an old file). Every payload must decode as
+// its kind's message, the subject must be valid and no message may be kEnd;
+// otherwise throws FileError(path_for_errors, ...) naming the first bad
+// message, so that a file that could not be read back is never written.
+// Allocates the file.
+std::string encode_recording(const Recording& recording, const std::string& path_for_errors,
+                             std::uint32_t version = kRecordingFormatVersion);
 
 // encode_recording, then write_file_atomic: on any failure throws FileError
 // and leaves neither `path` nor a temporary file behind.
@@ -64,8 +74,9 @@ void write_recording(const std::string& path, const Recording& recording);
 
 // Parses and checks a recording file held in memory: the magic, the format
 // version (a newer one is rejected by name), the subject, every record's kind
-// and length, that every payload decodes as its kind's message, and the end
-// record (present, last, its counts equal to what the file holds). Throws
+// and length, its checksum (version 2: a bit flipped anywhere is found), that
+// every payload decodes as its kind's message, and the end record (present,
+// last, its counts equal to what the file holds). Throws
 // FileError(path_for_errors, 0, WHY) where WHY says which frame (counting from
 // 1) or record and at which byte offset the file is cut off or wrong, e.g.
 // "truncated inside frame 57 (counting from 1): the record at byte offset 12345
