@@ -126,6 +126,16 @@ int open_checked(const std::string& path, mode_t forbidden, const char* forbidde
   return fd;
 }
 
+// The one public key of a file that must hold only that (a public-key line
+// or a bare key line); `secret_hint` says what to give instead of a secret.
+std::string the_public_key(const std::string& path, const KeyFile& k, const char* secret_hint) {
+  if (!k.secret_z85.empty()) fail(path, std::string("holds a secret key; ") + secret_hint);
+  if (!k.public_z85.empty() && !k.bare_z85.empty()) fail(path, "holds two public keys");
+  const std::string z85 = !k.public_z85.empty() ? k.public_z85 : k.bare_z85;
+  if (z85.empty()) fail(path, "holds no public key");
+  return z85;
+}
+
 }  // namespace
 
 bool curve_available() { return zmq_has("curve") == 1; }
@@ -165,12 +175,8 @@ std::vector<std::string> read_client_keys(const std::string& dir) {
     const std::string path = dir + "/" + name;
     struct stat fst {};
     Fd f{open_checked(path, 0022, "so group or others may change who is allowed in", &fst)};
-    const KeyFile k = parse_key_file(path, f.fd);
-    if (!k.secret_z85.empty())
-      fail(path, "holds a secret key; the client folder takes public keys only");
-    if (!k.public_z85.empty() && !k.bare_z85.empty()) fail(path, "holds two public keys");
-    const std::string z85 = !k.public_z85.empty() ? k.public_z85 : k.bare_z85;
-    if (z85.empty()) fail(path, "holds no public key");
+    const std::string z85 = the_public_key(path, parse_key_file(path, f.fd),
+                                           "the client folder takes public keys only");
     std::string bin(32, '\0');
     zmq_z85_decode(reinterpret_cast<std::uint8_t*>(bin.data()), z85.c_str());
     keys.push_back(std::move(bin));
@@ -183,13 +189,7 @@ std::vector<std::string> read_client_keys(const std::string& dir) {
 std::string read_public_key_file(const std::string& path) {
   struct stat st {};
   Fd f{open_checked(path, 0022, "so group or others may change which server is trusted", &st)};
-  const KeyFile k = parse_key_file(path, f.fd);
-  if (!k.secret_z85.empty())
-    fail(path, "holds a secret key; give the other side's public key only");
-  if (!k.public_z85.empty() && !k.bare_z85.empty()) fail(path, "holds two public keys");
-  const std::string z85 = !k.public_z85.empty() ? k.public_z85 : k.bare_z85;
-  if (z85.empty()) fail(path, "holds no public key");
-  return z85;
+  return the_public_key(path, parse_key_file(path, f.fd), "give the other side's public key only");
 }
 
 CurveKeyPair write_key_pair(const std::string& path) {
