@@ -11,6 +11,7 @@
 
 #include "restyle/core/synth.hpp"
 #include "restyle/core/train.hpp"
+#include "restyle/io/checksum.hpp"
 #include "restyle/io/model_file.hpp"
 
 namespace restyle::fuzz {
@@ -104,12 +105,7 @@ std::string subject_name(std::uint8_t subject) {
 }
 
 std::string frame_library_payload(std::string_view payload) {
-  std::uint32_t crc = 0xFFFFFFFFu;
-  for (char ch : payload) {
-    crc ^= static_cast<unsigned char>(ch);
-    for (int k = 0; k < 8; ++k) crc = (crc & 1u) ? 0xEDB88320u ^ (crc >> 1) : crc >> 1;
-  }
-  crc ^= 0xFFFFFFFFu;
+  const std::uint32_t crc = io::crc32(0, payload);
   std::string out("RSTYLIB\n", 8);
   const auto put = [&](std::uint64_t v, int bytes) {
     for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));

@@ -2,6 +2,7 @@
 # Files, model files, protobuf <-> core, ZeroMQ transport.
 add_library(restyle_io
   src/errors.cpp
+  src/checksum.cpp
   src/model_file.cpp
   src/bvh.cpp
   src/stream.cpp

@@ -28,6 +28,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "restyle/io/checksum.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/library.pb.h"
 
@@ -36,25 +37,6 @@ namespace {
 
 constexpr std::string_view kMagic{"RSTYLIB\n", 8};
 static_assert(kMagic.size() + 4 + 8 + 4 == kLibraryHeaderBytes);
-
-// Table-driven reflected CRC-32, polynomial 0xEDB88320; the table is built at
-// compile time so that there is no first-call initialisation to race on.
-constexpr std::array<std::uint32_t, 256> make_crc_table() {
-  std::array<std::uint32_t, 256> t{};
-  for (std::uint32_t i = 0; i < 256; ++i) {
-    std::uint32_t c = i;
-    for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-    t[i] = c;
-  }
-  return t;
-}
-constexpr std::array<std::uint32_t, 256> kCrcTable = make_crc_table();
-
-std::uint32_t crc32(std::string_view bytes) {
-  std::uint32_t c = 0xFFFFFFFFu;
-  for (char ch : bytes) c = kCrcTable[(c ^ static_cast<unsigned char>(ch)) & 0xFFu] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFu;
-}
 
 void put_le(std::string& out, std::uint64_t v, int bytes) {
   for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFFu));
@@ -467,7 +449,7 @@ std::string encode_library(const StyleLibrary& lib, const std::string& path_for_
   out.append(kMagic);
   put_le(out, kLibraryFormatVersion, 4);
   put_le(out, payload.size(), 8);
-  put_le(out, crc32(payload), 4);
+  put_le(out, crc32(0, payload), 4);
   out += payload;
   return out;
 }
@@ -503,7 +485,7 @@ StyleLibrary decode_library(std::string_view bytes, const std::string& path_for_
          std::to_string(length) + "-byte payload");
   const std::string_view payload = bytes.substr(kLibraryHeaderBytes);
   const auto stored_crc = static_cast<std::uint32_t>(get_le(bytes, 20, 4));
-  const std::uint32_t crc = crc32(payload);
+  const std::uint32_t crc = crc32(0, payload);
   if (crc != stored_crc)
     fail("corrupt: the payload's CRC-32 is " + hex(crc, 8) + ", the header says " +
          hex(stored_crc, 8));

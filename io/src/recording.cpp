@@ -3,6 +3,7 @@
 
 #include <limits>
 
+#include "restyle/io/checksum.hpp"
 #include "restyle/io/errors.hpp"
 
 namespace restyle::io {
@@ -12,20 +13,7 @@ namespace {
 // version (4), subject length (2); the subject follows.
 constexpr std::size_t kFixedHeaderBytes = 18;
 
-// CRC-32C, reflected, polynomial 0x1EDC6F41 (0x82F63B78 reversed), a byte at a time.
-struct Crc32cTable {
-  std::uint32_t t[256];
-  constexpr Crc32cTable() : t() {
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1u) ? (c >> 1) ^ 0x82F63B78u : c >> 1;
-      t[i] = c;
-    }
-  }
-};
-constexpr Crc32cTable kCrc32c;
-
-// Where a record's CRC-32C sits (version 2): after kind, length and received_us.
+// Where a record's CRC-32 sits (version 2): after kind, length and received_us.
 constexpr std::size_t kCrcOffset = 13;
 
 void put_le(std::string& out, std::uint64_t v, int bytes) {
@@ -103,12 +91,6 @@ std::size_t Recording::frame_count() const {
   return n;
 }
 
-std::uint32_t crc32c(std::uint32_t crc, std::string_view bytes) {
-  std::uint32_t c = ~crc;
-  for (const char b : bytes) c = kCrc32c.t[(c ^ static_cast<unsigned char>(b)) & 0xffu] ^ (c >> 8);
-  return ~c;
-}
-
 bool is_recording(std::string_view head) {
   return head.substr(0, kRecordingMagic.size()) == kRecordingMagic;
 }
@@ -131,16 +113,16 @@ std::string encode_recording(const Recording& r, const std::string& path, std::u
   put_le(out, r.protocol_version, 4);
   put_le(out, r.subject.size(), 2);
   out.append(r.subject);
-  // Version 2: each record's CRC-32C continues the one before it, from the
+  // Version 2: each record's CRC-32 continues the one before it, from the
   // header's, so that a record moved, dropped or damaged anywhere is found.
-  std::uint32_t crc = crc32c(0, out);
+  std::uint32_t crc = crc32(0, out);
   const auto put_record = [&](RecordKind kind, std::int64_t received_us, std::string_view payload) {
     const std::size_t at = out.size();
     out.push_back(static_cast<char>(kind));
     put_le(out, payload.size(), 4);
     put_le(out, static_cast<std::uint64_t>(received_us), 8);
     if (checked) {
-      crc = crc32c(crc32c(crc, std::string_view(out).substr(at, kCrcOffset)), payload);
+      crc = crc32(crc32(crc, std::string_view(out).substr(at, kCrcOffset)), payload);
       put_le(out, crc, 4);
     }
     out.append(payload);
@@ -198,7 +180,7 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
     fail("the subject at byte offset 18 is not 1 to 64 bytes without '/' or NUL");
 
   std::size_t at = kFixedHeaderBytes + subject_bytes;
-  std::uint32_t crc = crc32c(0, bytes.substr(0, at));
+  std::uint32_t crc = crc32(0, bytes.substr(0, at));
   std::size_t frames = 0;
   while (true) {
     const std::size_t left = bytes.size() - at;
@@ -225,7 +207,7 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
     const auto received_us = static_cast<std::int64_t>(get_le(bytes, at + 5, 8));
     const std::string_view payload = bytes.substr(at + head, length);
     if (checked) {
-      crc = crc32c(crc32c(crc, bytes.substr(at, kCrcOffset)), payload);
+      crc = crc32(crc32(crc, bytes.substr(at, kCrcOffset)), payload);
       if (crc != get_le(bytes, at + kCrcOffset, 4))
         fail(record_name(kind, frames) + " at byte offset " + std::to_string(at) +
              ": checksum mismatch, the file is damaged in this record or before it");

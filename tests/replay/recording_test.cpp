@@ -7,6 +7,7 @@
 
 #include <string>
 
+#include "restyle/io/checksum.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/stream.hpp"
 #include "support/test_support.hpp"
@@ -129,15 +130,16 @@ std::string le32(std::uint32_t v) {
   return out;
 }
 
-// The published check value of CRC-32C, and continuing a CRC over a split.
-TEST(Recording, Crc32cIsTheCastagnoliChecksum) {
-  EXPECT_EQ(crc32c(0, "123456789"), 0xE3069283u);
-  EXPECT_EQ(crc32c(0, ""), 0u);
-  EXPECT_EQ(crc32c(crc32c(0, "1234"), "56789"), 0xE3069283u);
+// The published check value of CRC-32 (IEEE, zlib's), and continuing a CRC
+// over a split, as the records chain it.
+TEST(Recording, TheChecksumIsZlibsCrc32) {
+  EXPECT_EQ(crc32(0, "123456789"), 0xCBF43926u);
+  EXPECT_EQ(crc32(0, ""), 0u);
+  EXPECT_EQ(crc32(crc32(0, "1234"), "56789"), 0xCBF43926u);
 }
 
 // The layout docs/PROTOCOL.md section 9 describes: format 2, each record's
-// CRC-32C continuing the previous one from the header's.
+// CRC-32 continuing the previous one from the header's.
 TEST(Recording, HeaderAndRecordLayout) {
   const std::string b = encode_recording(tiny_recording(), "x");
   const std::string header = std::string("RSTYREC\n") + std::string("\x02\x00\x00\x00", 4) +
@@ -146,13 +148,13 @@ TEST(Recording, HeaderAndRecordLayout) {
   const std::string head1 =
       std::string("\x03\x02\x00\x00\x00", 5) + std::string("\x08\x07\x06\x05\x04\x03\x02\x01", 8);
   const std::string payload1("\x18\x07", 2);
-  const std::uint32_t crc1 = crc32c(0, header + head1 + payload1);
+  const std::uint32_t crc1 = crc32(0, header + head1 + payload1);
   // end record: kind ff, length 16, closed_us 9, CRC, 0 frames, 1 record
   const std::string head2 =
       std::string("\xff\x10\x00\x00\x00", 5) + std::string("\x09\x00\x00\x00\x00\x00\x00\x00", 8);
   const std::string payload2 =
       std::string(8, '\0') + std::string("\x01\x00\x00\x00\x00\x00\x00\x00", 8);
-  const std::uint32_t crc2 = crc32c(crc1, head2 + payload2);
+  const std::uint32_t crc2 = crc32(crc1, head2 + payload2);
   EXPECT_EQ(b, header + head1 + le32(crc1) + payload1 + head2 + le32(crc2) + payload2);
 }
 

@@ -23,7 +23,7 @@ inline constexpr std::string_view kRecordingMagic{"RSTYREC\n", 8};
 // rejected by name. Version 1 (no checksums) is still read.
 inline constexpr std::uint32_t kRecordingFormatVersion = 2;
 // Bytes of a record's header: kind (1), payload length (4), received_us (8)
-// and, from version 2 on, the CRC-32C (4).
+// and, from version 2 on, the CRC-32 (4; io/checksum.hpp).
 inline constexpr std::size_t kRecordHeaderBytes = 17;
 inline constexpr std::size_t kRecordHeaderBytesV1 = 13;
 // Payload bytes of the end record: frame count (8), record count (8).
@@ -53,11 +53,6 @@ struct Recording {
 
   std::size_t frame_count() const;
 };
-
-// CRC-32C (Castagnoli, the checksum of iSCSI and ext4) of `bytes`, continuing
-// `crc`, the CRC-32C of what came before them (0 before anything):
-// crc32c(crc32c(0, a), b) == crc32c(0, a + b).
-std::uint32_t crc32c(std::uint32_t crc, std::string_view bytes);
 
 // The bytes of a recording file, in format `version` (the current one, or 1
 // for a tool or a test that needs an old file). Every payload must decode as
