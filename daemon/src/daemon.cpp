@@ -443,8 +443,6 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
     throw ConfigError(
         "CURVE on the control socket needs both --control-curve-secret FILE and "
         "--control-curve-clients DIR");
-  if (curve && !io::curve_available())
-    throw ConfigError("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
   const bool output_curve =
       !config.output_curve_secret.empty() || !config.output_curve_clients.empty();
   const bool input_curve = !config.input_curve_secret.empty() || !config.input_curve_server.empty();
@@ -454,8 +452,8 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   if (input_curve && (config.input_curve_secret.empty() || config.input_curve_server.empty()))
     throw ConfigError(
         "CURVE on the inputs needs both --input-curve-secret FILE and --input-curve-server FILE");
-  if ((output_curve || input_curve) && !io::curve_available())
-    throw ConfigError("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
+  if ((curve || output_curve || input_curve) && !io::curve_available())
+    throw ConfigError(io::kNoCurve);
   io::CurveKeyPair server_keys, output_keys, input_keys;
   std::string input_server_key;
   try {  // a bad key file is a bad setting of the daemon's

@@ -18,8 +18,7 @@ void check_curve_client(const CurveClient& curve) {
 void apply_curve_client(zmq::socket_t& socket, const CurveClient& curve) {
   check_curve_client(curve);
   if (!curve.enabled()) return;
-  if (!io::curve_available())
-    throw std::runtime_error("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
+  if (!io::curve_available()) throw std::runtime_error(io::kNoCurve);
   const std::string server = io::read_public_key_file(curve.server_key_file);
   const io::CurveKeyPair own = io::read_secret_key_file(curve.key_file);
   socket.set(zmq::sockopt::curve_serverkey, server);

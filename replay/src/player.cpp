@@ -268,8 +268,7 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
   // that subscribers can be counted.
   pub.set(zmq::sockopt::xpub_verboser, 1);
   if (!options.curve_secret.empty()) {
-    if (!io::curve_available())
-      throw std::runtime_error("this libzmq was built without CURVE (zmq_has(\"curve\") is false)");
+    if (!io::curve_available()) throw std::runtime_error(io::kNoCurve);
     const io::CurveKeyPair keys = io::read_secret_key_file(options.curve_secret);
     // The handler is bound before pub: a handshake without one would be let in.
     try {

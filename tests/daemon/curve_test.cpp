@@ -50,6 +50,15 @@ Keys make_keys(const std::string& tag) {
   return k;
 }
 
+// `s` becomes a CURVE client of the server whose public key is `server_z85`,
+// with the key pair `own`.
+void set_curve_client(zmq::socket_t& s, const std::string& server_z85,
+                      const io::CurveKeyPair& own) {
+  s.set(zmq::sockopt::curve_serverkey, server_z85);
+  s.set(zmq::sockopt::curve_publickey, own.public_z85);
+  s.set(zmq::sockopt::curve_secretkey, own.secret_z85);
+}
+
 void write_text(const std::string& path, const std::string& text, mode_t mode) {
   std::ofstream(path) << text;
   ::chmod(path.c_str(), mode);
@@ -198,11 +207,7 @@ class CurveControl : public ::testing::Test {
   zmq::socket_t client(const io::CurveKeyPair* keys) {
     zmq::socket_t s(context_, zmq::socket_type::req);
     s.set(zmq::sockopt::linger, 0);
-    if (keys) {
-      s.set(zmq::sockopt::curve_serverkey, keys_.server.public_z85);
-      s.set(zmq::sockopt::curve_publickey, keys->public_z85);
-      s.set(zmq::sockopt::curve_secretkey, keys->secret_z85);
-    }
+    if (keys) set_curve_client(s, keys_.server.public_z85, *keys);
     s.connect((*daemon_)->control_endpoint());
     return s;
   }
@@ -336,11 +341,7 @@ TEST(CurveStream, InputsSpeakCurveAndTheOutputLetsInOnlyAllowedSubscribers) {
   const auto sink = [&](const io::CurveKeyPair* keys) {
     zmq::socket_t s(ctx, zmq::socket_type::sub);
     s.set(zmq::sockopt::linger, 0);
-    if (keys) {
-      s.set(zmq::sockopt::curve_serverkey, k.server.public_z85);
-      s.set(zmq::sockopt::curve_publickey, keys->public_z85);
-      s.set(zmq::sockopt::curve_secretkey, keys->secret_z85);
-    }
+    if (keys) set_curve_client(s, k.server.public_z85, *keys);
     s.set(zmq::sockopt::subscribe, "");
     s.connect(d->pub_endpoint());
     return s;
@@ -516,9 +517,7 @@ TEST(CurveStream, ReplayPlaysIntoACurveInputAndLetsInOnlyItsClients) {
   zmq::context_t ctx(1);
   zmq::socket_t stranger(ctx, zmq::socket_type::sub);
   stranger.set(zmq::sockopt::linger, 0);
-  stranger.set(zmq::sockopt::curve_serverkey, player_keys.public_z85);
-  stranger.set(zmq::sockopt::curve_publickey, k.stranger.public_z85);
-  stranger.set(zmq::sockopt::curve_secretkey, k.stranger.secret_z85);
+  set_curve_client(stranger, player_keys.public_z85, k.stranger);
   stranger.set(zmq::sockopt::subscribe, "");
   stranger.connect(player.endpoint());
 

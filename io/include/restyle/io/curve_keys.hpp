@@ -53,5 +53,8 @@ CurveKeyPair write_key_pair(const std::string& path);
 
 // True when libzmq was built with CURVE (zmq_has("curve")).
 bool curve_available();
+// What every program says when it is asked for CURVE and curve_available() is false.
+inline constexpr const char* kNoCurve =
+    "this libzmq was built without CURVE (zmq_has(\"curve\") is false)";
 
 }  // namespace restyle::io
