@@ -150,7 +150,12 @@ void write_recording(const std::string& path, const Recording& r) {
   write_file_atomic(path, encode_recording(r, path));
 }
 
-Recording decode_recording(std::string_view bytes, const std::string& path) {
+namespace {
+
+// The header, into `r`: the offset of the first record. Throws FileError; a
+// recording whose header is bad has nothing that can be trusted.
+std::size_t read_header(std::string_view bytes, const std::string& path, Recording& r,
+                        bool& checked) {
   const auto fail = [&](const std::string& why) { throw FileError(path, 0, why); };
   if (bytes.empty()) fail("empty file, expected a restyle recording");
   if (!is_recording(bytes)) {
@@ -161,14 +166,12 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
   if (bytes.size() < kFixedHeaderBytes)
     fail("truncated in the header: " + std::to_string(bytes.size()) + " bytes, the header needs " +
          std::to_string(kFixedHeaderBytes) + " before the subject");
-  Recording r;
   const auto version = static_cast<std::uint32_t>(get_le(bytes, 8, 4));
   if (version == 0) fail("recording format version 0 is not a valid version");
   if (version > kRecordingFormatVersion)
     fail("recording format version " + std::to_string(version) +
          " is newer than this build reads (" + std::to_string(kRecordingFormatVersion) + ")");
-  const bool checked = version >= 2;
-  const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
+  checked = version >= 2;
   r.protocol_version = static_cast<std::uint32_t>(get_le(bytes, 12, 4));
   const auto subject_bytes = static_cast<std::size_t>(get_le(bytes, 16, 2));
   if (bytes.size() < kFixedHeaderBytes + subject_bytes)
@@ -178,65 +181,214 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
   r.subject = std::string(bytes.substr(kFixedHeaderBytes, subject_bytes));
   if (!valid_subject(r.subject))
     fail("the subject at byte offset 18 is not 1 to 64 bytes without '/' or NUL");
+  return kFixedHeaderBytes + subject_bytes;
+}
 
-  std::size_t at = kFixedHeaderBytes + subject_bytes;
+// One record of a file, read at `at` with the checksum chain at `crc`.
+struct Record {
+  enum class Status { kMessage, kEnd, kBad };
+  Status status = Status::kBad;
+  RecordKind kind = RecordKind::kEnd;
+  std::int64_t received_us = 0;
+  std::string_view payload;
+  std::size_t next = 0;     // the offset after it
+  std::uint32_t crc = 0;    // the chain through it, as computed
+  bool bad_checksum = false;  // whole, but its stored CRC is not the computed one
+};
+
+// Reads the record at `at`. A bad one says why into `why` when that is not
+// null (the resynchronising search in salvage_recording() asks at every byte,
+// and wants no strings). `frames`: the frames before it, to name it.
+Record read_record(std::string_view bytes, std::size_t at, std::uint32_t crc, bool checked,
+                   std::size_t frames, std::string* why) {
+  Record rec;
+  const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
+  const auto bad = [&](const auto& say) {
+    if (why) *why = say();
+    return rec;
+  };
+  const std::size_t left = bytes.size() - at;
+  if (left == 0)
+    return bad([&] {
+      return "truncated " +
+             (frames == 0 ? std::string("before the first frame")
+                          : "after frame " + std::to_string(frames) + " (counting from 1)") +
+             " at byte offset " + std::to_string(at) + ": the end record is missing";
+    });
+  const auto kind_byte = static_cast<std::uint8_t>(bytes[at]);
+  if (!known_kind(kind_byte))
+    return bad([&] {
+      return "byte offset " + std::to_string(at) + ": unknown record kind " +
+             std::to_string(kind_byte) + " (after frame " + std::to_string(frames) +
+             "); the file is corrupt";
+    });
+  rec.kind = static_cast<RecordKind>(kind_byte);
+  if (left < head)
+    return bad([&] {
+      return "truncated inside " + record_name(rec.kind, frames) + ": its header at byte offset " +
+             std::to_string(at) + " needs " + std::to_string(head) + " bytes, " +
+             std::to_string(left) + " remain";
+    });
+  const std::uint64_t length = get_le(bytes, at + 1, 4);
+  if (length > left - head)
+    return bad([&] {
+      return "truncated inside " + record_name(rec.kind, frames) + ": the record at byte offset " +
+             std::to_string(at) + " needs " + std::to_string(head + length) + " bytes, " +
+             std::to_string(left) + " remain";
+    });
+  rec.received_us = static_cast<std::int64_t>(get_le(bytes, at + 5, 8));
+  rec.payload = bytes.substr(at + head, length);
+  rec.next = at + head + length;
+  if (checked) {
+    rec.crc = crc32(crc32(crc, bytes.substr(at, kCrcOffset)), rec.payload);
+    if (rec.crc != get_le(bytes, at + kCrcOffset, 4)) {
+      rec.bad_checksum = true;
+      return bad([&] {
+        return record_name(rec.kind, frames) + " at byte offset " + std::to_string(at) +
+               ": checksum mismatch, the file is damaged in this record or before it";
+      });
+    }
+  }
+  if (rec.kind == RecordKind::kEnd) {
+    if (length != kEndRecordPayloadBytes)
+      return bad([&] {
+        return "the end record at byte offset " + std::to_string(at) + " has " +
+               std::to_string(length) + " payload bytes, not " +
+               std::to_string(kEndRecordPayloadBytes);
+      });
+    rec.status = Record::Status::kEnd;
+    return rec;
+  }
+  if (!payload_decodes(rec.kind, rec.payload))
+    return bad([&] {
+      return record_name(rec.kind, frames) + " at byte offset " + std::to_string(at) +
+             " is not a valid " + kind_message(rec.kind);
+    });
+  rec.status = Record::Status::kMessage;
+  return rec;
+}
+
+// The end record's counts against what was read, or "" when they agree.
+std::string end_counts_differ(const Record& end, std::size_t at, std::size_t frames,
+                              std::size_t records) {
+  const std::uint64_t said_frames = get_le(end.payload, 0, 8);
+  const std::uint64_t said_messages = get_le(end.payload, 8, 8);
+  if (said_frames == frames && said_messages == records) return "";
+  return "the end record at byte offset " + std::to_string(at) + " counts " +
+         std::to_string(said_frames) + " frames in " + std::to_string(said_messages) +
+         " records, the file holds " + std::to_string(frames) + " in " + std::to_string(records) +
+         "; the file is corrupt";
+}
+
+std::string stray_bytes(std::size_t end, std::size_t size) {
+  return std::to_string(size - end) + " stray bytes after the end record (at byte offset " +
+         std::to_string(end) + ")";
+}
+
+std::uint32_t stored_crc(std::string_view bytes, std::size_t at) {
+  return static_cast<std::uint32_t>(get_le(bytes, at + kCrcOffset, 4));
+}
+
+}  // namespace
+
+Recording decode_recording(std::string_view bytes, const std::string& path) {
+  Recording r;
+  bool checked = false;
+  std::size_t at = read_header(bytes, path, r, checked);
   std::uint32_t crc = crc32(0, bytes.substr(0, at));
   std::size_t frames = 0;
+  std::string why;
   while (true) {
-    const std::size_t left = bytes.size() - at;
-    if (left == 0)
-      fail("truncated " +
-           (frames == 0 ? std::string("before the first frame")
-                        : "after frame " + std::to_string(frames) + " (counting from 1)") +
-           " at byte offset " + std::to_string(at) + ": the end record is missing");
-    const auto kind_byte = static_cast<std::uint8_t>(bytes[at]);
-    if (!known_kind(kind_byte))
-      fail("byte offset " + std::to_string(at) + ": unknown record kind " +
-           std::to_string(kind_byte) + " (after frame " + std::to_string(frames) +
-           "); the file is corrupt");
-    const auto kind = static_cast<RecordKind>(kind_byte);
-    if (left < head)
-      fail("truncated inside " + record_name(kind, frames) + ": its header at byte offset " +
-           std::to_string(at) + " needs " + std::to_string(head) + " bytes, " +
-           std::to_string(left) + " remain");
-    const std::uint64_t length = get_le(bytes, at + 1, 4);
-    if (length > left - head)
-      fail("truncated inside " + record_name(kind, frames) + ": the record at byte offset " +
-           std::to_string(at) + " needs " + std::to_string(head + length) + " bytes, " +
-           std::to_string(left) + " remain");
-    const auto received_us = static_cast<std::int64_t>(get_le(bytes, at + 5, 8));
-    const std::string_view payload = bytes.substr(at + head, length);
-    if (checked) {
-      crc = crc32(crc32(crc, bytes.substr(at, kCrcOffset)), payload);
-      if (crc != get_le(bytes, at + kCrcOffset, 4))
-        fail(record_name(kind, frames) + " at byte offset " + std::to_string(at) +
-             ": checksum mismatch, the file is damaged in this record or before it");
-    }
-    if (kind == RecordKind::kEnd) {
-      if (length != kEndRecordPayloadBytes)
-        fail("the end record at byte offset " + std::to_string(at) + " has " +
-             std::to_string(length) + " payload bytes, not " +
-             std::to_string(kEndRecordPayloadBytes));
-      const std::uint64_t said_frames = get_le(payload, 0, 8);
-      const std::uint64_t said_messages = get_le(payload, 8, 8);
-      if (said_frames != frames || said_messages != r.messages.size())
-        fail("the end record at byte offset " + std::to_string(at) + " counts " +
-             std::to_string(said_frames) + " frames in " + std::to_string(said_messages) +
-             " records, the file holds " + std::to_string(frames) + " in " +
-             std::to_string(r.messages.size()) + "; the file is corrupt");
-      const std::size_t end = at + head + length;
-      if (end != bytes.size())
-        fail(std::to_string(bytes.size() - end) +
-             " stray bytes after the end record (at byte offset " + std::to_string(end) + ")");
-      r.closed_us = received_us;
+    const Record rec = read_record(bytes, at, crc, checked, frames, &why);
+    if (rec.status == Record::Status::kBad) throw FileError(path, 0, why);
+    if (rec.status == Record::Status::kEnd) {
+      why = end_counts_differ(rec, at, frames, r.messages.size());
+      if (!why.empty()) throw FileError(path, 0, why);
+      if (rec.next != bytes.size()) throw FileError(path, 0, stray_bytes(rec.next, bytes.size()));
+      r.closed_us = rec.received_us;
       return r;
     }
-    if (!payload_decodes(kind, payload))
-      fail(record_name(kind, frames) + " at byte offset " + std::to_string(at) +
-           " is not a valid " + kind_message(kind));
-    r.messages.push_back({kind, received_us, std::string(payload)});
-    frames += kind == RecordKind::kFrame;
-    at += head + length;
+    r.messages.push_back({rec.kind, rec.received_us, std::string(rec.payload)});
+    frames += rec.kind == RecordKind::kFrame;
+    at = rec.next;
+    crc = rec.crc;
+  }
+}
+
+SalvagedRecording salvage_recording(std::string_view bytes, const std::string& path) {
+  SalvagedRecording out;
+  Recording& r = out.recording;
+  bool checked = false;
+  std::size_t at = read_header(bytes, path, r, checked);
+  std::uint32_t crc = crc32(0, bytes.substr(0, at));
+  std::size_t frames = 0;
+  const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
+  // Whether a record that continues the chain from `seed` starts at `at`.
+  const auto verifies = [&](std::size_t at_, std::uint32_t seed) {
+    return at_ <= bytes.size() &&
+           read_record(bytes, at_, seed, true, 0, nullptr).status != Record::Status::kBad;
+  };
+  while (true) {
+    std::string why;
+    const Record rec = read_record(bytes, at, crc, checked, frames, &why);
+    if (rec.status == Record::Status::kMessage ||
+        // Its stored checksum alone is damaged when the next record continues
+        // the chain from the computed one: every byte it covers is the writer's.
+        // (Checked first: a damaged payload is not parsed, nor logged.)
+        (rec.bad_checksum && rec.kind != RecordKind::kEnd && verifies(rec.next, rec.crc) &&
+         payload_decodes(rec.kind, rec.payload))) {
+      if (rec.status != Record::Status::kMessage)
+        out.damage.push_back({at + kCrcOffset, at + head,
+                              why + "; only its stored checksum was damaged, the record is kept"});
+      r.messages.push_back({rec.kind, rec.received_us, std::string(rec.payload)});
+      frames += rec.kind == RecordKind::kFrame;
+      at = rec.next;
+      crc = rec.crc;
+      continue;
+    }
+    if (rec.status == Record::Status::kEnd) {
+      out.ended = true;
+      r.closed_us = rec.received_us;
+      // After a loss the counts differ by it, which is already said.
+      const std::string counts = end_counts_differ(rec, at, frames, r.messages.size());
+      if (out.damage.empty() && !counts.empty()) out.damage.push_back({at, rec.next, counts});
+      if (rec.next != bytes.size())
+        out.damage.push_back({rec.next, bytes.size(), stray_bytes(rec.next, bytes.size())});
+      return out;
+    }
+    RecordingDamage d{at, bytes.size(), why};
+    // Format 2 only: the first offset past the damage where a record
+    // continues the chain from one of the checksums known there. In turn:
+    // from the last good record (bytes were inserted); from the damaged
+    // record's stored checksum (its kind or length was hit, the record after
+    // it is whole); from the stored checksum of the record just before it
+    // (that one cannot be checked, so it is lost too). A false match needs
+    // 32 bits to agree by chance.
+    std::size_t resume = bytes.size();
+    if (checked && at + head <= bytes.size()) {
+      const std::uint32_t damaged_crc = stored_crc(bytes, at);
+      for (std::size_t q = at; q + head <= bytes.size() && resume == bytes.size(); ++q) {
+        std::uint32_t seed = 0;
+        std::size_t from = q;
+        if (q > at && verifies(q, crc)) {
+          seed = crc;
+        } else if (q > at && verifies(q, damaged_crc)) {
+          seed = damaged_crc;
+        } else {
+          const std::uint64_t length = get_le(bytes, q + 1, 4);
+          if (length > bytes.size() - q - head) continue;
+          from = q + head + static_cast<std::size_t>(length);
+          seed = stored_crc(bytes, q);
+          if (!verifies(from, seed)) continue;
+        }
+        resume = from;
+        crc = seed;
+      }
+    }
+    d.end = resume;
+    out.damage.push_back(std::move(d));
+    if (resume == bytes.size()) return out;
+    at = resume;
   }
 }
 

@@ -292,5 +292,173 @@ TEST(Recording, WriteIsAtomicAndReadBack) {
   EXPECT_THROW(read_recording(dir + "/b.rsrec"), FileError);  // never written
 }
 
+// Where each record of an encoded recording starts, the end record's start
+// and end last.
+std::vector<std::size_t> record_offsets(const Recording& r, std::size_t head = kRecordHeaderBytes) {
+  std::vector<std::size_t> at{18 + r.subject.size()};
+  for (const RecordedMessage& m : r.messages) at.push_back(at.back() + head + m.payload.size());
+  at.push_back(at.back() + head + kEndRecordPayloadBytes);
+  return at;
+}
+
+// The payloads salvage kept, to compare with the written ones.
+std::vector<std::string> payloads(const Recording& r) {
+  std::vector<std::string> out;
+  for (const RecordedMessage& m : r.messages) out.push_back(m.payload);
+  return out;
+}
+
+std::vector<std::string> first(std::vector<std::string> v, std::size_t n) {
+  v.resize(n);
+  return v;
+}
+
+std::vector<std::string> without(std::vector<std::string> v, std::size_t i, std::size_t n = 1) {
+  v.erase(v.begin() + static_cast<std::ptrdiff_t>(i), v.begin() + static_cast<std::ptrdiff_t>(i + n));
+  return v;
+}
+
+TEST(Salvage, AWholeFileIsReadAsDecodeReadsIt) {
+  const Recording r = sample_recording();
+  const SalvagedRecording s = salvage_recording(encode_recording(r, "x"), "x");
+  EXPECT_TRUE(s.damage.empty());
+  EXPECT_TRUE(s.ended);
+  EXPECT_EQ(s.recording.subject, "alice");
+  EXPECT_EQ(s.recording.closed_us, r.closed_us);
+  EXPECT_EQ(payloads(s.recording), payloads(r));
+  for (std::size_t i = 0; i < r.messages.size(); ++i)
+    EXPECT_EQ(s.recording.messages[i].received_us, r.messages[i].received_us);
+  // Format 1 as well.
+  const SalvagedRecording old = salvage_recording(encode_recording(r, "x", 1), "x");
+  EXPECT_TRUE(old.damage.empty());
+  EXPECT_EQ(payloads(old.recording), payloads(r));
+}
+
+// A recorder killed mid-write: every record wholly before the cut is kept.
+TEST(Salvage, ACutOffFileKeepsEveryRecordBeforeTheCut) {
+  const Recording r = sample_recording();
+  const std::string bytes = encode_recording(r, "x");
+  const std::vector<std::size_t> at = record_offsets(r);
+  for (std::size_t cut = at.front(); cut < bytes.size(); ++cut) {
+    const SalvagedRecording s = salvage_recording(bytes.substr(0, cut), "x");
+    std::size_t whole = 0;
+    while (whole + 1 < at.size() && at[whole + 1] <= cut) ++whole;
+    EXPECT_EQ(s.recording.messages.size(), whole) << "cut at " << cut;
+    EXPECT_EQ(payloads(s.recording), first(payloads(r), whole)) << "cut at " << cut;
+    EXPECT_FALSE(s.ended);
+    ASSERT_EQ(s.damage.size(), 1u) << "cut at " << cut;
+    EXPECT_EQ(s.damage[0].offset, at[whole]);
+    EXPECT_EQ(s.damage[0].end, cut);
+    EXPECT_TRUE(contains(s.damage[0].why, "truncated")) << s.damage[0].why;
+  }
+  // The header is all a recording has to trust: cut inside it, nothing is kept.
+  EXPECT_THROW(salvage_recording(bytes.substr(0, 20), "x"), FileError);
+}
+
+// Each bit flipped after the header loses at most the record it is in: none
+// when it hit only that record's stored checksum, or the end record.
+TEST(Salvage, AFlippedBitLosesOnlyTheRecordItIsIn) {
+  const Recording r = sample_recording();
+  const std::string good = encode_recording(r, "x");
+  const std::vector<std::size_t> at = record_offsets(r);
+  const google::protobuf::LogSilencer quiet;
+  for (std::size_t i = at.front(); i < good.size(); ++i)
+    for (int bit = 0; bit < 8; ++bit) {
+      std::string b = good;
+      b[i] = static_cast<char>(b[i] ^ (1 << bit));
+      const SalvagedRecording s = salvage_recording(b, "x");
+      const std::string where = "bit " + std::to_string(bit) + " of byte " + std::to_string(i);
+      ASSERT_FALSE(s.damage.empty()) << where;
+      std::size_t record = 0;
+      while (at[record + 1] <= i) ++record;
+      const bool in_crc = i >= at[record] + 13 && i < at[record] + kRecordHeaderBytes;
+      if (record == r.messages.size()) {
+        // The end record: every message is kept; it is the ending that is lost.
+        EXPECT_EQ(payloads(s.recording), payloads(r)) << where;
+      } else if (in_crc) {
+        EXPECT_EQ(payloads(s.recording), payloads(r)) << where;
+        EXPECT_TRUE(contains(s.damage[0].why, "only its stored checksum")) << where;
+      } else {
+        EXPECT_EQ(payloads(s.recording), without(payloads(r), record)) << where;
+        EXPECT_EQ(s.damage[0].offset, at[record]) << where;
+        EXPECT_TRUE(s.ended) << where;
+      }
+    }
+}
+
+// A kind or a length hit: the record after it continues the chain from the
+// damaged record's stored checksum, and is found there.
+TEST(Salvage, ADamagedLengthLosesOnlyItsRecord) {
+  const Recording r = sample_recording();
+  const std::string good = encode_recording(r, "x");
+  const std::vector<std::size_t> at = record_offsets(r);
+  for (const int add : {3, -3, 100, 0x7f000000}) {
+    std::string b = good;
+    const std::uint32_t length = static_cast<std::uint32_t>(r.messages[2].payload.size()) +
+                                 static_cast<std::uint32_t>(add);
+    b.replace(at[2] + 1, 4, le32(length));
+    const SalvagedRecording s = salvage_recording(b, "x");
+    EXPECT_EQ(payloads(s.recording), without(payloads(r), 2)) << add;
+    ASSERT_EQ(s.damage.size(), 1u) << add;
+    EXPECT_EQ(s.damage[0].offset, at[2]) << add;
+    EXPECT_EQ(s.damage[0].end, at[3]) << add;
+    EXPECT_TRUE(s.ended) << add;
+  }
+  // A burst over a record's whole header, its stored checksum too: the record
+  // after it cannot be checked, and is lost with it.
+  std::string b = good;
+  for (std::size_t k = 0; k < kRecordHeaderBytes; ++k) b[at[2] + k] = '\x55';
+  const SalvagedRecording s = salvage_recording(b, "x");
+  EXPECT_EQ(payloads(s.recording), without(payloads(r), 2, 2));
+  ASSERT_EQ(s.damage.size(), 1u);
+  EXPECT_EQ(s.damage[0].end, at[4]);
+}
+
+// Bytes inserted between records (a bad copy): nothing written is lost.
+TEST(Salvage, InsertedBytesLoseNothing) {
+  const Recording r = sample_recording();
+  const std::string good = encode_recording(r, "x");
+  const std::vector<std::size_t> at = record_offsets(r);
+  const std::string b = good.substr(0, at[3]) + std::string(200, '\x02') + good.substr(at[3]);
+  const SalvagedRecording s = salvage_recording(b, "x");
+  EXPECT_EQ(payloads(s.recording), payloads(r));
+  ASSERT_EQ(s.damage.size(), 1u);
+  EXPECT_EQ(s.damage[0].offset, at[3]);
+  EXPECT_EQ(s.damage[0].end, at[3] + 200);
+  // And after the end record: all kept, the stray bytes named.
+  const SalvagedRecording t = salvage_recording(good + "xyz", "x");
+  EXPECT_EQ(payloads(t.recording), payloads(r));
+  ASSERT_EQ(t.damage.size(), 1u);
+  EXPECT_TRUE(contains(t.damage[0].why, "3 stray bytes")) << t.damage[0].why;
+}
+
+// Two damaged places far apart: each loses its own record.
+TEST(Salvage, EachDamageLosesItsOwnRecord) {
+  const Recording r = sample_recording(40);
+  std::string b = encode_recording(r, "x");
+  const std::vector<std::size_t> at = record_offsets(r);
+  b[at[5] + kRecordHeaderBytes + 30] ^= 0x04;
+  b[at[30] + kRecordHeaderBytes + 30] ^= 0x40;
+  const SalvagedRecording s = salvage_recording(b, "x");
+  EXPECT_EQ(payloads(s.recording), without(without(payloads(r), 30), 5));
+  ASSERT_EQ(s.damage.size(), 2u);
+  EXPECT_EQ(s.damage[0].offset, at[5]);
+  EXPECT_EQ(s.damage[1].offset, at[30]);
+  EXPECT_EQ(s.recording.frame_count(), 38u);
+}
+
+// Format 1 has no checksum to find the way back: what is before the damage.
+TEST(Salvage, FormatOneKeepsWhatIsBeforeTheDamage) {
+  const Recording r = sample_recording();
+  std::string b = encode_recording(r, "x", 1);
+  const std::vector<std::size_t> at = record_offsets(r, kRecordHeaderBytesV1);
+  b[at[3]] = 9;  // an unknown kind
+  const SalvagedRecording s = salvage_recording(b, "x");
+  EXPECT_EQ(payloads(s.recording), first(payloads(r), 3));
+  ASSERT_EQ(s.damage.size(), 1u);
+  EXPECT_EQ(s.damage[0].end, b.size());
+  EXPECT_FALSE(s.ended);
+}
+
 }  // namespace
 }  // namespace restyle::io

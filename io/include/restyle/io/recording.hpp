@@ -78,6 +78,35 @@ void write_recording(const std::string& path, const Recording& recording);
 // needs 1333 bytes, 200 remain". Never reads past `bytes`. Allocates.
 Recording decode_recording(std::string_view bytes, const std::string& path_for_errors);
 
+// What salvage_recording() could not keep: the bytes from `offset` up to
+// `end`, where the next good record starts (the file's size when none does),
+// and why, in decode_recording()'s words.
+struct RecordingDamage {
+  std::size_t offset = 0;
+  std::size_t end = 0;
+  std::string why;
+};
+
+struct SalvagedRecording {
+  Recording recording;                  // every record that checked, in order
+  std::vector<RecordingDamage> damage;  // in file order; empty = the file is whole
+  bool ended = false;                   // the end record was found (closed_us is its time)
+};
+
+// The good records of a damaged or cut-off recording, for
+// `restyle-replay repair`: what a recorder that was killed, a disk that
+// filled or a flipped bit left. Reads as decode_recording() does and, where
+// that would throw, notes the damage and goes on. In format 2 it goes on at
+// the first record past the damage that continues the checksum chain; that
+// loses the damaged record and, when its length was hit, the one after it.
+// A record whose stored checksum alone was hit is kept: the next record's
+// checksum continues from the computed one. Records of format 1, which has
+// no checksums, are kept up to the first damage only. Throws FileError when
+// the header (magic, version, subject) is bad: then nothing can be trusted.
+// A whole file gives the same records as decode_recording() and no damage.
+// Never reads past `bytes`. Allocates.
+SalvagedRecording salvage_recording(std::string_view bytes, const std::string& path_for_errors);
+
 // read_file(path) then decode_recording; throws FileError.
 Recording read_recording(const std::string& path);
 
