@@ -1,7 +1,9 @@
 // SPDX-License-Identifier: MIT
 // The native recording reader (io/recording.hpp): any bytes either decode or
 // throw FileError; a recording that decodes encodes back to bytes that decode
-// to the same messages, and to the same bytes again.
+// to the same messages, and to the same bytes again. salvage_recording never
+// crashes, keeps only records that can be written again, and reads a whole
+// file as decode does.
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -14,12 +16,38 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   using namespace restyle;
   const std::string_view bytes(reinterpret_cast<const char*>(data), size);
   (void)io::is_recording(bytes);
+  // Salvage: whatever it keeps can be written (every payload decodes), and
+  // on a file that decodes it keeps all of it and finds no damage.
+  io::SalvagedRecording salvaged;
+  bool header_ok = true;
+  try {
+    salvaged = io::salvage_recording(bytes, "fuzz.rsrec");
+  } catch (const io::FileError&) {
+    header_ok = false;
+  }
+  if (header_ok) {
+    try {
+      (void)io::encode_recording(salvaged.recording, "fuzz-salvaged.rsrec");
+    } catch (const io::FileError& e) {
+      std::fprintf(stderr, "%s\n", e.what());
+      fuzz::fail("a salvaged recording cannot be encoded");
+    }
+    for (const io::RecordingDamage& d : salvaged.damage)
+      if (d.offset > d.end || d.end > bytes.size() || d.why.empty())
+        fuzz::fail("a damage outside the file, or unexplained");
+  }
   io::Recording rec;
   try {
     rec = io::decode_recording(bytes, "fuzz.rsrec");
   } catch (const io::FileError&) {
     return 0;
   }
+  if (!header_ok || !salvaged.damage.empty() || !salvaged.ended ||
+      salvaged.recording.messages.size() != rec.messages.size())
+    fuzz::fail("salvage differs from decode on a whole file");
+  for (std::size_t i = 0; i < rec.messages.size(); ++i)
+    if (salvaged.recording.messages[i].payload != rec.messages[i].payload)
+      fuzz::fail("salvage changed a message of a whole file");
   std::string encoded;
   try {
     encoded = io::encode_recording(rec, "fuzz.rsrec");

@@ -7,6 +7,7 @@ add_library(restyle_replay
   src/curve_client.cpp
   src/player.cpp
   src/recorder.cpp
+  src/repair.cpp
 )
 add_library(restyle::replay ALIAS restyle_replay)
 target_include_directories(restyle_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

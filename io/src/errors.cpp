@@ -18,7 +18,10 @@ std::string format(const std::string& path, int line, const std::string& what) {
 }  // namespace
 
 FileError::FileError(std::string path, int line, const std::string& what)
-    : std::runtime_error(format(path, line, what)), path_(std::move(path)), line_(line) {}
+    : std::runtime_error(format(path, line, what)),
+      path_(std::move(path)),
+      line_(line),
+      reason_(what) {}
 
 void write_file_atomic(const std::string& path, std::string_view content) {
   std::string tmp = path + ".tmp-XXXXXX";

@@ -14,6 +14,7 @@
 #include "restyle/replay/control_client.hpp"
 #include "restyle/replay/player.hpp"
 #include "restyle/replay/recorder.hpp"
+#include "restyle/replay/repair.hpp"
 
 namespace restyle::replay {
 namespace {
@@ -230,8 +231,8 @@ int do_control(const ControlArgs& a, const std::string& command) {
 
 int run_replay_cli(int argc, char** argv) {
   CLI::App app{
-      "restyle-replay: play motion files into a restyle stream, record streams to files, and\n"
-      "talk to restyled's control socket. The stream is docs/PROTOCOL.md: ZeroMQ multipart\n"
+      "restyle-replay: play motion files into a restyle stream, record streams to files, repair\n"
+      "damaged recordings, and talk to restyled's control socket. The stream is docs/PROTOCOL.md: ZeroMQ multipart\n"
       "[topic, protobuf] on frame/<subject>, skeleton/<subject>, eos/<subject>.",
       "restyle-replay"};
   app.require_subcommand(1);
@@ -302,6 +303,17 @@ int run_replay_cli(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   add_curve_client_options(record, ra.curve, "output (--output-curve-secret)");
 
+  std::string repair_in, repair_out;
+  CLI::App* repair = app.add_subcommand(
+      "repair",
+      "write the good records of a damaged or cut-off native recording (.rsrec) into a new one:\n"
+      "what a recorder that was killed, a full disk or a bad copy left. Every record kept is\n"
+      "checked by its CRC-32; a damaged record is lost, the records after it are found again.\n"
+      "Reports each damaged place by byte offset. Also upgrades a format-1 file to format 2.");
+  repair->add_option("file", repair_in, "the damaged recording")->required();
+  repair->add_option("-o,--output", repair_out, "the recording to write (not FILE itself)")
+      ->required();
+
   ControlArgs ca;
   CLI::App* control = app.add_subcommand(
       "control", "one request to restyled's control socket (REQ/REP, docs/PROTOCOL.md section 5)");
@@ -347,6 +359,10 @@ int run_replay_cli(int argc, char** argv) {
     if (*play || *record) install_stop_handlers();
     if (*play) return do_play(pa);
     if (*record) return do_record(ra);
+    if (*repair) {
+      std::fputs(format_repair(repair_recording(repair_in, repair_out)).c_str(), stdout);
+      return 0;
+    }
     if (*control) {
       for (CLI::App* c : {c_list, c_stats, c_style, c_bypass, c_reload})
         if (*c) return do_control(ca, c->get_name());

@@ -105,7 +105,22 @@ std::string skeleton_update(const std::string& subject, const Skeleton& s, doubl
 // Loads a native recording into `s`, renaming it to `subject` when that
 // differs from the recorded one.
 void load_native(Source& s, const std::string& bytes, const std::string& rename) {
-  io::Recording rec = io::decode_recording(bytes, s.file);
+  io::Recording rec;
+  try {
+    rec = io::decode_recording(bytes, s.file);
+  } catch (const io::FileError& e) {
+    // A damaged file is not played (its frames would stop at the damage); when
+    // good frames can be kept, say how.
+    std::size_t frames = 0;
+    try {
+      frames = io::salvage_recording(bytes, s.file).recording.frame_count();
+    } catch (const io::FileError&) {
+    }
+    if (frames == 0) throw;
+    throw io::FileError(s.file, 0,
+                        e.reason() + "; `restyle-replay repair " + s.file + " -o NEW.rsrec` keeps its " +
+                            std::to_string(frames) + " good frames");
+  }
   s.name = rename.empty() ? rec.subject : rename;
   const bool renamed = s.name != rec.subject;
   bool have_skeleton = false;

@@ -95,20 +95,33 @@ TEST_F(ReplayCli, PlayBvhThatDoesNotParse) {
   expect_play_fails(path("empty.bvh"), "empty");
 }
 
-TEST_F(ReplayCli, PlayRecordingCutOffMidFrame) {
+// Subject "jo": a skeleton, then `frames` frames numbered from 0 at 20 Hz.
+io::Recording jo_recording(int frames) {
   io::Recording r;
   r.subject = "jo";
   v1::SkeletonUpdate u;
   u.set_subject("jo");
   io::skeleton_to_proto(bandai_like_skeleton(), u.mutable_skeleton());
   r.messages.push_back({io::RecordKind::kSkeleton, 0, u.SerializeAsString()});
-  for (int i = 0; i < 4; ++i) {
+  for (int i = 0; i < frames; ++i) {
     v1::Frame f;
     f.set_frame_number(static_cast<std::uint64_t>(i));
     f.set_capture_time_us(i * 50000);
     for (int c = 0; c < bandai_like_skeleton().channel_count(); ++c) f.add_channels(1.0f * c);
     r.messages.push_back({io::RecordKind::kFrame, 0, f.SerializeAsString()});
   }
+  return r;
+}
+
+// Where record `i` (0 = the skeleton) of an encoded jo_recording starts.
+std::size_t record_at(const io::Recording& r, std::size_t i) {
+  std::size_t at = 18 + r.subject.size();
+  for (std::size_t k = 0; k < i; ++k) at += io::kRecordHeaderBytes + r.messages[k].payload.size();
+  return at;
+}
+
+TEST_F(ReplayCli, PlayRecordingCutOffMidFrame) {
+  const io::Recording r = jo_recording(4);
   const std::string bytes = io::encode_recording(r, "x");
   std::ofstream(path("cut.rsrec"), std::ios::binary) << bytes.substr(0, bytes.size() - 100);
   expect_play_fails(path("cut.rsrec"), "truncated inside frame 4 (counting from 1)");
@@ -119,6 +132,79 @@ TEST_F(ReplayCli, PlayRecordingCutOffMidFrame) {
   EXPECT_EQ(ok.code, 0) << ok.err;
   EXPECT_TRUE(has(ok.out, "played jo (4 frames")) << ok.out;
   EXPECT_EQ(lines(ok.out), 1);
+}
+
+// A recording with a flipped bit in frame 4 and cut inside frame 9: play
+// refuses it and says how many frames repair keeps; repair writes them into a
+// file that plays, and reports every damaged place.
+TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
+  const io::Recording r = jo_recording(10);
+  std::string bytes = io::encode_recording(r, "x");
+  bytes[record_at(r, 4) + io::kRecordHeaderBytes + 20] ^= 0x08;
+  bytes.resize(record_at(r, 9) + 30);
+  std::ofstream(path("bad.rsrec"), std::ios::binary) << bytes;
+  expect_play_fails(path("bad.rsrec"), "frame 4 (counting from 1) at byte offset " +
+                                           std::to_string(record_at(r, 4)) + ": checksum mismatch");
+  expect_play_fails(path("bad.rsrec"), "`restyle-replay repair " + path("bad.rsrec") +
+                                           " -o NEW.rsrec` keeps its 7 good frames");
+
+  const CliRun fix = cli({"repair", path("bad.rsrec"), "-o", path("fixed.rsrec")});
+  EXPECT_EQ(fix.code, 0) << fix.err;
+  EXPECT_EQ(fix.err, "");
+  EXPECT_TRUE(has(fix.out, "7 frames (0..7) and 1 other records written; 1 gap, 1 frame numbers "
+                           "missing; 2 damaged places; the end record was missing"))
+      << fix.out;
+  EXPECT_TRUE(has(fix.out, "  bytes " + std::to_string(record_at(r, 4)) + ".." +
+                               std::to_string(record_at(r, 5)) + ": frame 4 (counting from 1)"))
+      << fix.out;
+  EXPECT_TRUE(has(fix.out, "  bytes " + std::to_string(record_at(r, 9)) + ".." +
+                               std::to_string(bytes.size()) + ": truncated inside frame 8"))
+      << fix.out;
+  EXPECT_EQ(lines(fix.out), 3) << fix.out;
+  const io::Recording fixed = io::read_recording(path("fixed.rsrec"));
+  std::vector<std::string> kept;
+  for (std::size_t i : {0, 1, 2, 3, 5, 6, 7, 8}) kept.push_back(r.messages[i].payload);
+  std::vector<std::string> got;
+  for (const io::RecordedMessage& m : fixed.messages) got.push_back(m.payload);
+  EXPECT_EQ(got, kept);
+  const CliRun play = cli(
+      {"play", path("fixed.rsrec"), "--pub", "tcp://127.0.0.1:*", "--no-wait", "--speed", "max"});
+  EXPECT_EQ(play.code, 0) << play.err;
+  EXPECT_TRUE(has(play.out, "played jo (7 frames")) << play.out;
+
+  // A whole file is copied, and says so.
+  std::ofstream(path("whole.rsrec"), std::ios::binary) << io::encode_recording(r, "x", 1);
+  const CliRun whole = cli({"repair", path("whole.rsrec"), "-o", path("whole2.rsrec")});
+  EXPECT_EQ(whole.code, 0) << whole.err;
+  EXPECT_TRUE(has(whole.out, "10 frames (0..9) and 1 other records written; the file was whole "
+                             "(format 1, now written as format 2)"))
+      << whole.out;
+  EXPECT_EQ(io::read_recording(path("whole2.rsrec")).frame_count(), 10u);
+}
+
+TEST_F(ReplayCli, RepairThatCannotKeepAFrameWritesNothing) {
+  const auto fails = [&](const std::vector<std::string>& args, int code, const std::string& what) {
+    const CliRun run = cli(args);
+    EXPECT_EQ(run.code, code) << run.err;
+    EXPECT_EQ(lines(run.err), 1) << run.err;
+    EXPECT_TRUE(has(run.err, what)) << run.err;
+    EXPECT_EQ(run.out, "");
+    EXPECT_FALSE(fs::exists(path("out.rsrec")));
+  };
+  const io::Recording r = jo_recording(3);
+  std::string bytes = io::encode_recording(r, "x");
+  std::ofstream(path("a.rsrec"), std::ios::binary) << bytes;
+  fails({"repair", path("a.rsrec"), "-o", path("a.rsrec")}, 2, "-o must name another file");
+  fails({"repair", path("nope.rsrec"), "-o", path("out.rsrec")}, 1, "cannot open");
+  fails({"repair", path("ok.bvh"), "-o", path("out.rsrec")}, 1, "not a restyle recording");
+  const CliRun no_output = cli({"repair", path("a.rsrec")});
+  EXPECT_EQ(no_output.code, 2);
+  EXPECT_TRUE(has(no_output.err, "--output is required")) << no_output.err;
+  // The skeleton's header and checksum lost: its frames cannot be read.
+  for (std::size_t k = 0; k < io::kRecordHeaderBytes; ++k) bytes[record_at(r, 0) + k] = 'z';
+  std::ofstream(path("noskel.rsrec"), std::ios::binary) << bytes;
+  fails({"repair", path("noskel.rsrec"), "-o", path("out.rsrec")}, 1,
+        "the skeleton record was lost and the 2 frames left cannot be read without it");
 }
 
 TEST_F(ReplayCli, PlayBadOptionsAreUsageErrors) {

@@ -14,10 +14,12 @@ class FileError : public std::runtime_error {
   FileError(std::string path, int line, const std::string& what);
   const std::string& path() const { return path_; }
   int line() const { return line_; }
+  const std::string& reason() const { return reason_; }  // WHAT alone
 
  private:
   std::string path_;
   int line_;
+  std::string reason_;
 };
 
 // Writes `content` to `path` through a temporary file in the same folder and

@@ -98,9 +98,10 @@ struct SalvagedRecording {
 // filled or a flipped bit left. Reads as decode_recording() does and, where
 // that would throw, notes the damage and goes on. In format 2 it goes on at
 // the first record past the damage that continues the checksum chain; that
-// loses the damaged record and, when its length was hit, the one after it.
-// A record whose stored checksum alone was hit is kept: the next record's
-// checksum continues from the computed one. Records of format 1, which has
+// loses the damaged record and, when the damage also covers its stored
+// checksum (the next record's seed), the one after it. A record whose stored
+// checksum alone was hit is kept: the next record's checksum continues from
+// the computed one. Records of format 1, which has
 // no checksums, are kept up to the first damage only. Throws FileError when
 // the header (magic, version, subject) is bad: then nothing can be trusted.
 // A whole file gives the same records as decode_recording() and no damage.

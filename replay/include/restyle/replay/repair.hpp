@@ -1,0 +1,40 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "restyle/io/recording.hpp"
+
+namespace restyle::replay {
+
+// What `restyle-replay repair IN -o OUT` kept of a native recording and what
+// it lost, for the report.
+struct RepairSummary {
+  std::string input, output;
+  std::uint32_t input_version = 0;       // the file's format version (1 is upgraded)
+  std::uint64_t frames = 0;              // frames written
+  std::uint64_t other_records = 0;       // skeleton and end-of-stream records written
+  std::uint64_t first_frame_number = 0;  // of the frames written
+  std::uint64_t last_frame_number = 0;
+  std::uint64_t gaps = 0;     // jumps in the frame numbers written
+  std::uint64_t missing = 0;  // frame numbers missing in those jumps
+  std::uint64_t frames_without_skeleton = 0;  // dropped: no skeleton before them survived
+  bool ended = false;                         // the input's end record was found
+  std::vector<io::RecordingDamage> damage;
+};
+
+// Reads `input` with io::salvage_recording and writes what it kept to
+// `output` (a whole format-2 recording, written atomically) that `play`
+// reads. Frames left before any skeleton are dropped and counted: nothing can
+// read them. Throws UsageError when `output` is `input` (the damaged original
+// is kept), io::FileError when the input cannot be read, its header is bad,
+// or no frame is left to write (then nothing is written).
+RepairSummary repair_recording(const std::string& input, const std::string& output);
+
+// The report: one line of what was written, then one line a damage (the first
+// eight; more are counted).
+std::string format_repair(const RepairSummary& summary);
+
+}  // namespace restyle::replay
