@@ -74,8 +74,9 @@ restyle_add_test(daemon_curve_test daemon/curve_test.cpp)
 target_link_libraries(daemon_curve_test PRIVATE restyle_daemon restyle::replay spdlog::spdlog)
 restyle_add_test(daemon_fault_test daemon/fault_test.cpp)
 target_link_libraries(daemon_fault_test PRIVATE restyle_daemon restyle::replay spdlog::spdlog)
-target_compile_definitions(daemon_fault_test PRIVATE RESTYLED_BIN="$<TARGET_FILE:restyled>")
-add_dependencies(daemon_fault_test restyled)
+target_compile_definitions(daemon_fault_test PRIVATE RESTYLED_BIN="$<TARGET_FILE:restyled>"
+  REPLAY_BIN="$<TARGET_FILE:restyle-replay>")
+add_dependencies(daemon_fault_test restyled restyle-replay)
 restyle_add_test(fuzz_regression_test reliability/fuzz_regression_test.cpp)
 target_link_libraries(fuzz_regression_test PRIVATE restyle_daemon)
 

@@ -1,6 +1,13 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/io/recording.hpp"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <limits>
 
 #include "restyle/io/checksum.hpp"
@@ -83,6 +90,41 @@ std::string record_name(RecordKind kind, std::size_t frames_before) {
                             : what + " after frame " + std::to_string(frames_before);
 }
 
+// The header of a recording in format `version`; returns the CRC chain's start.
+std::uint32_t append_header(std::string& out, std::uint32_t version, std::uint32_t protocol,
+                            std::string_view subject) {
+  const std::size_t at = out.size();
+  out.append(kRecordingMagic);
+  put_le(out, version, 4);
+  put_le(out, protocol, 4);
+  put_le(out, subject.size(), 2);
+  out.append(subject);
+  return crc32(0, std::string_view(out).substr(at));
+}
+
+// One record; in version 2 (`checked`) its CRC-32 continues `crc`, the one
+// before it, from the header's, so that a record moved, dropped or damaged
+// anywhere is found.
+void append_record(std::string& out, std::uint32_t& crc, bool checked, RecordKind kind,
+                   std::int64_t received_us, std::string_view payload) {
+  const std::size_t at = out.size();
+  out.push_back(static_cast<char>(kind));
+  put_le(out, payload.size(), 4);
+  put_le(out, static_cast<std::uint64_t>(received_us), 8);
+  if (checked) {
+    crc = crc32(crc32(crc, std::string_view(out).substr(at, kCrcOffset)), payload);
+    put_le(out, crc, 4);
+  }
+  out.append(payload);
+}
+
+std::string end_payload(std::uint64_t frames, std::uint64_t records) {
+  std::string counts;
+  put_le(counts, frames, 8);
+  put_le(counts, records, 8);
+  return counts;
+}
+
 }  // namespace
 
 std::size_t Recording::frame_count() const {
@@ -108,24 +150,9 @@ std::string encode_recording(const Recording& r, const std::string& path, std::u
   for (const RecordedMessage& m : r.messages) size += head + m.payload.size();
   std::string out;
   out.reserve(size);
-  out.append(kRecordingMagic);
-  put_le(out, version, 4);
-  put_le(out, r.protocol_version, 4);
-  put_le(out, r.subject.size(), 2);
-  out.append(r.subject);
-  // Version 2: each record's CRC-32 continues the one before it, from the
-  // header's, so that a record moved, dropped or damaged anywhere is found.
-  std::uint32_t crc = crc32(0, out);
+  std::uint32_t crc = append_header(out, version, r.protocol_version, r.subject);
   const auto put_record = [&](RecordKind kind, std::int64_t received_us, std::string_view payload) {
-    const std::size_t at = out.size();
-    out.push_back(static_cast<char>(kind));
-    put_le(out, payload.size(), 4);
-    put_le(out, static_cast<std::uint64_t>(received_us), 8);
-    if (checked) {
-      crc = crc32(crc32(crc, std::string_view(out).substr(at, kCrcOffset)), payload);
-      put_le(out, crc, 4);
-    }
-    out.append(payload);
+    append_record(out, crc, checked, kind, received_us, payload);
   };
   std::size_t frames = 0;
   for (std::size_t i = 0; i < r.messages.size(); ++i) {
@@ -139,10 +166,7 @@ std::string encode_recording(const Recording& r, const std::string& path, std::u
     put_record(m.kind, m.received_us, m.payload);
     frames += m.kind == RecordKind::kFrame;
   }
-  std::string counts;
-  put_le(counts, frames, 8);
-  put_le(counts, r.messages.size(), 8);
-  put_record(RecordKind::kEnd, r.closed_us, counts);
+  put_record(RecordKind::kEnd, r.closed_us, end_payload(frames, r.messages.size()));
   return out;
 }
 
@@ -191,8 +215,8 @@ struct Record {
   RecordKind kind = RecordKind::kEnd;
   std::int64_t received_us = 0;
   std::string_view payload;
-  std::size_t next = 0;     // the offset after it
-  std::uint32_t crc = 0;    // the chain through it, as computed
+  std::size_t next = 0;       // the offset after it
+  std::uint32_t crc = 0;      // the chain through it, as computed
   bool bad_checksum = false;  // whole, but its stored CRC is not the computed one
 };
 
@@ -389,6 +413,93 @@ SalvagedRecording salvage_recording(std::string_view bytes, const std::string& p
     out.damage.push_back(std::move(d));
     if (resume == bytes.size()) return out;
     at = resume;
+  }
+}
+
+RecordingWriter::RecordingWriter(std::string path, const std::string& subject,
+                                 std::uint32_t protocol_version)
+    : path_(std::move(path)), partial_(path_ + ".partial-XXXXXX") {
+  if (!valid_subject(subject))
+    throw FileError(
+        path_, 0,
+        "cannot record subject '" + subject + "': a subject is 1 to 64 bytes without '/' or NUL");
+  fd_ = mkstemp(partial_.data());
+  if (fd_ < 0) throw FileError(path_, 0, std::string("cannot write: ") + std::strerror(errno));
+  crc_ = append_header(buffer_, kRecordingFormatVersion, protocol_version, subject);
+}
+
+RecordingWriter::~RecordingWriter() {
+  if (fd_ < 0) return;
+  try {
+    flush();
+  } catch (const FileError&) {
+    // What reached the disk stays in the partial file.
+  }
+  ::close(fd_);
+}
+
+void RecordingWriter::append(RecordKind kind, std::int64_t received_us, std::string_view payload) {
+  append_record(buffer_, crc_, true, kind, received_us, payload);
+  ++records_;
+  if (kind == RecordKind::kFrame) {
+    ++frames_;
+    ++frames_buffered_;
+  }
+}
+
+void RecordingWriter::flush(bool sync) {
+  if (fd_ < 0) throw FileError(path_, 0, "cannot write: the recording is closed");
+  const char* p = buffer_.data();
+  std::size_t left = buffer_.size();
+  const auto fail = [&](int e) {
+    // The bytes that were written stay; a half-written record at the end is
+    // what salvage_recording() calls a cut-off.
+    buffer_.erase(0, buffer_.size() - left);
+    throw FileError(path_, 0,
+                    std::string("cannot write: ") + std::strerror(e) + "; the " +
+                        std::to_string(frames_written_) + " frames written before are in " +
+                        partial_ + " (restyle-replay repair keeps them)");
+  };
+  while (left > 0) {
+    const ssize_t n = ::write(fd_, p, left);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      fail(errno);
+    }
+    p += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  buffer_.clear();
+  frames_written_ += frames_buffered_;
+  frames_buffered_ = 0;
+  if (sync && ::fdatasync(fd_) != 0) fail(errno);
+}
+
+void RecordingWriter::finish(std::int64_t closed_us) {
+  append_record(buffer_, crc_, true, RecordKind::kEnd, closed_us, end_payload(frames_, records_));
+  flush();
+  // Made 0644 like any other output, not mkstemp's 0600, and durable before
+  // it takes its name.
+  if (::fchmod(fd_, 0644) != 0 || ::fsync(fd_) != 0) {
+    const int e = errno;
+    throw FileError(
+        path_, 0,
+        std::string("cannot write: ") + std::strerror(e) + "; the recording is in " + partial_);
+  }
+  const int closed = ::close(fd_);
+  const int close_errno = errno;
+  fd_ = -1;
+  if (closed != 0)
+    throw FileError(path_, 0,
+                    std::string("cannot write: ") + std::strerror(close_errno) +
+                        "; the recording is in " + partial_);
+  if (std::rename(partial_.c_str(), path_.c_str()) != 0) {
+    const int e = errno;
+    // Said only while it is there: a folder removed under the recorder took it.
+    throw FileError(path_, 0,
+                    std::string("cannot write: ") + std::strerror(e) +
+                        (::access(partial_.c_str(), F_OK) == 0 ? "; the recording is in " + partial_
+                                                               : std::string()));
   }
 }
 

@@ -232,7 +232,8 @@ int do_control(const ControlArgs& a, const std::string& command) {
 int run_replay_cli(int argc, char** argv) {
   CLI::App app{
       "restyle-replay: play motion files into a restyle stream, record streams to files, repair\n"
-      "damaged recordings, and talk to restyled's control socket. The stream is docs/PROTOCOL.md: ZeroMQ multipart\n"
+      "damaged recordings, and talk to restyled's control socket. The stream is docs/PROTOCOL.md: "
+      "ZeroMQ multipart\n"
       "[topic, protobuf] on frame/<subject>, skeleton/<subject>, eos/<subject>.",
       "restyle-replay"};
   app.require_subcommand(1);

@@ -118,8 +118,8 @@ void load_native(Source& s, const std::string& bytes, const std::string& rename)
     }
     if (frames == 0) throw;
     throw io::FileError(s.file, 0,
-                        e.reason() + "; `restyle-replay repair " + s.file + " -o NEW.rsrec` keeps its " +
-                            std::to_string(frames) + " good frames");
+                        e.reason() + "; `restyle-replay repair " + s.file +
+                            " -o NEW.rsrec` keeps its " + std::to_string(frames) + " good frames");
   }
   s.name = rename.empty() ? rec.subject : rename;
   const bool renamed = s.name != rec.subject;

@@ -65,7 +65,11 @@ struct Track {
   std::uint64_t rows = 0;
   // (frame number, capture time) of every recorded frame: the frame time.
   std::vector<std::pair<std::uint64_t, std::int64_t>> times;
-  io::Recording native;
+  // Native: the records before the first frame, then the file they go to as
+  // they come (a take cut short by a crash keeps what reached the disk).
+  std::vector<io::RecordedMessage> pending;
+  std::unique_ptr<io::RecordingWriter> writer;
+  std::exception_ptr write_error;  // the file failed; nothing more is recorded
   RecordSubjectSummary sum;
   std::string last_style;
   int style_changes = 0;
@@ -104,6 +108,10 @@ struct Recorder::Impl {
   void on_monitor();
   bool finished(std::string* why) const;
   void write(RecordSummary& sum);
+  void open_writer(Track& t);
+  void native_record(Track& t, io::RecordKind kind, std::string_view payload);
+  void flush_files(bool sync);
+  void failed(Track& t);
 
   RecordOptions options;
   bool folder_mode = false;
@@ -123,6 +131,7 @@ struct Recorder::Impl {
   // A disconnect is told only after a handshake succeeded. A refused CURVE
   // key stops recording: libzmq does not try that connection again.
   bool handshake_up = false, key_refused = false;
+  Clock::time_point last_sync = Clock::now();
   v1::SkeletonUpdate update_msg;
   v1::Frame frame_msg;
   v1::EndOfStream eos_msg;
@@ -224,7 +233,6 @@ Track* Recorder::Impl::track_for(std::string_view subject) {
   t->name = std::string(subject);
   const char* ext = options.format == RecordFormat::kBvh ? ".bvh" : ".rsrec";
   t->path = folder_mode ? folder + "/" + t->name + ext : options.output;
-  t->native.subject = t->name;
   t->sum.subject = t->name;
   tracks.push_back(std::move(t));
   return tracks.back().get();
@@ -262,7 +270,7 @@ void Recorder::Impl::on_skeleton(Track& t, const zmq::message_t& payload) {
   if (options.format == RecordFormat::kNative && t.has_skeleton) {
     const std::string raw(static_cast<const char*>(payload.data()), payload.size());
     if (raw != t.last_update) {
-      t.native.messages.push_back({io::RecordKind::kSkeleton, wall_us(), raw});
+      native_record(t, io::RecordKind::kSkeleton, raw);
       t.last_update = raw;
     }
   }
@@ -275,7 +283,7 @@ void Recorder::Impl::on_frame(Track& t, const zmq::message_t& payload) {
       not_recorded.push_back(t.name);
     return;
   }
-  if (t.eos || t.full || !t.has_skeleton ||
+  if (t.eos || t.full || t.write_error || !t.has_skeleton ||
       !frame_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
     ++s.ignored;
     return;
@@ -308,9 +316,13 @@ void Recorder::Impl::on_frame(Track& t, const zmq::message_t& payload) {
     t.values.insert(t.values.end(), frame_msg.channels().begin(), frame_msg.channels().end());
     ++t.rows;
   } else {
-    t.native.messages.push_back(
-        {io::RecordKind::kFrame, wall_us(),
-         std::string(static_cast<const char*>(payload.data()), payload.size())});
+    if (!t.writer) open_writer(t);
+    native_record(t, io::RecordKind::kFrame,
+                  std::string_view(static_cast<const char*>(payload.data()), payload.size()));
+    if (t.write_error) {
+      ++s.ignored;
+      return;
+    }
   }
   t.times.emplace_back(number, frame_msg.capture_time_us());
   if (s.frames == 0) s.first_frame_number = number;
@@ -341,9 +353,8 @@ void Recorder::Impl::on_eos(Track& t, const zmq::message_t& payload) {
   t.eos = true;
   t.sum.eos = true;
   if (options.format == RecordFormat::kNative && t.has_skeleton)
-    t.native.messages.push_back(
-        {io::RecordKind::kEndOfStream, wall_us(),
-         std::string(static_cast<const char*>(payload.data()), payload.size())});
+    native_record(t, io::RecordKind::kEndOfStream,
+                  std::string_view(static_cast<const char*>(payload.data()), payload.size()));
 }
 
 void Recorder::Impl::on_message(const zmq::message_t& topic_msg, const zmq::message_t& payload) {
@@ -397,16 +408,17 @@ bool Recorder::Impl::finished(std::string* why) const {
   // The subjects that count: those named, or else every one that has sent a
   // frame (a daemon re-announces the skeletons of subjects that have ended, so
   // a skeleton alone does not make a subject one to wait for).
-  bool any = false, any_eos = false, any_full = false;
+  bool any = false, any_eos = false, any_full = false, any_failed = false;
   for (const auto& t : tracks) {
     const bool named = std::find(options.subjects.begin(), options.subjects.end(), t->name) !=
                        options.subjects.end();
     if (!named && t->sum.frames == 0) continue;
     if (!folder_mode && chosen && chosen != t.get()) continue;
-    if (!t->eos && !t->full) return false;
+    if (!t->eos && !t->full && !t->write_error) return false;
     any = true;
     any_eos |= t->eos;
     any_full |= t->full;
+    any_failed |= t->write_error && !t->eos && !t->full;
   }
   for (const std::string& s : options.subjects)
     if (std::none_of(tracks.begin(), tracks.end(), [&](const auto& t) { return t->name == s; }))
@@ -414,8 +426,56 @@ bool Recorder::Impl::finished(std::string* why) const {
   if (!any) return false;
   *why = any_eos && any_full ? "end of stream and --frames"
          : any_eos           ? "end of stream"
-                             : "--frames";
+         : any_full          ? "--frames"
+                             : "a file that could not be written";
+  if (any_failed && (any_eos || any_full)) *why += " (and a file that could not be written)";
   return true;
+}
+
+void Recorder::Impl::open_writer(Track& t) {
+  try {
+    t.writer = std::make_unique<io::RecordingWriter>(t.path, t.name);
+    for (const io::RecordedMessage& m : t.pending)
+      t.writer->append(m.kind, m.received_us, m.payload);
+    t.pending.clear();
+    if (status)
+      status("recording " + t.name + " into " + t.writer->partial_path() + " (named " + t.path +
+             " when the recording closes)");
+  } catch (const io::FileError&) {
+    t.writer.reset();
+    t.write_error = std::current_exception();
+    failed(t);
+  }
+}
+
+void Recorder::Impl::native_record(Track& t, io::RecordKind kind, std::string_view payload) {
+  if (t.write_error) return;
+  if (t.writer)
+    t.writer->append(kind, wall_us(), payload);
+  else
+    t.pending.push_back({kind, wall_us(), std::string(payload)});
+}
+
+void Recorder::Impl::flush_files(bool sync) {
+  for (auto& t : tracks) {
+    if (!t->writer || t->write_error) continue;
+    try {
+      t->writer->flush(sync);
+    } catch (const io::FileError&) {
+      t->write_error = std::current_exception();
+      failed(*t);
+    }
+  }
+}
+
+// A file that cannot be written: said at once, the other subjects go on.
+void Recorder::Impl::failed(Track& t) {
+  if (!status) return;
+  try {
+    std::rethrow_exception(t.write_error);
+  } catch (const io::FileError& e) {
+    status(std::string(e.what()) + "; recording " + t.name + " stops");
+  }
 }
 
 void Recorder::Impl::write(RecordSummary& sum) {
@@ -446,8 +506,8 @@ void Recorder::Impl::write(RecordSummary& sum) {
         t.sum.rows = t.rows;
         t.sum.frame_time_s = m.frame_time_s;
       } else {
-        t.native.closed_us = wall_us();
-        io::write_recording(t.path, t.native);
+        if (t.write_error) std::rethrow_exception(t.write_error);
+        t.writer->finish(wall_us());
         t.sum.frame_time_s = frame_time_of(t);
       }
       t.sum.path = t.path;
@@ -512,6 +572,11 @@ RecordSummary Recorder::run(const volatile std::sig_atomic_t& stop) {
       sum.stopped_by = why;
       break;
     }
+    // What arrived goes to disk every turn (at most kPollTimeout late), and
+    // is made durable every second.
+    const bool sync = Clock::now() - p.last_sync >= std::chrono::seconds(1);
+    p.flush_files(sync);
+    if (sync) p.last_sync = Clock::now();
     try {
       zmq::poll(items.data(), items.size(), kPollTimeout);
       if (items[1].revents & ZMQ_POLLIN) p.on_monitor();

@@ -16,7 +16,8 @@ constexpr std::size_t kDamageLines = 8;
 std::uint32_t version_of(const std::string& bytes) {
   std::uint32_t v = 0;
   for (int i = 0; i < 4 && 8 + static_cast<std::size_t>(i) < bytes.size(); ++i)
-    v |= static_cast<std::uint32_t>(static_cast<unsigned char>(bytes[8 + static_cast<std::size_t>(i)]))
+    v |= static_cast<std::uint32_t>(
+             static_cast<unsigned char>(bytes[8 + static_cast<std::size_t>(i)]))
          << (8 * i);
   return v;
 }
@@ -68,8 +69,7 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
     std::string why = "no frame could be kept, so nothing was written";
     if (sum.frames_without_skeleton > 0)
       why += ": the skeleton record was lost and the " +
-             std::to_string(sum.frames_without_skeleton) +
-             " frames left cannot be read without it";
+             std::to_string(sum.frames_without_skeleton) + " frames left cannot be read without it";
     else if (!sum.damage.empty())
       why += " (" + sum.damage.front().why + ")";
     throw io::FileError(input, 0, why);
@@ -107,8 +107,8 @@ std::string format_repair(const RepairSummary& s) {
   out += "\n";
   for (std::size_t i = 0; i < s.damage.size() && i < kDamageLines; ++i) {
     const io::RecordingDamage& d = s.damage[i];
-    out += "  bytes " + std::to_string(d.offset) + ".." + std::to_string(d.end) + ": " + d.why +
-           "\n";
+    out +=
+        "  bytes " + std::to_string(d.offset) + ".." + std::to_string(d.end) + ": " + d.why + "\n";
   }
   if (s.damage.size() > kDamageLines)
     out += "  ... and " + std::to_string(s.damage.size() - kDamageLines) + " more\n";

@@ -26,6 +26,7 @@
 #include "restyle/io/errors.hpp"
 #include "restyle/io/recording.hpp"
 #include "restyle/replay/recorder.hpp"
+#include "restyle/replay/repair.hpp"
 
 #ifndef RESTYLED_BIN
 #error "RESTYLED_BIN (the path of the restyled executable) must be defined"
@@ -262,8 +263,9 @@ TEST(ConsumerReconnect, GetsTheSkeletonBeforeFrames) {
 
 class Restyled {
  public:
-  Restyled(const std::vector<std::string>& args, const std::string& log_path) {
-    std::vector<std::string> argv{RESTYLED_BIN};
+  Restyled(const std::vector<std::string>& args, const std::string& log_path,
+           const char* binary = RESTYLED_BIN) {
+    std::vector<std::string> argv{binary};
     argv.insert(argv.end(), args.begin(), args.end());
     std::vector<char*> cargs;
     for (auto& a : argv) cargs.push_back(const_cast<char*>(a.c_str()));
@@ -556,12 +558,87 @@ TEST(RecorderFault, DiskFullGivesAClearErrorAndClosedFilesStayValid) {
   std::printf("disk full: %s\n", r.error.c_str());
   ASSERT_FALSE(r.error.empty()) << "the recorder said nothing when the disk filled";
   EXPECT_NE(r.error.find("b.rsrec"), std::string::npos) << r.error;
-  // The file closed before the disk filled is whole; nothing half-written is left.
+  // The file that fitted is whole. What reached the disk of the other is kept
+  // in its partial file, named in the error, and salvage reads all of it.
   const io::Recording a = io::read_recording(dir + "/a.rsrec");
   EXPECT_EQ(a.frame_count(), 20u);
+  EXPECT_FALSE(fs::exists(dir + "/b.rsrec"));
+  std::vector<std::string> partials;
   for (const auto& e : fs::directory_iterator(dir))
-    EXPECT_EQ(e.path().filename().string().find("b.rsrec"), std::string::npos)
-        << "left behind: " << e.path();
+    if (e.path().filename().string().rfind("b.rsrec.partial-", 0) == 0)
+      partials.push_back(e.path().string());
+  ASSERT_EQ(partials.size(), 1u) << "the partial file of b is not there";
+  const std::string said = "frames written before are in " + partials[0];
+  const std::size_t at = r.error.find(said);
+  ASSERT_NE(at, std::string::npos) << r.error;
+  const auto written = std::stoul(r.error.substr(r.error.rfind("; the ", at) + 6));
+  EXPECT_GT(written, 0u) << r.error;
+  const io::SalvagedRecording b = io::salvage_recording(io::read_file(partials[0]), partials[0]);
+  EXPECT_FALSE(b.ended);
+  EXPECT_EQ(b.recording.frame_count(), written);
+  std::uint64_t expect = 1;
+  for (const io::RecordedMessage& m : b.recording.messages) {
+    if (m.kind != io::RecordKind::kFrame) continue;
+    v1::Frame f;
+    ASSERT_TRUE(f.ParseFromString(m.payload));
+    EXPECT_EQ(f.frame_number(), expect++);
+  }
+}
+
+// A recorder killed mid-take (SIGKILL: no handler runs, nothing is closed):
+// the frames it had received are in its partial file, and repair makes a
+// whole recording of them.
+TEST(RecorderFault, AKilledRecorderLeavesWhatItReceivedOnDisk) {
+  const std::string dir = test::temp_dir("fault-rec-kill");
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.bind("tcp://127.0.0.1:*");
+  const std::string log = dir + "/record.log";
+  Restyled recorder({"record", "--sub", pub.get(zmq::sockopt::last_endpoint), "-o", dir + "/takes/",
+                     "--format", "native", "--subject", "a"},
+                    log, REPLAY_BIN);
+  const Motion m = walk(3, 0, 1.0, 9);
+  const auto deadline = Clock::now() + 10s;
+  while (read_text(log).find("connected to") == std::string::npos && Clock::now() < deadline)
+    std::this_thread::sleep_for(20ms);
+  // Skeletons until the subscription has surely arrived (repeats are not recorded).
+  for (int i = 0; i < 15; ++i) {
+    (void)io::send_envelope(pub, io::skeleton_topic("a"), skeleton_payload("a", m.skeleton));
+    std::this_thread::sleep_for(20ms);
+  }
+  const int frames = 60;
+  for (int i = 0; i < frames; ++i) {
+    v1::Frame f = frame_of(m, i, static_cast<std::uint64_t>(i) + 1, kEpochUs + i * 33333);
+    f.set_subject("a");
+    (void)io::send_envelope(pub, io::frame_topic("a"), f.SerializeAsString());
+  }
+  // The partial file, named on the recorder's stderr, until it holds them all.
+  std::string partial;
+  std::size_t on_disk = 0;
+  while (on_disk < frames && Clock::now() < deadline) {
+    std::this_thread::sleep_for(20ms);
+    const std::string text = read_text(log);
+    const std::size_t at = text.find("recording a into ");
+    if (at == std::string::npos) continue;
+    partial = text.substr(at + 17, text.find(' ', at + 17) - at - 17);
+    if (fs::exists(partial))
+      on_disk = io::salvage_recording(io::read_file(partial), partial).recording.frame_count();
+  }
+  ASSERT_EQ(on_disk, static_cast<std::size_t>(frames)) << read_text(log);
+  kill(recorder.pid(), SIGKILL);
+  EXPECT_EQ(recorder.terminate(5s), 128 + SIGKILL);
+  EXPECT_FALSE(fs::exists(dir + "/takes/a.rsrec"));
+
+  const replay::RepairSummary fixed = replay::repair_recording(partial, dir + "/a.rsrec");
+  EXPECT_EQ(fixed.frames, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(fixed.first_frame_number, 1u);
+  EXPECT_EQ(fixed.last_frame_number, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(fixed.gaps, 0u);
+  EXPECT_FALSE(fixed.ended);
+  const io::Recording r = io::read_recording(dir + "/a.rsrec");
+  EXPECT_EQ(r.frame_count(), static_cast<std::size_t>(frames));
+  EXPECT_EQ(r.messages.front().kind, io::RecordKind::kSkeleton);
 }
 
 // ---------------------------------------------------------------------------

@@ -4,8 +4,12 @@
 
 #include <google/protobuf/stubs/logging.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
+#include <algorithm>
+#include <filesystem>
 #include <string>
+#include <vector>
 
 #include "restyle/io/checksum.hpp"
 #include "restyle/io/errors.hpp"
@@ -292,6 +296,63 @@ TEST(Recording, WriteIsAtomicAndReadBack) {
   EXPECT_THROW(read_recording(dir + "/b.rsrec"), FileError);  // never written
 }
 
+std::vector<std::string> files_in(const std::string& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+// Written as it comes, the file is byte for byte the one encode_recording
+// makes of the same messages, and takes its name only when finished.
+TEST(RecordingWriter, WritesWhatEncodeWritesAndNamesItWhenFinished) {
+  const std::string dir = test::temp_dir("recording-writer");
+  const Recording r = sample_recording();
+  RecordingWriter w(dir + "/a.rsrec", r.subject);
+  for (const RecordedMessage& m : r.messages) {
+    w.append(m.kind, m.received_us, m.payload);
+    w.flush(m.kind == RecordKind::kSkeleton);
+  }
+  EXPECT_EQ(w.frames(), 5u);
+  EXPECT_EQ(w.frames_on_disk(), 5u);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/a.rsrec"));
+  EXPECT_TRUE(std::filesystem::exists(w.partial_path()));
+  w.finish(r.closed_us);
+  EXPECT_EQ(read_file(dir + "/a.rsrec"), encode_recording(r, "x"));
+  EXPECT_EQ(files_in(dir), std::vector<std::string>{"a.rsrec"});
+  struct stat st {};
+  ASSERT_EQ(::stat((dir + "/a.rsrec").c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0644u);
+  EXPECT_THROW(w.flush(), FileError);
+}
+
+// Unfinished (the recorder was killed): what was flushed stays in the
+// partial file, and a second take of the same name never writes over it.
+TEST(RecordingWriter, AnUnfinishedTakeStaysInItsOwnPartialFile) {
+  const std::string dir = test::temp_dir("recording-writer");
+  const Recording r = sample_recording();
+  std::string first;
+  {
+    RecordingWriter w(dir + "/a.rsrec", r.subject);
+    for (std::size_t i = 0; i < 4; ++i)
+      w.append(r.messages[i].kind, r.messages[i].received_us, r.messages[i].payload);
+    w.flush();
+    first = w.partial_path();
+    RecordingWriter again(dir + "/a.rsrec", r.subject);
+    EXPECT_NE(again.partial_path(), first);
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/a.rsrec"));
+  const SalvagedRecording s = salvage_recording(read_file(first), first);
+  EXPECT_FALSE(s.ended);
+  ASSERT_EQ(s.recording.messages.size(), 4u);
+  EXPECT_EQ(s.recording.frame_count(), 3u);
+  for (std::size_t i = 0; i < 4; ++i)
+    EXPECT_EQ(s.recording.messages[i].payload, r.messages[i].payload) << i;
+  EXPECT_THROW(RecordingWriter(dir + "/a.rsrec", "a/b"), FileError);
+  EXPECT_THROW(RecordingWriter(dir + "/gone/a.rsrec", "a"), FileError);
+}
+
 // Where each record of an encoded recording starts, the end record's start
 // and end last.
 std::vector<std::size_t> record_offsets(const Recording& r, std::size_t head = kRecordHeaderBytes) {
@@ -314,7 +375,8 @@ std::vector<std::string> first(std::vector<std::string> v, std::size_t n) {
 }
 
 std::vector<std::string> without(std::vector<std::string> v, std::size_t i, std::size_t n = 1) {
-  v.erase(v.begin() + static_cast<std::ptrdiff_t>(i), v.begin() + static_cast<std::ptrdiff_t>(i + n));
+  v.erase(v.begin() + static_cast<std::ptrdiff_t>(i),
+          v.begin() + static_cast<std::ptrdiff_t>(i + n));
   return v;
 }
 
@@ -394,8 +456,8 @@ TEST(Salvage, ADamagedLengthLosesOnlyItsRecord) {
   const std::vector<std::size_t> at = record_offsets(r);
   for (const int add : {3, -3, 100, 0x7f000000}) {
     std::string b = good;
-    const std::uint32_t length = static_cast<std::uint32_t>(r.messages[2].payload.size()) +
-                                 static_cast<std::uint32_t>(add);
+    const std::uint32_t length =
+        static_cast<std::uint32_t>(r.messages[2].payload.size()) + static_cast<std::uint32_t>(add);
     b.replace(at[2] + 1, 4, le32(length));
     const SalvagedRecording s = salvage_recording(b, "x");
     EXPECT_EQ(payloads(s.recording), without(payloads(r), 2)) << add;

@@ -151,8 +151,9 @@ TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
   const CliRun fix = cli({"repair", path("bad.rsrec"), "-o", path("fixed.rsrec")});
   EXPECT_EQ(fix.code, 0) << fix.err;
   EXPECT_EQ(fix.err, "");
-  EXPECT_TRUE(has(fix.out, "7 frames (0..7) and 1 other records written; 1 gap, 1 frame numbers "
-                           "missing; 2 damaged places; the end record was missing"))
+  EXPECT_TRUE(has(fix.out,
+                  "7 frames (0..7) and 1 other records written; 1 gap, 1 frame numbers "
+                  "missing; 2 damaged places; the end record was missing"))
       << fix.out;
   EXPECT_TRUE(has(fix.out, "  bytes " + std::to_string(record_at(r, 4)) + ".." +
                                std::to_string(record_at(r, 5)) + ": frame 4 (counting from 1)"))
@@ -176,8 +177,9 @@ TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
   std::ofstream(path("whole.rsrec"), std::ios::binary) << io::encode_recording(r, "x", 1);
   const CliRun whole = cli({"repair", path("whole.rsrec"), "-o", path("whole2.rsrec")});
   EXPECT_EQ(whole.code, 0) << whole.err;
-  EXPECT_TRUE(has(whole.out, "10 frames (0..9) and 1 other records written; the file was whole "
-                             "(format 1, now written as format 2)"))
+  EXPECT_TRUE(has(whole.out,
+                  "10 frames (0..9) and 1 other records written; the file was whole "
+                  "(format 1, now written as format 2)"))
       << whole.out;
   EXPECT_EQ(io::read_recording(path("whole2.rsrec")).frame_count(), 10u);
 }

@@ -78,6 +78,42 @@ void write_recording(const std::string& path, const Recording& recording);
 // needs 1333 bytes, 200 remain". Never reads past `bytes`. Allocates.
 Recording decode_recording(std::string_view bytes, const std::string& path_for_errors);
 
+// A recording written as it is made, for a recorder that may be killed, lose
+// power or fill its disk mid-take: records go to PATH.partial-XXXXXX (a new
+// file, never one left by an earlier take) as they come, each checked by its
+// CRC, so that what reached the disk can be kept with salvage_recording()
+// (`restyle-replay repair`). finish() adds the end record, syncs and renames
+// the file to PATH. A writer destroyed unfinished leaves the partial file.
+// Payloads must decode as their kind's message (the caller parsed them).
+// Errors are FileError naming PATH, the partial file and the reason.
+class RecordingWriter {
+ public:
+  RecordingWriter(std::string path, const std::string& subject,
+                  std::uint32_t protocol_version = kStreamProtocolVersion);
+  ~RecordingWriter();
+  RecordingWriter(const RecordingWriter&) = delete;
+  RecordingWriter& operator=(const RecordingWriter&) = delete;
+
+  // Buffered; written by flush() or finish(). Not after finish().
+  void append(RecordKind kind, std::int64_t received_us, std::string_view payload);
+  // Writes what is buffered; `sync` also makes it durable (fdatasync).
+  void flush(bool sync = false);
+  void finish(std::int64_t closed_us);
+
+  const std::string& path() const { return path_; }
+  const std::string& partial_path() const { return partial_; }
+  std::uint64_t frames() const { return frames_; }
+  std::uint64_t frames_on_disk() const { return frames_written_; }
+
+ private:
+  std::string path_, partial_;
+  int fd_ = -1;
+  std::string buffer_;
+  std::uint32_t crc_ = 0;
+  std::uint64_t frames_ = 0, records_ = 0;
+  std::uint64_t frames_buffered_ = 0, frames_written_ = 0;
+};
+
 // What salvage_recording() could not keep: the bytes from `offset` up to
 // `end`, where the next good record starts (the file's size when none does),
 // and why, in decode_recording()'s words.

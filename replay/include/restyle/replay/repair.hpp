@@ -18,8 +18,8 @@ struct RepairSummary {
   std::uint64_t other_records = 0;       // skeleton and end-of-stream records written
   std::uint64_t first_frame_number = 0;  // of the frames written
   std::uint64_t last_frame_number = 0;
-  std::uint64_t gaps = 0;     // jumps in the frame numbers written
-  std::uint64_t missing = 0;  // frame numbers missing in those jumps
+  std::uint64_t gaps = 0;                     // jumps in the frame numbers written
+  std::uint64_t missing = 0;                  // frame numbers missing in those jumps
   std::uint64_t frames_without_skeleton = 0;  // dropped: no skeleton before them survived
   bool ended = false;                         // the input's end record was found
   std::vector<io::RecordingDamage> damage;
