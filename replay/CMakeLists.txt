@@ -8,6 +8,7 @@ add_library(restyle_replay
   src/player.cpp
   src/recorder.cpp
   src/repair.cpp
+  src/take.cpp
 )
 add_library(restyle::replay ALIAS restyle_replay)
 target_include_directories(restyle_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -503,6 +503,13 @@ void RecordingWriter::finish(std::int64_t closed_us) {
   }
 }
 
+void RecordingWriter::discard() noexcept {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+  buffer_.clear();
+  ::unlink(partial_.c_str());
+}
+
 Recording read_recording(const std::string& path) {
   return decode_recording(read_file(path), path);
 }

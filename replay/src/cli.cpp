@@ -284,8 +284,10 @@ int run_replay_cli(int argc, char** argv) {
       "record",
       "record a stream (SUB, connected) into one file per subject, with the stream's skeleton\n"
       "and frame time. Stops at the end of stream of every recorded subject, at --frames or\n"
-      "--duration, or on SIGINT/SIGTERM; files are written through a temporary name and a rename,\n"
-      "so each is complete. Gaps in frame numbers are reported (a BVH holds the previous frame).");
+      "--duration, or on SIGINT/SIGTERM. Each file takes its name complete when recording stops;\n"
+      "until then the stream goes to disk as it comes, into NAME.partial-XXXXXX (a BVH's as\n"
+      "NAME.bvh.rsrec.partial-XXXXXX), which `repair` turns into the file after a crash.\n"
+      "Gaps in frame numbers are reported (a BVH holds the previous frame).");
   record->add_option("--sub", ra.sub, "endpoint to connect to, e.g. tcp://127.0.0.1:5570")
       ->required();
   record
@@ -307,12 +309,18 @@ int run_replay_cli(int argc, char** argv) {
   std::string repair_in, repair_out;
   CLI::App* repair = app.add_subcommand(
       "repair",
-      "write the good records of a damaged or cut-off native recording (.rsrec) into a new one:\n"
-      "what a recorder that was killed, a full disk or a bad copy left. Every record kept is\n"
-      "checked by its CRC-32; a damaged record is lost, the records after it are found again.\n"
-      "Reports each damaged place by byte offset. Also upgrades a format-1 file to format 2.");
-  repair->add_option("file", repair_in, "the damaged recording")->required();
-  repair->add_option("-o,--output", repair_out, "the recording to write (not FILE itself)")
+      "write the good records of a damaged or cut-off native recording (.rsrec) into a new one,\n"
+      "or into the BVH record would have written: what a recorder that was killed, a full disk\n"
+      "or a bad copy left (record names its partial file, NAME.partial-XXXXXX, as it starts).\n"
+      "Every record kept is checked by its CRC-32; a damaged record is lost, the records after\n"
+      "it are found again. Reports each damaged place by byte offset. Also upgrades a format-1\n"
+      "file to format 2.");
+  repair->add_option("file", repair_in, "the damaged recording, or a recorder's partial file")
+      ->required();
+  repair
+      ->add_option("-o,--output", repair_out,
+                   "the file to write (not FILE itself): a native recording, or a BVH when it "
+                   "ends in .bvh")
       ->required();
 
   ControlArgs ca;

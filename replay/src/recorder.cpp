@@ -18,6 +18,7 @@
 #include "restyle/io/recording.hpp"
 #include "restyle/io/stream.hpp"
 #include "restyle/replay/player.hpp"
+#include "take.hpp"
 
 namespace restyle::replay {
 namespace {
@@ -25,11 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 constexpr auto kPollTimeout = std::chrono::milliseconds(100);
-// A jump in frame numbers larger than this is not filled in a BVH (it would
-// be a new take numbered far away, not lost frames); it is still reported.
-constexpr std::uint64_t kMaxHeldRows = 100000;
-constexpr int kBatch = 1024;         // messages handled between two looks at the stop conditions
-constexpr int kMaxStyleChanges = 8;  // listed in the summary; more are counted
+constexpr int kBatch = 1024;  // messages handled between two looks at the stop conditions
 
 std::int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -50,51 +47,18 @@ void probe_writable(const std::string& folder) {
 }
 
 struct Track {
-  std::string name, path;
-  bool has_skeleton = false;
-  Skeleton skeleton;
-  std::uint64_t layout = 0;
-  std::string skeleton_bytes;  // the first v1::Skeleton, to notice changes
-  std::string last_update;     // the last SkeletonUpdate payload recorded (native)
-  double nominal_hz = 0;
-  bool eos = false;
-  bool full = false;
-  std::uint64_t frames_before_changes = 0;
-  // BVH rows, channels each.
-  std::vector<float> values;
-  std::uint64_t rows = 0;
-  // (frame number, capture time) of every recorded frame: the frame time.
-  std::vector<std::pair<std::uint64_t, std::int64_t>> times;
-  // Native: the records before the first frame, then the file they go to as
-  // they come (a take cut short by a crash keeps what reached the disk).
+  explicit Track(Take t) : take(std::move(t)) {}
+  Take take;
+  std::string path;
+  // The native file (--format native), or the journal of a BVH take: the
+  // stream as a native recording, removed once the BVH is written, kept for
+  // `repair` if the recorder dies first. Written as the records come from
+  // the first frame on (the records before it wait in `pending`), so a take
+  // cut short by a crash keeps what reached the disk.
   std::vector<io::RecordedMessage> pending;
   std::unique_ptr<io::RecordingWriter> writer;
-  std::exception_ptr write_error;  // the file failed; nothing more is recorded
-  RecordSubjectSummary sum;
-  std::string last_style;
-  int style_changes = 0;
-  bool any_style = false;
-  std::string style_list;
+  std::exception_ptr write_error;  // the file failed; nothing more goes into it
 };
-
-double frame_time_of(const Track& t) {
-  std::vector<double> steps;
-  for (std::size_t i = 1; i < t.times.size(); ++i) {
-    const auto& [n0, c0] = t.times[i - 1];
-    const auto& [n1, c1] = t.times[i];
-    if (n1 > n0 && c1 > c0)
-      steps.push_back(static_cast<double>(c1 - c0) / static_cast<double>(n1 - n0) * 1e-6);
-  }
-  const double nominal = t.nominal_hz > 0 ? 1.0 / t.nominal_hz : 0;
-  if (steps.empty()) return nominal > 0 ? nominal : 0.05;
-  std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2),
-                   steps.end());
-  const double measured = steps[steps.size() / 2];
-  // The announced rate when the capture times agree with it (it is exact,
-  // where the microsecond stamps round), else what the stamps say.
-  if (nominal > 0 && std::fabs(nominal - measured) <= 0.01 * measured) return nominal;
-  return measured;
-}
 
 }  // namespace
 
@@ -112,6 +76,7 @@ struct Recorder::Impl {
   void native_record(Track& t, io::RecordKind kind, std::string_view payload);
   void flush_files(bool sync);
   void failed(Track& t);
+  bool stopped(const Track& t) const;
 
   RecordOptions options;
   bool folder_mode = false;
@@ -225,134 +190,52 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
 
 Track* Recorder::Impl::track_for(std::string_view subject) {
   for (auto& t : tracks)
-    if (t->name == subject) return t.get();
+    if (t->take.name == subject) return t.get();
   if (!options.subjects.empty() && std::find(options.subjects.begin(), options.subjects.end(),
                                              subject) == options.subjects.end())
     return nullptr;  // a longer name sharing a subscribed prefix
-  auto t = std::make_unique<Track>();
-  t->name = std::string(subject);
+  auto t = std::make_unique<Track>(Take(std::string(subject), options.format, options.max_frames));
   const char* ext = options.format == RecordFormat::kBvh ? ".bvh" : ".rsrec";
-  t->path = folder_mode ? folder + "/" + t->name + ext : options.output;
-  t->sum.subject = t->name;
+  t->path = folder_mode ? folder + "/" + t->take.name + ext : options.output;
   tracks.push_back(std::move(t));
   return tracks.back().get();
 }
 
 void Recorder::Impl::on_skeleton(Track& t, const zmq::message_t& payload) {
   if (!update_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) return;
-  std::string bytes = update_msg.skeleton().SerializeAsString();
-  if (t.has_skeleton && bytes == t.skeleton_bytes) {
-    // A repeat (sources and the daemon re-announce every second).
-  } else if (!t.has_skeleton) {
-    try {
-      t.skeleton = io::skeleton_from_proto(update_msg.skeleton());
-    } catch (const io::StreamError& e) {
-      t.sum.note = std::string("an invalid skeleton was ignored: ") + e.what();
-      return;
-    }
-    t.has_skeleton = true;
-    t.layout = t.skeleton.layout_id();
-    t.skeleton_bytes = std::move(bytes);
-    t.nominal_hz = update_msg.nominal_frame_rate_hz();
-    ready.fetch_add(1);
-  } else if (t.sum.note.empty()) {
-    std::uint64_t layout = 0;
-    try {
-      layout = io::skeleton_from_proto(update_msg.skeleton()).layout_id();
-    } catch (const io::StreamError&) {
-    }
-    t.sum.note = layout == t.layout
-                     ? "the skeleton's offsets changed after frame " +
-                           std::to_string(t.sum.frames) + "; the BVH keeps the first ones"
-                     : "the skeleton's layout changed after frame " + std::to_string(t.sum.frames) +
-                           "; the BVH holds the first layout's frames only";
-  }
-  if (options.format == RecordFormat::kNative && t.has_skeleton) {
-    const std::string raw(static_cast<const char*>(payload.data()), payload.size());
-    if (raw != t.last_update) {
-      native_record(t, io::RecordKind::kSkeleton, raw);
-      t.last_update = raw;
-    }
-  }
+  const std::string_view raw(static_cast<const char*>(payload.data()), payload.size());
+  const bool had = t.take.has_skeleton;
+  const bool record = t.take.skeleton(update_msg, raw);
+  if (!had && t.take.has_skeleton) ready.fetch_add(1);
+  if (record) native_record(t, io::RecordKind::kSkeleton, raw);
 }
 
 void Recorder::Impl::on_frame(Track& t, const zmq::message_t& payload) {
-  RecordSubjectSummary& s = t.sum;
   if (!folder_mode && chosen && chosen != &t) {
-    if (std::find(not_recorded.begin(), not_recorded.end(), t.name) == not_recorded.end())
-      not_recorded.push_back(t.name);
+    if (std::find(not_recorded.begin(), not_recorded.end(), t.take.name) == not_recorded.end())
+      not_recorded.push_back(t.take.name);
     return;
   }
-  if (t.eos || t.full || t.write_error || !t.has_skeleton ||
+  if (!t.take.open() ||
       !frame_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
-    ++s.ignored;
+    ++t.take.sum.ignored;
     return;
   }
-  const std::uint64_t number = frame_msg.frame_number();
-  const bool bvh = options.format == RecordFormat::kBvh;
-  if (bvh) {
-    // A BVH holds one layout and increasing frames only.
-    const bool layout_ok = (frame_msg.skeleton_id() == 0 || frame_msg.skeleton_id() == t.layout) &&
-                           frame_msg.channels_size() == t.skeleton.channel_count();
-    if (!layout_ok || (s.frames > 0 && number <= s.last_frame_number)) {
-      ++s.ignored;
-      return;
-    }
+  if (!t.writer && !t.write_error) open_writer(t);
+  if (stopped(t)) {
+    ++t.take.sum.ignored;
+    return;
   }
-  if (s.frames > 0 && number > s.last_frame_number + 1) {
-    const std::uint64_t missing = number - s.last_frame_number - 1;
-    ++s.gaps;
-    s.missing += missing;
-    if (bvh && missing <= kMaxHeldRows) {
-      const auto channels = static_cast<std::ptrdiff_t>(t.skeleton.channel_count());
-      const std::vector<float> held(t.values.end() - channels, t.values.end());
-      for (std::uint64_t i = 0; i < missing; ++i)
-        t.values.insert(t.values.end(), held.begin(), held.end());
-      s.held += missing;
-      t.rows += missing;
-    }
-  }
-  if (bvh) {
-    t.values.insert(t.values.end(), frame_msg.channels().begin(), frame_msg.channels().end());
-    ++t.rows;
-  } else {
-    if (!t.writer) open_writer(t);
-    native_record(t, io::RecordKind::kFrame,
-                  std::string_view(static_cast<const char*>(payload.data()), payload.size()));
-    if (t.write_error) {
-      ++s.ignored;
-      return;
-    }
-  }
-  t.times.emplace_back(number, frame_msg.capture_time_us());
-  if (s.frames == 0) s.first_frame_number = number;
-  s.last_frame_number = std::max(s.last_frame_number, number);
-  // Which styles the daemon applied, from which frame on.
-  if (!frame_msg.style().empty()) t.any_style = true;
-  if (s.frames == 0 || frame_msg.style() != t.last_style) {
-    if (t.style_changes < kMaxStyleChanges) {
-      t.style_list += (t.style_list.empty() ? "" : ", ") +
-                      (frame_msg.style().empty() ? std::string("no style") : frame_msg.style()) +
-                      " from frame " + std::to_string(number);
-    } else if (t.style_changes == kMaxStyleChanges) {
-      t.style_list += ", ...";
-    }
-    ++t.style_changes;
-    t.last_style = frame_msg.style();
-  }
-  ++s.frames;
+  if (!t.take.frame(frame_msg)) return;
+  native_record(t, io::RecordKind::kFrame,
+                std::string_view(static_cast<const char*>(payload.data()), payload.size()));
   if (!folder_mode) chosen = &t;
   recorded.fetch_add(1, std::memory_order_relaxed);
-  if (options.max_frames > 0 && s.frames >= options.max_frames) t.full = true;
 }
 
 void Recorder::Impl::on_eos(Track& t, const zmq::message_t& payload) {
   if (!eos_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) return;
-  if (t.eos || t.full) return;
-  if (!t.has_skeleton) return;  // the end of a take we never saw
-  t.eos = true;
-  t.sum.eos = true;
-  if (options.format == RecordFormat::kNative && t.has_skeleton)
+  if (t.take.end_of_stream())
     native_record(t, io::RecordKind::kEndOfStream,
                   std::string_view(static_cast<const char*>(payload.data()), payload.size()));
 }
@@ -410,18 +293,20 @@ bool Recorder::Impl::finished(std::string* why) const {
   // a skeleton alone does not make a subject one to wait for).
   bool any = false, any_eos = false, any_full = false, any_failed = false;
   for (const auto& t : tracks) {
-    const bool named = std::find(options.subjects.begin(), options.subjects.end(), t->name) !=
+    const Take& k = t->take;
+    const bool named = std::find(options.subjects.begin(), options.subjects.end(), k.name) !=
                        options.subjects.end();
-    if (!named && t->sum.frames == 0) continue;
+    if (!named && k.sum.frames == 0) continue;
     if (!folder_mode && chosen && chosen != t.get()) continue;
-    if (!t->eos && !t->full && !t->write_error) return false;
+    if (!k.eos && !k.full && !stopped(*t)) return false;
     any = true;
-    any_eos |= t->eos;
-    any_full |= t->full;
-    any_failed |= t->write_error && !t->eos && !t->full;
+    any_eos |= k.eos;
+    any_full |= k.full;
+    any_failed |= stopped(*t) && !k.eos && !k.full;
   }
   for (const std::string& s : options.subjects)
-    if (std::none_of(tracks.begin(), tracks.end(), [&](const auto& t) { return t->name == s; }))
+    if (std::none_of(tracks.begin(), tracks.end(),
+                     [&](const auto& t) { return t->take.name == s; }))
       return false;
   if (!any) return false;
   *why = any_eos && any_full ? "end of stream and --frames"
@@ -432,15 +317,25 @@ bool Recorder::Impl::finished(std::string* why) const {
   return true;
 }
 
+bool Recorder::Impl::stopped(const Track& t) const {
+  // A BVH is held in memory: its journal failing costs the crash safety only.
+  return options.format == RecordFormat::kNative && t.write_error;
+}
+
 void Recorder::Impl::open_writer(Track& t) {
+  const bool bvh = options.format == RecordFormat::kBvh;
   try {
-    t.writer = std::make_unique<io::RecordingWriter>(t.path, t.name);
+    t.writer = std::make_unique<io::RecordingWriter>(bvh ? t.path + ".rsrec" : t.path, t.take.name);
     for (const io::RecordedMessage& m : t.pending)
       t.writer->append(m.kind, m.received_us, m.payload);
     t.pending.clear();
+    const std::string& partial = t.writer->partial_path();
     if (status)
-      status("recording " + t.name + " into " + t.writer->partial_path() + " (named " + t.path +
-             " when the recording closes)");
+      status(bvh ? "recording " + t.take.name + " into " + t.path +
+                       " when the recording closes; until then its frames are in " + partial +
+                       " (after a crash: restyle-replay repair " + partial + " -o " + t.path + ")"
+                 : "recording " + t.take.name + " into " + partial + " (named " + t.path +
+                       " when the recording closes)");
   } catch (const io::FileError&) {
     t.writer.reset();
     t.write_error = std::current_exception();
@@ -474,7 +369,11 @@ void Recorder::Impl::failed(Track& t) {
   try {
     std::rethrow_exception(t.write_error);
   } catch (const io::FileError& e) {
-    status(std::string(e.what()) + "; recording " + t.name + " stops");
+    status(std::string(e.what()) +
+           (stopped(t) ? "; recording " + t.take.name + " stops"
+                       : "; the BVH of " + t.take.name +
+                             " is still written when recording stops, but a crash before "
+                             "then would lose it"));
   }
 }
 
@@ -483,40 +382,50 @@ void Recorder::Impl::write(RecordSummary& sum) {
   std::uint64_t written = 0;
   for (auto& tp : tracks) {
     Track& t = *tp;
-    t.sum.styles = t.any_style ? t.style_list : "";
-    if (t.sum.frames == 0) {
+    Take& k = t.take;
+    k.sum.styles = k.any_style ? k.style_list : "";
+    if (k.sum.frames == 0) {
+      if (t.writer) t.writer->discard();  // its frames were all refused
       // Named subjects are listed ("no frames"); others were only announced.
-      if (std::find(options.subjects.begin(), options.subjects.end(), t.name) !=
+      if (std::find(options.subjects.begin(), options.subjects.end(), k.name) !=
           options.subjects.end())
-        sum.subjects.push_back(t.sum);
+        sum.subjects.push_back(k.sum);
       continue;
     }
     try {
       if (options.format == RecordFormat::kBvh) {
-        Motion m;
-        m.skeleton = t.skeleton;
-        m.frame_time_s = frame_time_of(t);
-        const int channels = t.skeleton.channel_count();
-        m.values.resize(static_cast<Eigen::Index>(t.rows), channels);
-        for (std::uint64_t r = 0; r < t.rows; ++r)
-          for (int c = 0; c < channels; ++c)
-            m.values(static_cast<Eigen::Index>(r), c) =
-                t.values[r * static_cast<std::uint64_t>(channels) + static_cast<std::uint64_t>(c)];
-        io::write_bvh(t.path, m);
-        t.sum.rows = t.rows;
-        t.sum.frame_time_s = m.frame_time_s;
+        const Motion m = k.motion();
+        try {
+          io::write_bvh(t.path, m);
+        } catch (const io::FileError& e) {
+          // The journal keeps the take for repair.
+          bool kept = false;
+          if (t.writer && !t.write_error) try {
+              t.writer->flush(true);
+              kept = true;
+            } catch (const io::FileError&) {
+            }
+          if (!kept) throw;
+          throw io::FileError(t.path, 0,
+                              e.reason() + "; its frames are in " + t.writer->partial_path() +
+                                  " (restyle-replay repair " + t.writer->partial_path() + " -o " +
+                                  t.path + " writes the BVH)");
+        }
+        if (t.writer) t.writer->discard();
+        k.sum.rows = k.rows;
+        k.sum.frame_time_s = m.frame_time_s;
       } else {
         if (t.write_error) std::rethrow_exception(t.write_error);
         t.writer->finish(wall_us());
-        t.sum.frame_time_s = frame_time_of(t);
+        k.sum.frame_time_s = k.frame_time();
       }
-      t.sum.path = t.path;
+      k.sum.path = t.path;
       ++written;
     } catch (const io::FileError&) {
       // The other subjects' files are still written; this one is reported.
       if (!first_error) first_error = std::current_exception();
     }
-    sum.subjects.push_back(t.sum);
+    sum.subjects.push_back(k.sum);
   }
   std::error_code ec;
   if (first_error) {
@@ -528,7 +437,7 @@ void Recorder::Impl::write(RecordSummary& sum) {
     std::string why = "nothing recorded: no frames arrived from " + options.sub_endpoint;
     if (!tracks.empty()) {
       bool skeletons = false;
-      for (const auto& t : tracks) skeletons |= t->has_skeleton;
+      for (const auto& t : tracks) skeletons |= t->take.has_skeleton;
       why += skeletons ? " (skeletons did, frames did not)" : " (only frames without a skeleton)";
     }
     why += " before " + sum.stopped_by + " stopped recording";

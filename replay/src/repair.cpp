@@ -1,12 +1,15 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/replay/repair.hpp"
 
+#include <cctype>
 #include <cstdio>
 #include <filesystem>
 
+#include "restyle/io/bvh.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/stream.hpp"
 #include "restyle/replay/player.hpp"
+#include "take.hpp"
 
 namespace restyle::replay {
 namespace {
@@ -20,6 +23,13 @@ std::uint32_t version_of(const std::string& bytes) {
              static_cast<unsigned char>(bytes[8 + static_cast<std::size_t>(i)]))
          << (8 * i);
   return v;
+}
+
+bool is_bvh(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  return ext.size() == 4 && std::tolower(static_cast<unsigned char>(ext[1])) == 'b' &&
+         std::tolower(static_cast<unsigned char>(ext[2])) == 'v' &&
+         std::tolower(static_cast<unsigned char>(ext[3])) == 'h';
 }
 
 }  // namespace
@@ -38,41 +48,59 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   sum.input_version = version_of(bytes);
   sum.ended = s.ended;
   sum.damage = std::move(s.damage);
+  sum.bvh = is_bvh(output);
+  // The frames go through what the recorder runs them through, so that a BVH
+  // holds what the recorder would have written.
+  Take take(s.recording.subject, sum.bvh ? RecordFormat::kBvh : RecordFormat::kNative, 0);
   io::Recording out;
   out.subject = s.recording.subject;
   out.protocol_version = s.recording.protocol_version;
-  bool skeleton = false;
+  v1::SkeletonUpdate update;
   v1::Frame frame;
   for (io::RecordedMessage& m : s.recording.messages) {
-    if (m.kind == io::RecordKind::kSkeleton) skeleton = true;
-    if (m.kind == io::RecordKind::kFrame) {
-      if (!skeleton) {
+    // Every payload parses: salvage_recording checked.
+    if (m.kind == io::RecordKind::kSkeleton) {
+      update.ParseFromString(m.payload);
+      take.skeleton(update, m.payload);
+      ++sum.other_records;
+    } else if (m.kind == io::RecordKind::kFrame) {
+      if (!take.has_skeleton) {
         ++sum.frames_without_skeleton;
         continue;
       }
-      frame.ParseFromString(m.payload);  // salvage checked that it parses
-      const std::uint64_t number = frame.frame_number();
-      if (sum.frames == 0) {
-        sum.first_frame_number = number;
-      } else if (number > sum.last_frame_number + 1) {
-        ++sum.gaps;
-        sum.missing += number - sum.last_frame_number - 1;
-      }
-      sum.last_frame_number = number;
+      frame.ParseFromString(m.payload);
+      // A BVH holds one layout and increasing frames; a native file all.
+      if (take.open() && !take.frame(frame)) continue;
+      if (sum.frames == 0) sum.first_frame_number = frame.frame_number();
+      sum.last_frame_number = frame.frame_number();
       ++sum.frames;
     } else {
+      (void)take.end_of_stream();
       ++sum.other_records;
     }
     out.messages.push_back(std::move(m));
   }
+  sum.gaps = take.sum.gaps;
+  sum.missing = take.sum.missing;
+  sum.not_in_bvh = take.sum.ignored;
   if (sum.frames == 0) {
     std::string why = "no frame could be kept, so nothing was written";
     if (sum.frames_without_skeleton > 0)
       why += ": the skeleton record was lost and the " +
              std::to_string(sum.frames_without_skeleton) + " frames left cannot be read without it";
+    else if (sum.not_in_bvh > 0)
+      why += ": a BVH cannot hold any of its " + std::to_string(sum.not_in_bvh) + " frames";
     else if (!sum.damage.empty())
       why += " (" + sum.damage.front().why + ")";
     throw io::FileError(input, 0, why);
+  }
+  if (sum.bvh) {
+    const Motion m = take.motion();
+    io::write_bvh(output, m);
+    sum.rows = take.rows;
+    sum.held = take.sum.held;
+    sum.frame_time_s = m.frame_time_s;
+    return sum;
   }
   // The end record's time when it survived, else the last record's.
   out.closed_us = s.ended ? s.recording.closed_us : out.messages.back().received_us;
@@ -82,17 +110,31 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
 
 std::string format_repair(const RepairSummary& s) {
   char b[512];
-  std::snprintf(b, sizeof b, "%s -> %s: %llu frames (%llu..%llu) and %llu other records written",
-                s.input.c_str(), s.output.c_str(), static_cast<unsigned long long>(s.frames),
-                static_cast<unsigned long long>(s.first_frame_number),
-                static_cast<unsigned long long>(s.last_frame_number),
-                static_cast<unsigned long long>(s.other_records));
+  if (s.bvh)
+    std::snprintf(b, sizeof b, "%s -> %s: %llu frames (%llu..%llu) in %llu BVH rows at %.4g Hz",
+                  s.input.c_str(), s.output.c_str(), static_cast<unsigned long long>(s.frames),
+                  static_cast<unsigned long long>(s.first_frame_number),
+                  static_cast<unsigned long long>(s.last_frame_number),
+                  static_cast<unsigned long long>(s.rows),
+                  s.frame_time_s > 0 ? 1.0 / s.frame_time_s : 0.0);
+  else
+    std::snprintf(b, sizeof b, "%s -> %s: %llu frames (%llu..%llu) and %llu other records written",
+                  s.input.c_str(), s.output.c_str(), static_cast<unsigned long long>(s.frames),
+                  static_cast<unsigned long long>(s.first_frame_number),
+                  static_cast<unsigned long long>(s.last_frame_number),
+                  static_cast<unsigned long long>(s.other_records));
   std::string out = b;
-  if (s.gaps > 0)
+  if (s.gaps > 0) {
     out += "; " + std::to_string(s.gaps) + (s.gaps == 1 ? " gap, " : " gaps, ") +
            std::to_string(s.missing) + " frame numbers missing";
+    if (s.bvh) out += " (" + std::to_string(s.held) + " rows filled by holding the frame before)";
+  }
+  if (s.not_in_bvh > 0)
+    out += "; " + std::to_string(s.not_in_bvh) +
+           " frames a BVH cannot hold (another layout, or not after the frame before)";
   if (s.damage.empty()) {
-    out += s.input_version < io::kRecordingFormatVersion
+    out += s.bvh ? std::string("; the file was whole")
+           : s.input_version < io::kRecordingFormatVersion
                ? "; the file was whole (format " + std::to_string(s.input_version) +
                      ", now written as format " + std::to_string(io::kRecordingFormatVersion) + ")"
                : "; the file was whole, nothing was lost";

@@ -23,6 +23,7 @@
 #include <sstream>
 
 #include "live_fixture.hpp"
+#include "restyle/io/bvh.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/recording.hpp"
 #include "restyle/replay/recorder.hpp"
@@ -586,9 +587,12 @@ TEST(RecorderFault, DiskFullGivesAClearErrorAndClosedFilesStayValid) {
 }
 
 // A recorder killed mid-take (SIGKILL: no handler runs, nothing is closed):
-// the frames it had received are in its partial file, and repair makes a
-// whole recording of them.
-TEST(RecorderFault, AKilledRecorderLeavesWhatItReceivedOnDisk) {
+// the frames it had received are in the partial file its stderr named, and
+// repair makes of them the file it would have written.
+class KilledRecorder : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(KilledRecorder, LeavesWhatItReceivedOnDisk) {
+  const std::string format = GetParam();
   const std::string dir = test::temp_dir("fault-rec-kill");
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
@@ -596,7 +600,7 @@ TEST(RecorderFault, AKilledRecorderLeavesWhatItReceivedOnDisk) {
   pub.bind("tcp://127.0.0.1:*");
   const std::string log = dir + "/record.log";
   Restyled recorder({"record", "--sub", pub.get(zmq::sockopt::last_endpoint), "-o", dir + "/takes/",
-                     "--format", "native", "--subject", "a"},
+                     "--format", format, "--subject", "a"},
                     log, REPLAY_BIN);
   const Motion m = walk(3, 0, 1.0, 9);
   const auto deadline = Clock::now() + 10s;
@@ -618,28 +622,48 @@ TEST(RecorderFault, AKilledRecorderLeavesWhatItReceivedOnDisk) {
   std::size_t on_disk = 0;
   while (on_disk < frames && Clock::now() < deadline) {
     std::this_thread::sleep_for(20ms);
-    const std::string text = read_text(log);
-    const std::size_t at = text.find("recording a into ");
-    if (at == std::string::npos) continue;
-    partial = text.substr(at + 17, text.find(' ', at + 17) - at - 17);
-    if (fs::exists(partial))
+    std::istringstream words(read_text(log));
+    for (std::string w; words >> w;)
+      if (w.find(".partial-") != std::string::npos) partial = w;
+    if (!partial.empty() && fs::exists(partial))
       on_disk = io::salvage_recording(io::read_file(partial), partial).recording.frame_count();
   }
   ASSERT_EQ(on_disk, static_cast<std::size_t>(frames)) << read_text(log);
   kill(recorder.pid(), SIGKILL);
   EXPECT_EQ(recorder.terminate(5s), 128 + SIGKILL);
-  EXPECT_FALSE(fs::exists(dir + "/takes/a.rsrec"));
+  const std::string name = format == "bvh" ? "a.bvh" : "a.rsrec";
+  EXPECT_FALSE(fs::exists(dir + "/takes/" + name));
+  EXPECT_EQ(
+      partial.rfind(dir + "/takes/" + name + (format == "bvh" ? ".rsrec" : "") + ".partial-", 0),
+      0u)
+      << partial;
 
-  const replay::RepairSummary fixed = replay::repair_recording(partial, dir + "/a.rsrec");
+  const replay::RepairSummary fixed = replay::repair_recording(partial, dir + "/" + name);
   EXPECT_EQ(fixed.frames, static_cast<std::uint64_t>(frames));
   EXPECT_EQ(fixed.first_frame_number, 1u);
   EXPECT_EQ(fixed.last_frame_number, static_cast<std::uint64_t>(frames));
   EXPECT_EQ(fixed.gaps, 0u);
   EXPECT_FALSE(fixed.ended);
-  const io::Recording r = io::read_recording(dir + "/a.rsrec");
-  EXPECT_EQ(r.frame_count(), static_cast<std::size_t>(frames));
-  EXPECT_EQ(r.messages.front().kind, io::RecordKind::kSkeleton);
+  if (format == "bvh") {
+    // The frames as sent, in the skeleton sent, at the capture times' rate.
+    const Motion b = io::read_bvh(dir + "/a.bvh");
+    ASSERT_EQ(b.frame_count(), frames);
+    EXPECT_EQ(b.skeleton.channel_count(), m.skeleton.channel_count());
+    EXPECT_NEAR(b.frame_time_s, 0.033333, 1e-6);
+    for (int i = 0; i < frames; ++i)
+      for (int c = 0; c < m.skeleton.channel_count(); ++c)
+        ASSERT_NEAR(b.values(i, c), m.values(i, c), 1e-4) << i << " " << c;
+  } else {
+    const io::Recording r = io::read_recording(dir + "/a.rsrec");
+    EXPECT_EQ(r.frame_count(), static_cast<std::size_t>(frames));
+    EXPECT_EQ(r.messages.front().kind, io::RecordKind::kSkeleton);
+  }
 }
+
+INSTANTIATE_TEST_SUITE_P(Formats, KilledRecorder, ::testing::Values("native", "bvh"),
+                         [](const ::testing::TestParamInfo<const char*>& p) {
+                           return std::string(p.param);
+                         });
 
 // ---------------------------------------------------------------------------
 // The soak: 10 subjects at 20 Hz of capture time, as fast as restyled takes

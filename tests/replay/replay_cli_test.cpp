@@ -184,6 +184,40 @@ TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
   EXPECT_EQ(io::read_recording(path("whole2.rsrec")).frame_count(), 10u);
 }
 
+// -o FILE.bvh: the BVH the recorder would have written of the frames kept,
+// gaps filled by the frame before, frames a BVH cannot hold left out.
+TEST_F(ReplayCli, RepairIntoABvhHoldsWhatRecordWouldHave) {
+  io::Recording r = jo_recording(0);
+  const int channels = bandai_like_skeleton().channel_count();
+  const auto add = [&](std::uint64_t number, int count) {
+    v1::Frame f;
+    f.set_frame_number(number);
+    f.set_capture_time_us(static_cast<std::int64_t>(number) * 50000);
+    for (int c = 0; c < count; ++c) f.add_channels(static_cast<float>(100 * number + c));
+    r.messages.push_back({io::RecordKind::kFrame, 0, f.SerializeAsString()});
+  };
+  for (const std::uint64_t n : {0, 1, 2, 5, 6}) add(n, channels);
+  add(7, channels - 3);  // another layout
+  add(4, channels);      // not after the frame before
+  std::string bytes = io::encode_recording(r, "x");
+  bytes.resize(bytes.size() - 10);  // and cut off
+  std::ofstream(path("j.rsrec"), std::ios::binary) << bytes;
+  const CliRun run = cli({"repair", path("j.rsrec"), "-o", path("j.bvh")});
+  EXPECT_EQ(run.code, 0) << run.err;
+  EXPECT_TRUE(has(run.out,
+                  "5 frames (0..6) in 7 BVH rows at 20 Hz; 1 gap, 2 frame numbers missing "
+                  "(2 rows filled by holding the frame before); 2 frames a BVH cannot hold"))
+      << run.out;
+  const Motion m = io::read_bvh(path("j.bvh"));
+  ASSERT_EQ(m.frame_count(), 7);
+  EXPECT_NEAR(m.frame_time_s, 0.05, 1e-9);
+  const std::vector<int> source_frame{0, 1, 2, 2, 2, 5, 6};
+  for (int row = 0; row < 7; ++row)
+    for (int c = 0; c < channels; ++c)
+      EXPECT_EQ(m.values(row, c), 100.0 * source_frame[static_cast<std::size_t>(row)] + c)
+          << row << " " << c;
+}
+
 TEST_F(ReplayCli, RepairThatCannotKeepAFrameWritesNothing) {
   const auto fails = [&](const std::vector<std::string>& args, int code, const std::string& what) {
     const CliRun run = cli(args);

@@ -575,6 +575,11 @@ TEST(ReplayRecord, FrameLimitStopsWithACompleteFile) {
   ASSERT_EQ(sum.subjects.size(), 1u);
   EXPECT_EQ(sum.subjects[0].frames, 50u);
   EXPECT_EQ(sum.subjects[0].path, dir + "/out.bvh");
+  // The BVH's journal is gone once the BVH is written.
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"gus.bvh", "out.bvh"}));
 }
 
 TEST(ReplayRecord, StopMidStreamWritesWhatArrived) {

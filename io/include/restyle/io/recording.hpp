@@ -99,6 +99,8 @@ class RecordingWriter {
   // Writes what is buffered; `sync` also makes it durable (fdatasync).
   void flush(bool sync = false);
   void finish(std::int64_t closed_us);
+  // Closes and removes the partial file: the take is kept elsewhere.
+  void discard() noexcept;
 
   const std::string& path() const { return path_; }
   const std::string& partial_path() const { return partial_; }

@@ -67,8 +67,13 @@ std::string format_summary(const RecordSummary& summary);
 // Records a stream (docs/PROTOCOL.md) into one file per subject. Frames count
 // once the subject's skeleton is known; a gap in frame numbers is reported,
 // and in a BVH filled by repeating the last frame received (a BVH has no
-// gaps). Files are written when recording stops, each through a temporary
-// name and a rename, so whatever stops it the files on disk are complete.
+// gaps). A file takes its name only when recording stops, complete. Until
+// then each subject's stream goes to disk as it comes, as a native recording
+// in NAME.partial-XXXXXX (--format native: NAME.rsrec's; a BVH's journal:
+// NAME.bvh.rsrec's, removed once the BVH is written), flushed every turn of
+// the loop and synced every second: a recorder that is killed, loses power
+// or fills its disk leaves it, and `restyle-replay repair` makes the
+// recording or the BVH from it. Its path is told through set_status().
 class Recorder {
  public:
   // Checks the options (UsageError), makes the output folder and proves it

@@ -21,16 +21,22 @@ struct RepairSummary {
   std::uint64_t gaps = 0;                     // jumps in the frame numbers written
   std::uint64_t missing = 0;                  // frame numbers missing in those jumps
   std::uint64_t frames_without_skeleton = 0;  // dropped: no skeleton before them survived
-  bool ended = false;                         // the input's end record was found
+  bool bvh = false;                           // written as a BVH (OUT ends in .bvh)
+  std::uint64_t not_in_bvh = 0;  // frames a BVH cannot hold (another layout, out of order)
+  std::uint64_t rows = 0;        // BVH rows written (frames + held frames)
+  std::uint64_t held = 0;        // BVH rows filled by holding the frame before
+  double frame_time_s = 0;       // the BVH's frame time
+  bool ended = false;            // the input's end record was found
   std::vector<io::RecordingDamage> damage;
 };
 
 // Reads `input` with io::salvage_recording and writes what it kept to
-// `output` (a whole format-2 recording, written atomically) that `play`
-// reads. Frames left before any skeleton are dropped and counted: nothing can
-// read them. Throws UsageError when `output` is `input` (the damaged original
-// is kept), io::FileError when the input cannot be read, its header is bad,
-// or no frame is left to write (then nothing is written).
+// `output`, atomically: a whole format-2 recording that `play` reads, or,
+// when `output` ends in .bvh, the BVH `record` would have written of those
+// frames (gaps held, the stream's frame time). Frames left before any
+// skeleton are dropped and counted: nothing can read them. Throws UsageError when `output` is
+// `input` (the damaged original is kept), io::FileError when the input cannot be read, its header
+// is bad, or no frame is left to write (then nothing is written).
 RepairSummary repair_recording(const std::string& input, const std::string& output);
 
 // The report: one line of what was written, then one line a damage (the first

@@ -1,0 +1,144 @@
+// SPDX-License-Identifier: MIT
+#include "take.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace restyle::replay {
+namespace {
+
+// A jump in frame numbers larger than this is not filled in a BVH (it would
+// be a new take numbered far away, not lost frames); it is still reported.
+constexpr std::uint64_t kMaxHeldRows = 100000;
+constexpr int kMaxStyleChanges = 8;  // listed in the summary; more are counted
+
+}  // namespace
+
+Take::Take(std::string name_, RecordFormat format_, std::uint64_t max_frames_)
+    : name(std::move(name_)), format(format_), max_frames(max_frames_) {
+  sum.subject = name;
+}
+
+bool Take::skeleton(const v1::SkeletonUpdate& update, std::string_view raw) {
+  std::string bytes = update.skeleton().SerializeAsString();
+  if (has_skeleton && bytes == skeleton_bytes) {
+    // A repeat (sources and the daemon re-announce every second).
+  } else if (!has_skeleton) {
+    try {
+      skeleton_ = io::skeleton_from_proto(update.skeleton());
+    } catch (const io::StreamError& e) {
+      sum.note = std::string("an invalid skeleton was ignored: ") + e.what();
+      return false;
+    }
+    has_skeleton = true;
+    layout = skeleton_.layout_id();
+    skeleton_bytes = std::move(bytes);
+    nominal_hz = update.nominal_frame_rate_hz();
+  } else if (sum.note.empty()) {
+    std::uint64_t other = 0;
+    try {
+      other = io::skeleton_from_proto(update.skeleton()).layout_id();
+    } catch (const io::StreamError&) {
+    }
+    sum.note = other == layout
+                   ? "the skeleton's offsets changed after frame " + std::to_string(sum.frames) +
+                         "; the BVH keeps the first ones"
+                   : "the skeleton's layout changed after frame " + std::to_string(sum.frames) +
+                         "; the BVH holds the first layout's frames only";
+  }
+  if (!has_skeleton || raw == last_update) return false;
+  last_update = std::string(raw);
+  return true;
+}
+
+bool Take::frame(const v1::Frame& f) {
+  RecordSubjectSummary& s = sum;
+  const std::uint64_t number = f.frame_number();
+  const bool bvh = format == RecordFormat::kBvh;
+  if (bvh) {
+    // A BVH holds one layout and increasing frames only.
+    const bool layout_ok = (f.skeleton_id() == 0 || f.skeleton_id() == layout) &&
+                           f.channels_size() == skeleton_.channel_count();
+    if (!layout_ok || (s.frames > 0 && number <= s.last_frame_number)) {
+      ++s.ignored;
+      return false;
+    }
+  }
+  if (s.frames > 0 && number > s.last_frame_number + 1) {
+    const std::uint64_t missing = number - s.last_frame_number - 1;
+    ++s.gaps;
+    s.missing += missing;
+    if (bvh && missing <= kMaxHeldRows) {
+      const auto channels = static_cast<std::ptrdiff_t>(skeleton_.channel_count());
+      const std::vector<float> held(values.end() - channels, values.end());
+      for (std::uint64_t i = 0; i < missing; ++i)
+        values.insert(values.end(), held.begin(), held.end());
+      s.held += missing;
+      rows += missing;
+    }
+  }
+  if (bvh) {
+    values.insert(values.end(), f.channels().begin(), f.channels().end());
+    ++rows;
+  }
+  times.emplace_back(number, f.capture_time_us());
+  if (s.frames == 0) s.first_frame_number = number;
+  s.last_frame_number = std::max(s.last_frame_number, number);
+  // Which styles the daemon applied, from which frame on.
+  if (!f.style().empty()) any_style = true;
+  if (s.frames == 0 || f.style() != last_style) {
+    if (style_changes < kMaxStyleChanges) {
+      style_list += (style_list.empty() ? "" : ", ") +
+                    (f.style().empty() ? std::string("no style") : f.style()) + " from frame " +
+                    std::to_string(number);
+    } else if (style_changes == kMaxStyleChanges) {
+      style_list += ", ...";
+    }
+    ++style_changes;
+    last_style = f.style();
+  }
+  ++s.frames;
+  if (max_frames > 0 && s.frames >= max_frames) full = true;
+  return true;
+}
+
+bool Take::end_of_stream() {
+  if (!open()) return false;  // the end of a take never seen, or one already over
+  eos = true;
+  sum.eos = true;
+  return true;
+}
+
+double Take::frame_time() const {
+  std::vector<double> steps;
+  for (std::size_t i = 1; i < times.size(); ++i) {
+    const auto& [n0, c0] = times[i - 1];
+    const auto& [n1, c1] = times[i];
+    if (n1 > n0 && c1 > c0)
+      steps.push_back(static_cast<double>(c1 - c0) / static_cast<double>(n1 - n0) * 1e-6);
+  }
+  const double nominal = nominal_hz > 0 ? 1.0 / nominal_hz : 0;
+  if (steps.empty()) return nominal > 0 ? nominal : 0.05;
+  std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2),
+                   steps.end());
+  const double measured = steps[steps.size() / 2];
+  // The announced rate when the capture times agree with it (it is exact,
+  // where the microsecond stamps round), else what the stamps say.
+  if (nominal > 0 && std::fabs(nominal - measured) <= 0.01 * measured) return nominal;
+  return measured;
+}
+
+Motion Take::motion() const {
+  Motion m;
+  m.skeleton = skeleton_;
+  m.frame_time_s = frame_time();
+  const int channels = skeleton_.channel_count();
+  m.values.resize(static_cast<Eigen::Index>(rows), channels);
+  for (std::uint64_t r = 0; r < rows; ++r)
+    for (int c = 0; c < channels; ++c)
+      m.values(static_cast<Eigen::Index>(r), c) =
+          values[r * static_cast<std::uint64_t>(channels) + static_cast<std::uint64_t>(c)];
+  return m;
+}
+
+}  // namespace restyle::replay

@@ -1,0 +1,68 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "restyle/core/motion.hpp"
+#include "restyle/io/stream.hpp"
+#include "restyle/replay/recorder.hpp"
+
+namespace restyle::replay {
+
+// One subject's take as a recording sees it, whatever the file: its skeleton,
+// the frames a file of `format` holds, the gaps in their numbers, the styles
+// the daemon applied, and a BVH's rows. The recorder feeds it from the
+// stream; `repair -o FILE.bvh` feeds it from a native recording, so that a
+// BVH made after a crash holds what the recorder would have written.
+struct Take {
+  Take(std::string name, RecordFormat format, std::uint64_t max_frames);
+
+  // A SkeletonUpdate, parsed, and its bytes. The first valid one makes the
+  // take ready; a later change is noted. True when `raw` is a payload a
+  // native file records (the first skeleton, or one that differs from the
+  // last recorded).
+  bool skeleton(const v1::SkeletonUpdate& update, std::string_view raw);
+  // Whether frames are taken now: a skeleton is known, no end of stream, no
+  // --frames limit reached.
+  bool open() const { return has_skeleton && !eos && !full; }
+  // A frame, parsed; call only when open(). True when it is recorded; false
+  // when a BVH cannot hold it (another layout, not after the last frame),
+  // counted in sum.ignored.
+  bool frame(const v1::Frame& f);
+  // The end of the stream; true when a native file records it.
+  bool end_of_stream();
+
+  // The frame time a file gets: the announced rate when the capture times
+  // agree with it, else what they say.
+  double frame_time() const;
+  // The BVH of the take (format kBvh), gaps filled by the held frame.
+  Motion motion() const;
+
+  std::string name;
+  RecordFormat format;
+  std::uint64_t max_frames;
+  bool has_skeleton = false;
+  Skeleton skeleton_;
+  std::uint64_t layout = 0;
+  std::string skeleton_bytes;  // the first v1::Skeleton, to notice changes
+  std::string last_update;     // the last SkeletonUpdate payload recorded
+  double nominal_hz = 0;
+  bool eos = false;
+  bool full = false;
+  // BVH rows, channels each.
+  std::vector<float> values;
+  std::uint64_t rows = 0;
+  // (frame number, capture time) of every recorded frame: the frame time.
+  std::vector<std::pair<std::uint64_t, std::int64_t>> times;
+  RecordSubjectSummary sum;
+  std::string last_style;
+  int style_changes = 0;
+  bool any_style = false;
+  std::string style_list;
+};
+
+}  // namespace restyle::replay
