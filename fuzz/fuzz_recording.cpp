@@ -32,9 +32,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       std::fprintf(stderr, "%s\n", e.what());
       fuzz::fail("a salvaged recording cannot be encoded");
     }
-    for (const io::RecordingDamage& d : salvaged.damage)
-      if (d.offset > d.end || d.end > bytes.size() || d.why.empty())
-        fuzz::fail("a damage outside the file, or unexplained");
+    std::size_t before = 0;
+    for (const io::RecordingDamage& d : salvaged.damage) {
+      if (d.offset < before || d.offset > d.end || d.end > bytes.size() || d.why.empty())
+        fuzz::fail("a damage outside the file, out of order, overlapping or unexplained");
+      before = d.end;
+    }
   }
   io::Recording rec;
   try {
@@ -45,8 +48,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!header_ok || !salvaged.damage.empty() || !salvaged.ended ||
       salvaged.recording.messages.size() != rec.messages.size())
     fuzz::fail("salvage differs from decode on a whole file");
+  if (salvaged.recording.closed_us != rec.closed_us || salvaged.recording.subject != rec.subject ||
+      salvaged.recording.protocol_version != rec.protocol_version)
+    fuzz::fail("salvage read another header or end of a whole file");
   for (std::size_t i = 0; i < rec.messages.size(); ++i)
-    if (salvaged.recording.messages[i].payload != rec.messages[i].payload)
+    if (salvaged.recording.messages[i].payload != rec.messages[i].payload ||
+        salvaged.recording.messages[i].kind != rec.messages[i].kind ||
+        salvaged.recording.messages[i].received_us != rec.messages[i].received_us)
       fuzz::fail("salvage changed a message of a whole file");
   std::string encoded;
   try {

@@ -10,6 +10,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "files.hpp"
+
 namespace restyle::io {
 namespace {
 std::string format(const std::string& path, int line, const std::string& what) {
@@ -23,37 +25,49 @@ FileError::FileError(std::string path, int line, const std::string& what)
       line_(line),
       reason_(what) {}
 
-void write_file_atomic(const std::string& path, std::string_view content) {
-  std::string tmp = path + ".tmp-XXXXXX";
-  int fd = mkstemp(tmp.data());
-  if (fd < 0) throw FileError(path, 0, std::string("cannot write: ") + std::strerror(errno));
-  const char* p = content.data();
-  size_t left = content.size();
-  while (left > 0) {
-    ssize_t n = ::write(fd, p, left);
+namespace detail {
+
+std::size_t write_all(int fd, std::string_view bytes, int* error) {
+  std::size_t done = 0;
+  *error = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
     if (n < 0) {
       if (errno == EINTR) continue;
-      int e = errno;
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      throw FileError(path, 0, std::string("cannot write: ") + std::strerror(e));
+      *error = errno;
+      break;
     }
-    p += n;
-    left -= static_cast<size_t>(n);
+    done += static_cast<std::size_t>(n);
   }
-  // Files are made 0644 like any other output, not mkstemp's 0600.
-  const bool synced = ::fchmod(fd, 0644) == 0 && ::fsync(fd) == 0;
-  int err = errno;
-  const bool closed = ::close(fd) == 0;  // closed in every case: no descriptor leaks
-  if (!closed && synced) err = errno;
-  if (!synced || !closed) {
+  return done;
+}
+
+int sync(int fd, bool data_only) {
+  while ((data_only ? ::fdatasync(fd) : ::fsync(fd)) != 0)
+    if (errno != EINTR) return errno;
+  return 0;
+}
+
+int commit(int fd, const std::string& tmp, const std::string& path) {
+  int err = ::fchmod(fd, 0644) == 0 ? sync(fd, false) : errno;
+  if (::close(fd) != 0 && err == 0) err = errno;
+  if (err == 0 && std::rename(tmp.c_str(), path.c_str()) != 0) err = errno;
+  return err;
+}
+
+}  // namespace detail
+
+void write_file_atomic(const std::string& path, std::string_view content) {
+  std::string tmp = path + ".tmp-XXXXXX";
+  const int fd = mkstemp(tmp.data());
+  if (fd < 0) throw FileError(path, 0, std::string("cannot write: ") + std::strerror(errno));
+  int err = 0;
+  detail::write_all(fd, content, &err);
+  if (err != 0) ::close(fd);
+  if (err == 0) err = detail::commit(fd, tmp, path);
+  if (err != 0) {
     ::unlink(tmp.c_str());
     throw FileError(path, 0, std::string("cannot write: ") + std::strerror(err));
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    int e = errno;
-    ::unlink(tmp.c_str());
-    throw FileError(path, 0, std::string("cannot write: ") + std::strerror(e));
   }
 }
 

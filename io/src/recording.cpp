@@ -4,12 +4,14 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
 
+#include "files.hpp"
 #include "restyle/io/checksum.hpp"
 #include "restyle/io/errors.hpp"
 
@@ -22,6 +24,10 @@ constexpr std::size_t kFixedHeaderBytes = 18;
 
 // Where a record's CRC-32 sits (version 2): after kind, length and received_us.
 constexpr std::size_t kCrcOffset = 13;
+
+// The longest record salvage_recording() looks for past damage: a frame of
+// the stream is well under 1 KB, a skeleton a few.
+constexpr std::uint64_t kMaxResyncRecord = 1 << 20;
 
 void put_le(std::string& out, std::uint64_t v, int bytes) {
   for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
@@ -80,9 +86,12 @@ bool payload_decodes(RecordKind kind, std::string_view payload) {
 
 // "frame 57 (counting from 1)", "the skeleton record after frame 3", ... : a
 // record named the way a user can find it.
-std::string record_name(RecordKind kind, std::size_t frames_before) {
+// After a loss (salvage_recording) the lost frames are not counted, and the
+// name says so.
+std::string record_name(RecordKind kind, std::size_t frames_before, bool after_loss = false) {
   if (kind == RecordKind::kFrame)
-    return "frame " + std::to_string(frames_before + 1) + " (counting from 1)";
+    return "frame " + std::to_string(frames_before + 1) +
+           (after_loss ? " (counting the frames kept)" : " (counting from 1)");
   const std::string what = kind == RecordKind::kSkeleton      ? "the skeleton record"
                            : kind == RecordKind::kEndOfStream ? "the end-of-stream record"
                                                               : "the end record";
@@ -179,7 +188,7 @@ namespace {
 // The header, into `r`: the offset of the first record. Throws FileError; a
 // recording whose header is bad has nothing that can be trusted.
 std::size_t read_header(std::string_view bytes, const std::string& path, Recording& r,
-                        bool& checked) {
+                        std::uint32_t& version) {
   const auto fail = [&](const std::string& why) { throw FileError(path, 0, why); };
   if (bytes.empty()) fail("empty file, expected a restyle recording");
   if (!is_recording(bytes)) {
@@ -190,12 +199,11 @@ std::size_t read_header(std::string_view bytes, const std::string& path, Recordi
   if (bytes.size() < kFixedHeaderBytes)
     fail("truncated in the header: " + std::to_string(bytes.size()) + " bytes, the header needs " +
          std::to_string(kFixedHeaderBytes) + " before the subject");
-  const auto version = static_cast<std::uint32_t>(get_le(bytes, 8, 4));
+  version = static_cast<std::uint32_t>(get_le(bytes, 8, 4));
   if (version == 0) fail("recording format version 0 is not a valid version");
   if (version > kRecordingFormatVersion)
     fail("recording format version " + std::to_string(version) +
          " is newer than this build reads (" + std::to_string(kRecordingFormatVersion) + ")");
-  checked = version >= 2;
   r.protocol_version = static_cast<std::uint32_t>(get_le(bytes, 12, 4));
   const auto subject_bytes = static_cast<std::size_t>(get_le(bytes, 16, 2));
   if (bytes.size() < kFixedHeaderBytes + subject_bytes)
@@ -224,7 +232,7 @@ struct Record {
 // null (the resynchronising search in salvage_recording() asks at every byte,
 // and wants no strings). `frames`: the frames before it, to name it.
 Record read_record(std::string_view bytes, std::size_t at, std::uint32_t crc, bool checked,
-                   std::size_t frames, std::string* why) {
+                   std::size_t frames, std::string* why, bool after_loss = false) {
   Record rec;
   const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
   const auto bad = [&](const auto& say) {
@@ -235,8 +243,10 @@ Record read_record(std::string_view bytes, std::size_t at, std::uint32_t crc, bo
   if (left == 0)
     return bad([&] {
       return "truncated " +
-             (frames == 0 ? std::string("before the first frame")
-                          : "after frame " + std::to_string(frames) + " (counting from 1)") +
+             (frames == 0
+                  ? std::string("before the first frame")
+                  : "after frame " + std::to_string(frames) +
+                        (after_loss ? " (counting the frames kept)" : " (counting from 1)")) +
              " at byte offset " + std::to_string(at) + ": the end record is missing";
     });
   const auto kind_byte = static_cast<std::uint8_t>(bytes[at]);
@@ -249,16 +259,16 @@ Record read_record(std::string_view bytes, std::size_t at, std::uint32_t crc, bo
   rec.kind = static_cast<RecordKind>(kind_byte);
   if (left < head)
     return bad([&] {
-      return "truncated inside " + record_name(rec.kind, frames) + ": its header at byte offset " +
-             std::to_string(at) + " needs " + std::to_string(head) + " bytes, " +
-             std::to_string(left) + " remain";
+      return "truncated inside " + record_name(rec.kind, frames, after_loss) +
+             ": its header at byte offset " + std::to_string(at) + " needs " +
+             std::to_string(head) + " bytes, " + std::to_string(left) + " remain";
     });
   const std::uint64_t length = get_le(bytes, at + 1, 4);
   if (length > left - head)
     return bad([&] {
-      return "truncated inside " + record_name(rec.kind, frames) + ": the record at byte offset " +
-             std::to_string(at) + " needs " + std::to_string(head + length) + " bytes, " +
-             std::to_string(left) + " remain";
+      return "truncated inside " + record_name(rec.kind, frames, after_loss) +
+             ": the record at byte offset " + std::to_string(at) + " needs " +
+             std::to_string(head + length) + " bytes, " + std::to_string(left) + " remain";
     });
   rec.received_us = static_cast<std::int64_t>(get_le(bytes, at + 5, 8));
   rec.payload = bytes.substr(at + head, length);
@@ -268,7 +278,7 @@ Record read_record(std::string_view bytes, std::size_t at, std::uint32_t crc, bo
     if (rec.crc != get_le(bytes, at + kCrcOffset, 4)) {
       rec.bad_checksum = true;
       return bad([&] {
-        return record_name(rec.kind, frames) + " at byte offset " + std::to_string(at) +
+        return record_name(rec.kind, frames, after_loss) + " at byte offset " + std::to_string(at) +
                ": checksum mismatch, the file is damaged in this record or before it";
       });
     }
@@ -285,7 +295,7 @@ Record read_record(std::string_view bytes, std::size_t at, std::uint32_t crc, bo
   }
   if (!payload_decodes(rec.kind, rec.payload))
     return bad([&] {
-      return record_name(rec.kind, frames) + " at byte offset " + std::to_string(at) +
+      return record_name(rec.kind, frames, after_loss) + " at byte offset " + std::to_string(at) +
              " is not a valid " + kind_message(rec.kind);
     });
   rec.status = Record::Status::kMessage;
@@ -317,8 +327,9 @@ std::uint32_t stored_crc(std::string_view bytes, std::size_t at) {
 
 Recording decode_recording(std::string_view bytes, const std::string& path) {
   Recording r;
-  bool checked = false;
-  std::size_t at = read_header(bytes, path, r, checked);
+  std::uint32_t version = 0;
+  std::size_t at = read_header(bytes, path, r, version);
+  const bool checked = version >= 2;
   std::uint32_t crc = crc32(0, bytes.substr(0, at));
   std::size_t frames = 0;
   std::string why;
@@ -342,19 +353,21 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
 SalvagedRecording salvage_recording(std::string_view bytes, const std::string& path) {
   SalvagedRecording out;
   Recording& r = out.recording;
-  bool checked = false;
-  std::size_t at = read_header(bytes, path, r, checked);
+  std::size_t at = read_header(bytes, path, r, out.format_version);
+  const bool checked = out.format_version >= 2;
   std::uint32_t crc = crc32(0, bytes.substr(0, at));
   std::size_t frames = 0;
   const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
   // Whether a record that continues the chain from `seed` starts at `at`.
+  // Past damage, records longer than kMaxResyncRecord are not looked for:
+  // each offset would cost a CRC of that length.
   const auto verifies = [&](std::size_t at_, std::uint32_t seed) {
-    return at_ <= bytes.size() &&
+    return at_ + kCrcOffset <= bytes.size() && get_le(bytes, at_ + 1, 4) <= kMaxResyncRecord &&
            read_record(bytes, at_, seed, true, 0, nullptr).status != Record::Status::kBad;
   };
   while (true) {
     std::string why;
-    const Record rec = read_record(bytes, at, crc, checked, frames, &why);
+    const Record rec = read_record(bytes, at, crc, checked, frames, &why, !out.damage.empty());
     if (rec.status == Record::Status::kMessage ||
         // Its stored checksum alone is damaged when the next record continues
         // the chain from the computed one: every byte it covers is the writer's.
@@ -400,7 +413,7 @@ SalvagedRecording salvage_recording(std::string_view bytes, const std::string& p
           seed = damaged_crc;
         } else {
           const std::uint64_t length = get_le(bytes, q + 1, 4);
-          if (length > bytes.size() - q - head) continue;
+          if (length > bytes.size() - q - head || length > kMaxResyncRecord) continue;
           from = q + head + static_cast<std::size_t>(length);
           seed = stored_crc(bytes, q);
           if (!verifies(from, seed)) continue;
@@ -443,64 +456,40 @@ void RecordingWriter::append(RecordKind kind, std::int64_t received_us, std::str
   ++records_;
   if (kind == RecordKind::kFrame) {
     ++frames_;
-    ++frames_buffered_;
+    frame_ends_.push_back(buffer_.size());
   }
 }
 
 void RecordingWriter::flush(bool sync) {
   if (fd_ < 0) throw FileError(path_, 0, "cannot write: the recording is closed");
-  const char* p = buffer_.data();
-  std::size_t left = buffer_.size();
-  const auto fail = [&](int e) {
-    // The bytes that were written stay; a half-written record at the end is
-    // what salvage_recording() calls a cut-off.
-    buffer_.erase(0, buffer_.size() - left);
+  int err = 0;
+  const std::size_t done = detail::write_all(fd_, buffer_, &err);
+  // The frames whose records reached the disk whole; a half-written record at
+  // the end is what salvage_recording() calls a cut-off.
+  const auto whole = std::upper_bound(frame_ends_.begin(), frame_ends_.end(), done);
+  frames_written_ += static_cast<std::uint64_t>(whole - frame_ends_.begin());
+  frame_ends_.erase(frame_ends_.begin(), whole);
+  for (std::size_t& end : frame_ends_) end -= done;
+  buffer_.erase(0, done);
+  if (err == 0 && sync) err = detail::sync(fd_, true);
+  if (err != 0)
     throw FileError(path_, 0,
-                    std::string("cannot write: ") + std::strerror(e) + "; the " +
+                    std::string("cannot write: ") + std::strerror(err) + "; the " +
                         std::to_string(frames_written_) + " frames written before are in " +
                         partial_ + " (restyle-replay repair keeps them)");
-  };
-  while (left > 0) {
-    const ssize_t n = ::write(fd_, p, left);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      fail(errno);
-    }
-    p += n;
-    left -= static_cast<std::size_t>(n);
-  }
-  buffer_.clear();
-  frames_written_ += frames_buffered_;
-  frames_buffered_ = 0;
-  if (sync && ::fdatasync(fd_) != 0) fail(errno);
 }
 
 void RecordingWriter::finish(std::int64_t closed_us) {
   append_record(buffer_, crc_, true, RecordKind::kEnd, closed_us, end_payload(frames_, records_));
   flush();
-  // Made 0644 like any other output, not mkstemp's 0600, and durable before
-  // it takes its name.
-  if (::fchmod(fd_, 0644) != 0 || ::fsync(fd_) != 0) {
-    const int e = errno;
-    throw FileError(
-        path_, 0,
-        std::string("cannot write: ") + std::strerror(e) + "; the recording is in " + partial_);
-  }
-  const int closed = ::close(fd_);
-  const int close_errno = errno;
+  const int err = detail::commit(fd_, partial_, path_);
   fd_ = -1;
-  if (closed != 0)
+  // Said only while it is there: a folder removed under the recorder took it.
+  if (err != 0)
     throw FileError(path_, 0,
-                    std::string("cannot write: ") + std::strerror(close_errno) +
-                        "; the recording is in " + partial_);
-  if (std::rename(partial_.c_str(), path_.c_str()) != 0) {
-    const int e = errno;
-    // Said only while it is there: a folder removed under the recorder took it.
-    throw FileError(path_, 0,
-                    std::string("cannot write: ") + std::strerror(e) +
+                    std::string("cannot write: ") + std::strerror(err) +
                         (::access(partial_.c_str(), F_OK) == 0 ? "; the recording is in " + partial_
                                                                : std::string()));
-  }
 }
 
 void RecordingWriter::discard() noexcept {

@@ -20,6 +20,7 @@
 #include "restyle/io/recording.hpp"
 #include "restyle/io/stream.hpp"
 #include "restyle/io/zap.hpp"
+#include "restyle/replay/repair.hpp"
 
 namespace restyle::replay {
 namespace {
@@ -113,7 +114,7 @@ void load_native(Source& s, const std::string& bytes, const std::string& rename)
     // good frames can be kept, say how.
     std::size_t frames = 0;
     try {
-      frames = io::salvage_recording(bytes, s.file).recording.frame_count();
+      frames = repairable_frames(io::salvage_recording(bytes, s.file));
     } catch (const io::FileError&) {
     }
     if (frames == 0) throw;

@@ -221,12 +221,17 @@ void Recorder::Impl::on_frame(Track& t, const zmq::message_t& payload) {
     ++t.take.sum.ignored;
     return;
   }
-  if (!t.writer && !t.write_error) open_writer(t);
+  // A native file must open before its frame counts; a BVH's journal opens
+  // for the first frame the BVH holds, and failing costs only the journal.
+  const bool native = options.format == RecordFormat::kNative;
+  if (native && !t.writer && !t.write_error) open_writer(t);
   if (stopped(t)) {
     ++t.take.sum.ignored;
+    if (!folder_mode) chosen = &t;  // the one file failed: recording stops
     return;
   }
   if (!t.take.frame(frame_msg)) return;
+  if (!native && !t.writer && !t.write_error) open_writer(t);
   native_record(t, io::RecordKind::kFrame,
                 std::string_view(static_cast<const char*>(payload.data()), payload.size()));
   if (!folder_mode) chosen = &t;
@@ -296,7 +301,7 @@ bool Recorder::Impl::finished(std::string* why) const {
     const Take& k = t->take;
     const bool named = std::find(options.subjects.begin(), options.subjects.end(), k.name) !=
                        options.subjects.end();
-    if (!named && k.sum.frames == 0) continue;
+    if (!named && k.sum.frames == 0 && !stopped(*t)) continue;
     if (!folder_mode && chosen && chosen != t.get()) continue;
     if (!k.eos && !k.full && !stopped(*t)) return false;
     any = true;
@@ -384,8 +389,13 @@ void Recorder::Impl::write(RecordSummary& sum) {
     Track& t = *tp;
     Take& k = t.take;
     k.sum.styles = k.any_style ? k.style_list : "";
+    if (k.sum.frames == 0 && stopped(t)) {
+      // Its file could not be made: that is what is reported.
+      if (!first_error) first_error = t.write_error;
+      sum.subjects.push_back(k.sum);
+      continue;
+    }
     if (k.sum.frames == 0) {
-      if (t.writer) t.writer->discard();  // its frames were all refused
       // Named subjects are listed ("no frames"); others were only announced.
       if (std::find(options.subjects.begin(), options.subjects.end(), k.name) !=
           options.subjects.end())
@@ -481,8 +491,8 @@ RecordSummary Recorder::run(const volatile std::sig_atomic_t& stop) {
       sum.stopped_by = why;
       break;
     }
-    // What arrived goes to disk every turn (at most kPollTimeout late), and
-    // is made durable every second.
+    // What the last turn handled goes to disk before the next wait, and is
+    // made durable every second.
     const bool sync = Clock::now() - p.last_sync >= std::chrono::seconds(1);
     p.flush_files(sync);
     if (sync) p.last_sync = Clock::now();

@@ -16,15 +16,6 @@ namespace {
 
 constexpr std::size_t kDamageLines = 8;
 
-std::uint32_t version_of(const std::string& bytes) {
-  std::uint32_t v = 0;
-  for (int i = 0; i < 4 && 8 + static_cast<std::size_t>(i) < bytes.size(); ++i)
-    v |= static_cast<std::uint32_t>(
-             static_cast<unsigned char>(bytes[8 + static_cast<std::size_t>(i)]))
-         << (8 * i);
-  return v;
-}
-
 bool is_bvh(const std::string& path) {
   const std::string ext = std::filesystem::path(path).extension().string();
   return ext.size() == 4 && std::tolower(static_cast<unsigned char>(ext[1])) == 'b' &&
@@ -32,32 +23,13 @@ bool is_bvh(const std::string& path) {
          std::tolower(static_cast<unsigned char>(ext[3])) == 'h';
 }
 
-}  // namespace
-
-RepairSummary repair_recording(const std::string& input, const std::string& output) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  if (input == output || fs::equivalent(input, output, ec))
-    throw UsageError("repair: -o must name another file than " + input +
-                     " (the damaged original is kept)");
-  const std::string bytes = io::read_file(input);
-  io::SalvagedRecording s = io::salvage_recording(bytes, input);
-  RepairSummary sum;
-  sum.input = input;
-  sum.output = output;
-  sum.input_version = version_of(bytes);
-  sum.ended = s.ended;
-  sum.damage = std::move(s.damage);
-  sum.bvh = is_bvh(output);
-  // The frames go through what the recorder runs them through, so that a BVH
-  // holds what the recorder would have written.
-  Take take(s.recording.subject, sum.bvh ? RecordFormat::kBvh : RecordFormat::kNative, 0);
-  io::Recording out;
-  out.subject = s.recording.subject;
-  out.protocol_version = s.recording.protocol_version;
+// Runs the salvaged messages through a Take as the recorder would, into
+// `sum` and, when `out` is given, the messages a native file keeps.
+void keep(const io::SalvagedRecording& s, bool bvh, Take& take, RepairSummary& sum,
+          io::Recording* out) {
   v1::SkeletonUpdate update;
   v1::Frame frame;
-  for (io::RecordedMessage& m : s.recording.messages) {
+  for (const io::RecordedMessage& m : s.recording.messages) {
     // Every payload parses: salvage_recording checked.
     if (m.kind == io::RecordKind::kSkeleton) {
       update.ParseFromString(m.payload);
@@ -68,21 +40,58 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
         ++sum.frames_without_skeleton;
         continue;
       }
+      if (!take.open()) {  // after its end of stream (a BVH's only)
+        ++take.sum.ignored;
+        continue;
+      }
       frame.ParseFromString(m.payload);
       // A BVH holds one layout and increasing frames; a native file all.
-      if (take.open() && !take.frame(frame)) continue;
-      if (sum.frames == 0) sum.first_frame_number = frame.frame_number();
-      sum.last_frame_number = frame.frame_number();
-      ++sum.frames;
+      if (!take.frame(frame)) continue;
     } else {
-      (void)take.end_of_stream();
+      // A native file keeps what follows an end of stream too.
+      if (bvh) (void)take.end_of_stream();
       ++sum.other_records;
     }
-    out.messages.push_back(std::move(m));
+    if (out) out->messages.push_back(m);
   }
+  sum.frames = take.sum.frames;
+  sum.first_frame_number = take.sum.first_frame_number;
+  sum.last_frame_number = take.sum.last_frame_number;
   sum.gaps = take.sum.gaps;
   sum.missing = take.sum.missing;
   sum.not_in_bvh = take.sum.ignored;
+}
+
+}  // namespace
+
+std::uint64_t repairable_frames(const io::SalvagedRecording& salvaged) {
+  Take take(salvaged.recording.subject, RecordFormat::kNative, 0);
+  RepairSummary sum;
+  keep(salvaged, false, take, sum, nullptr);
+  return sum.frames;
+}
+
+RepairSummary repair_recording(const std::string& input, const std::string& output) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (input == output || fs::equivalent(input, output, ec))
+    throw UsageError("repair: -o must name another file than " + input +
+                     " (the damaged original is kept)");
+  io::SalvagedRecording s = io::salvage_recording(io::read_file(input), input);
+  RepairSummary sum;
+  sum.input = input;
+  sum.output = output;
+  sum.input_version = s.format_version;
+  sum.ended = s.ended;
+  sum.damage = s.damage;
+  sum.bvh = is_bvh(output);
+  // The frames go through what the recorder runs them through, so that a BVH
+  // holds what the recorder would have written.
+  Take take(s.recording.subject, sum.bvh ? RecordFormat::kBvh : RecordFormat::kNative, 0);
+  io::Recording out;
+  out.subject = s.recording.subject;
+  out.protocol_version = s.recording.protocol_version;
+  keep(s, sum.bvh, take, sum, sum.bvh ? nullptr : &out);
   if (sum.frames == 0) {
     std::string why = "no frame could be kept, so nothing was written";
     if (sum.frames_without_skeleton > 0)

@@ -483,10 +483,16 @@ struct RecordRun {
   std::string error;
 };
 
-// Records subjects "a" (`frames_a` frames) and "b" (`frames_b`) into `out`
-// (a folder), calling `before_stop` once every frame is in.
-RecordRun record_two(const std::string& out, int frames_a, int frames_b,
-                     const std::function<void()>& before_stop) {
+// Records subjects `a` (`frames_a` frames) and `b` (`frames_b`) into `out`
+// (a folder), calling `before_frames` once both skeletons are in and
+// `before_stop` once every frame is in (or 5 s have passed). When
+// `expect_recorded` (at least that many) is fewer than all, it waits instead
+// until the count of frames recorded stands still.
+RecordRun record_two(
+    const std::string& out, int frames_a, int frames_b, const std::function<void()>& before_stop,
+    const std::function<void()>& before_frames = [] {}, const std::string& a = "a",
+    const std::string& b = "b", int expect_recorded = -1) {
+  if (expect_recorded < 0) expect_recorded = frames_a + frames_b;
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
   pub.set(zmq::sockopt::linger, 0);
@@ -495,7 +501,7 @@ RecordRun record_two(const std::string& out, int frames_a, int frames_b,
   replay::RecordOptions o;
   o.sub_endpoint = pub.get(zmq::sockopt::last_endpoint);
   o.output = out + "/";
-  o.subjects = {"a", "b"};
+  o.subjects = {a, b};
   o.format = replay::RecordFormat::kNative;
   auto rec = std::make_unique<replay::Recorder>(o);
   volatile std::sig_atomic_t stop = 0;
@@ -510,23 +516,32 @@ RecordRun record_two(const std::string& out, int frames_a, int frames_b,
   const Motion m = walk(std::max(frames_a, frames_b) / 30.0 + 0.1, 0, 1.0, 9);
   const auto deadline = Clock::now() + 5s;
   while (rec->subjects_ready() < 2 && Clock::now() < deadline) {
-    for (const char* s : {"a", "b"})
+    for (const std::string& s : {a, b})
       (void)io::send_envelope(pub, io::skeleton_topic(s), skeleton_payload(s, m.skeleton));
     std::this_thread::sleep_for(20ms);
   }
   EXPECT_EQ(rec->subjects_ready(), 2);
+  before_frames();
   for (int i = 0; i < std::max(frames_a, frames_b); ++i)
-    for (const auto& [s, n] : {std::pair<const char*, int>{"a", frames_a}, {"b", frames_b}})
+    for (const auto& [s, n] : {std::pair<std::string, int>{a, frames_a}, {b, frames_b}})
       if (i < n) {
         v1::Frame f = frame_of(m, i, static_cast<std::uint64_t>(i) + 1, kEpochUs + i * 33333);
         f.set_subject(s);
         (void)io::send_envelope(pub, io::frame_topic(s), f.SerializeAsString());
       }
   const auto until = Clock::now() + 5s;
-  while (rec->frames_recorded() < static_cast<std::uint64_t>(frames_a + frames_b) &&
+  while (rec->frames_recorded() < static_cast<std::uint64_t>(expect_recorded) &&
          Clock::now() < until)
     std::this_thread::sleep_for(10ms);
-  EXPECT_EQ(rec->frames_recorded(), static_cast<std::uint64_t>(frames_a + frames_b));
+  if (expect_recorded == frames_a + frames_b) {
+    EXPECT_EQ(rec->frames_recorded(), static_cast<std::uint64_t>(expect_recorded));
+  } else {
+    // Some are not recorded: until the count has stood still for 300 ms.
+    for (std::uint64_t seen = ~0ull; seen != rec->frames_recorded() && Clock::now() < until;) {
+      seen = rec->frames_recorded();
+      std::this_thread::sleep_for(300ms);
+    }
+  }
   before_stop();
   stop = 1;
   t.join();
@@ -584,6 +599,62 @@ TEST(RecorderFault, DiskFullGivesAClearErrorAndClosedFilesStayValid) {
     ASSERT_TRUE(f.ParseFromString(m.payload));
     EXPECT_EQ(f.frame_number(), expect++);
   }
+}
+
+// The disk fills in the middle of a take: the subject whose file it stops
+// keeps, in its partial file, exactly the frames the error counts.
+TEST(RecorderFault, DiskFullMidTakeKeepsWhatReachedTheDisk) {
+  const std::string dir = test::temp_dir("fault-rec-full-mid");
+  struct rlimit old {};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  // b stops where its file does: how many frames it records depends on when
+  // the flush that fails comes, so the count is not waited for.
+  const RecordRun r = record_two(
+      dir, 20, 400, [] {},
+      [&] {
+        struct rlimit small = old;
+        small.rlim_cur = 50 * 1024 + 7;  // inside a record of "b"
+        ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+      },
+      "a", "b", 20);
+  setrlimit(RLIMIT_FSIZE, &old);
+  std::signal(SIGXFSZ, old_handler);
+  std::printf("disk full mid-take: %s\n", r.error.c_str());
+  ASSERT_FALSE(r.error.empty());
+  EXPECT_EQ(io::read_recording(dir + "/a.rsrec").frame_count(), 20u);
+  std::string partial;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().rfind("b.rsrec.partial-", 0) == 0) partial = e.path().string();
+  ASSERT_FALSE(partial.empty());
+  EXPECT_EQ(fs::file_size(partial), 50u * 1024 + 7);  // written to the limit, a record cut
+  const std::size_t at = r.error.find("frames written before are in " + partial);
+  ASSERT_NE(at, std::string::npos) << r.error;
+  const auto written = std::stoul(r.error.substr(r.error.rfind("; the ", at) + 6));
+  const io::SalvagedRecording b = io::salvage_recording(io::read_file(partial), partial);
+  EXPECT_GT(written, 50u);
+  EXPECT_LT(written, 400u);
+  EXPECT_EQ(b.recording.frame_count(), written);
+  ASSERT_EQ(b.damage.size(), 1u);
+  EXPECT_NE(b.damage[0].why.find("truncated inside frame"), std::string::npos) << b.damage[0].why;
+}
+
+// A file that cannot be made at all (its name too long for the system): that
+// is the error, and the other subject's file is written.
+TEST(RecorderFault, AFileThatCannotBeMadeIsTheError) {
+  // A folder whose path leaves room for the probe file, not for a 64-byte
+  // subject's partial file (PATH_MAX is 4096).
+  std::string dir = test::temp_dir("fault-rec-long");
+  while (dir.size() < 4096 - 80)
+    dir += "/" + std::string(std::min<std::size_t>(200, 4096 - 80 - dir.size()), 'd');
+  fs::create_directories(dir);
+  const std::string long_name(64, 'x');
+  const RecordRun r = record_two(
+      dir, 20, 20, [] {}, [] {}, long_name, "b", 20);
+  std::printf("cannot make: %.120s...\n", r.error.c_str());
+  EXPECT_NE(r.error.find("File name too long"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find(long_name + ".rsrec"), std::string::npos) << r.error;
+  EXPECT_EQ(io::read_recording(dir + "/b.rsrec").frame_count(), 20u);
 }
 
 // A recorder killed mid-take (SIGKILL: no handler runs, nothing is closed):

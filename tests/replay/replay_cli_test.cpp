@@ -159,7 +159,8 @@ TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
                                std::to_string(record_at(r, 5)) + ": frame 4 (counting from 1)"))
       << fix.out;
   EXPECT_TRUE(has(fix.out, "  bytes " + std::to_string(record_at(r, 9)) + ".." +
-                               std::to_string(bytes.size()) + ": truncated inside frame 8"))
+                               std::to_string(bytes.size()) +
+                               ": truncated inside frame 8 (counting the frames kept)"))
       << fix.out;
   EXPECT_EQ(lines(fix.out), 3) << fix.out;
   const io::Recording fixed = io::read_recording(path("fixed.rsrec"));
@@ -241,6 +242,12 @@ TEST_F(ReplayCli, RepairThatCannotKeepAFrameWritesNothing) {
   std::ofstream(path("noskel.rsrec"), std::ios::binary) << bytes;
   fails({"repair", path("noskel.rsrec"), "-o", path("out.rsrec")}, 1,
         "the skeleton record was lost and the 2 frames left cannot be read without it");
+  // play does not send the user to a repair that keeps nothing.
+  const CliRun play =
+      cli({"play", path("noskel.rsrec"), "--pub", "tcp://127.0.0.1:*", "--no-wait"});
+  EXPECT_EQ(play.code, 1);
+  EXPECT_TRUE(has(play.err, "unknown record kind 122")) << play.err;
+  EXPECT_FALSE(has(play.err, "repair")) << play.err;
 }
 
 TEST_F(ReplayCli, PlayBadOptionsAreUsageErrors) {

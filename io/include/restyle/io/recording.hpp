@@ -112,8 +112,8 @@ class RecordingWriter {
   int fd_ = -1;
   std::string buffer_;
   std::uint32_t crc_ = 0;
-  std::uint64_t frames_ = 0, records_ = 0;
-  std::uint64_t frames_buffered_ = 0, frames_written_ = 0;
+  std::uint64_t frames_ = 0, records_ = 0, frames_written_ = 0;
+  std::vector<std::size_t> frame_ends_;  // where the buffered frame records end
 };
 
 // What salvage_recording() could not keep: the bytes from `offset` up to
@@ -129,6 +129,7 @@ struct SalvagedRecording {
   Recording recording;                  // every record that checked, in order
   std::vector<RecordingDamage> damage;  // in file order; empty = the file is whole
   bool ended = false;                   // the end record was found (closed_us is its time)
+  std::uint32_t format_version = 0;     // the file's (1 has no checksums)
 };
 
 // The good records of a damaged or cut-off recording, for
@@ -139,7 +140,8 @@ struct SalvagedRecording {
 // loses the damaged record and, when the damage also covers its stored
 // checksum (the next record's seed), the one after it. A record whose stored
 // checksum alone was hit is kept: the next record's checksum continues from
-// the computed one. Records of format 1, which has
+// the computed one. Past damage, records over 1 MiB are not looked for (a
+// stream's frame is under 1 KB). Records of format 1, which has
 // no checksums, are kept up to the first damage only. Throws FileError when
 // the header (magic, version, subject) is bad: then nothing can be trusted.
 // A whole file gives the same records as decode_recording() and no damage.

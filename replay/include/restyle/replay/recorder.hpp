@@ -87,8 +87,9 @@ class Recorder {
   // named, or every one seen), each has max_frames, duration_s has passed,
   // the daemon refuses this client's CURVE key, or `stop` becomes non-zero
   // (checked every 100 ms); then writes the files.
-  // Throws io::FileError when a file cannot be written or nothing was
-  // recorded (no file is left behind then).
+  // Throws io::FileError when a file cannot be written (the other subjects'
+  // files are written; a partial file holding frames stays, named in the
+  // error) or nothing was recorded (nothing is left behind then).
   RecordSummary run(const volatile std::sig_atomic_t& stop);
 
   // Subjects whose skeleton has arrived; readable from any thread (a test's

@@ -39,6 +39,10 @@ struct RepairSummary {
 // is bad, or no frame is left to write (then nothing is written).
 RepairSummary repair_recording(const std::string& input, const std::string& output);
 
+// The frames repair_recording() writes of `salvaged` into a native file: for
+// play's error, which says how many a repair keeps.
+std::uint64_t repairable_frames(const io::SalvagedRecording& salvaged);
+
 // The report: one line of what was written, then one line a damage (the first
 // eight; more are counted).
 std::string format_repair(const RepairSummary& summary);

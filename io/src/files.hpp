@@ -1,0 +1,24 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+
+// The system calls behind io's file writes (write_file_atomic, the recording
+// writer), each again after EINTR: a recorder's Ctrl-C must not fail a write.
+namespace restyle::io::detail {
+
+// Writes `bytes` to `fd`; returns how many were written. `*error` is 0 when
+// all were, else the errno that stopped it.
+std::size_t write_all(int fd, std::string_view bytes, int* error);
+
+// fdatasync (`data_only`) or fsync; 0 or the errno.
+int sync(int fd, bool data_only);
+
+// Gives `tmp`, open as `fd`, its final name: mode 0644 (not mkstemp's 0600),
+// fsync, close (in every case), rename to `path`. 0 or the errno of the step
+// that failed; `tmp` is left where it is either way.
+int commit(int fd, const std::string& tmp, const std::string& path);
+
+}  // namespace restyle::io::detail
