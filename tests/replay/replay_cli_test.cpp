@@ -73,6 +73,15 @@ class ReplayCli : public ::testing::Test {
     EXPECT_TRUE(has(r.err, what)) << r.err;
     EXPECT_EQ(r.out, "");
   }
+  // Writes `bytes` to IN and runs `repair IN -o OUT`, which must succeed
+  // quietly; its report.
+  std::string repaired(const std::string& bytes, const std::string& in, const std::string& out) {
+    std::ofstream(path(in), std::ios::binary) << bytes;
+    const CliRun run = cli({"repair", path(in), "-o", path(out)});
+    EXPECT_EQ(run.code, 0) << run.err;
+    EXPECT_EQ(run.err, "");
+    return run.out;
+  }
   std::string dir_;
 };
 
@@ -148,21 +157,19 @@ TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
   expect_play_fails(path("bad.rsrec"), "`restyle-replay repair " + path("bad.rsrec") +
                                            " -o NEW.rsrec` keeps its 7 good frames");
 
-  const CliRun fix = cli({"repair", path("bad.rsrec"), "-o", path("fixed.rsrec")});
-  EXPECT_EQ(fix.code, 0) << fix.err;
-  EXPECT_EQ(fix.err, "");
-  EXPECT_TRUE(has(fix.out,
+  const std::string fix = repaired(bytes, "bad.rsrec", "fixed.rsrec");
+  EXPECT_TRUE(has(fix,
                   "7 frames (0..7) and 1 other records written; 1 gap, 1 frame numbers "
                   "missing; 2 damaged places; the end record was missing"))
-      << fix.out;
-  EXPECT_TRUE(has(fix.out, "  bytes " + std::to_string(record_at(r, 4)) + ".." +
-                               std::to_string(record_at(r, 5)) + ": frame 4 (counting from 1)"))
-      << fix.out;
-  EXPECT_TRUE(has(fix.out, "  bytes " + std::to_string(record_at(r, 9)) + ".." +
-                               std::to_string(bytes.size()) +
-                               ": truncated inside frame 8 (counting the frames kept)"))
-      << fix.out;
-  EXPECT_EQ(lines(fix.out), 3) << fix.out;
+      << fix;
+  EXPECT_TRUE(has(fix, "  bytes " + std::to_string(record_at(r, 4)) + ".." +
+                           std::to_string(record_at(r, 5)) + ": frame 4 (counting from 1)"))
+      << fix;
+  EXPECT_TRUE(has(fix, "  bytes " + std::to_string(record_at(r, 9)) + ".." +
+                           std::to_string(bytes.size()) +
+                           ": truncated inside frame 8 (counting the frames kept)"))
+      << fix;
+  EXPECT_EQ(lines(fix), 3) << fix;
   const io::Recording fixed = io::read_recording(path("fixed.rsrec"));
   std::vector<std::string> kept;
   for (std::size_t i : {0, 1, 2, 3, 5, 6, 7, 8}) kept.push_back(r.messages[i].payload);
@@ -175,13 +182,12 @@ TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
   EXPECT_TRUE(has(play.out, "played jo (7 frames")) << play.out;
 
   // A whole file is copied, and says so.
-  std::ofstream(path("whole.rsrec"), std::ios::binary) << io::encode_recording(r, "x", 1);
-  const CliRun whole = cli({"repair", path("whole.rsrec"), "-o", path("whole2.rsrec")});
-  EXPECT_EQ(whole.code, 0) << whole.err;
-  EXPECT_TRUE(has(whole.out,
+  const std::string whole =
+      repaired(io::encode_recording(r, "x", 1), "whole.rsrec", "whole2.rsrec");
+  EXPECT_TRUE(has(whole,
                   "10 frames (0..9) and 1 other records written; the file was whole "
                   "(format 1, now written as format 2)"))
-      << whole.out;
+      << whole;
   EXPECT_EQ(io::read_recording(path("whole2.rsrec")).frame_count(), 10u);
 }
 
@@ -202,13 +208,11 @@ TEST_F(ReplayCli, RepairIntoABvhHoldsWhatRecordWouldHave) {
   add(4, channels);      // not after the frame before
   std::string bytes = io::encode_recording(r, "x");
   bytes.resize(bytes.size() - 10);  // and cut off
-  std::ofstream(path("j.rsrec"), std::ios::binary) << bytes;
-  const CliRun run = cli({"repair", path("j.rsrec"), "-o", path("j.bvh")});
-  EXPECT_EQ(run.code, 0) << run.err;
-  EXPECT_TRUE(has(run.out,
+  const std::string report = repaired(bytes, "j.rsrec", "j.bvh");
+  EXPECT_TRUE(has(report,
                   "5 frames (0..6) in 7 BVH rows at 20 Hz; 1 gap, 2 frame numbers missing "
                   "(2 rows filled by holding the frame before); 2 frames a BVH cannot hold"))
-      << run.out;
+      << report;
   const Motion m = io::read_bvh(path("j.bvh"));
   ASSERT_EQ(m.frame_count(), 7);
   EXPECT_NEAR(m.frame_time_s, 0.05, 1e-9);
