@@ -1,12 +1,10 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/io/recording.hpp"
 
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
-#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
@@ -86,12 +84,15 @@ bool payload_decodes(RecordKind kind, std::string_view payload) {
 
 // "frame 57 (counting from 1)", "the skeleton record after frame 3", ... : a
 // record named the way a user can find it.
-// After a loss (salvage_recording) the lost frames are not counted, and the
-// name says so.
+// How frames are counted in a name: after a loss (salvage_recording) the
+// lost frames are not, and the name says so.
+const char* counting(bool after_loss) {
+  return after_loss ? " (counting the frames kept)" : " (counting from 1)";
+}
+
 std::string record_name(RecordKind kind, std::size_t frames_before, bool after_loss = false) {
   if (kind == RecordKind::kFrame)
-    return "frame " + std::to_string(frames_before + 1) +
-           (after_loss ? " (counting the frames kept)" : " (counting from 1)");
+    return "frame " + std::to_string(frames_before + 1) + counting(after_loss);
   const std::string what = kind == RecordKind::kSkeleton      ? "the skeleton record"
                            : kind == RecordKind::kEndOfStream ? "the end-of-stream record"
                                                               : "the end record";
@@ -243,10 +244,8 @@ Record read_record(std::string_view bytes, std::size_t at, std::uint32_t crc, bo
   if (left == 0)
     return bad([&] {
       return "truncated " +
-             (frames == 0
-                  ? std::string("before the first frame")
-                  : "after frame " + std::to_string(frames) +
-                        (after_loss ? " (counting the frames kept)" : " (counting from 1)")) +
+             (frames == 0 ? std::string("before the first frame")
+                          : "after frame " + std::to_string(frames) + counting(after_loss)) +
              " at byte offset " + std::to_string(at) + ": the end record is missing";
     });
   const auto kind_byte = static_cast<std::uint8_t>(bytes[at]);
