@@ -569,14 +569,14 @@ std::string format_bvh(const Motion& m) {
   return out;
 }
 
-void write_bvh(const std::string& path, const Motion& motion) {
+std::string write_bvh(const std::string& path, const Motion& motion, Existing existing) {
   std::string text;
   try {
     text = format_bvh(motion);
   } catch (const std::invalid_argument& e) {
     throw FileError(path, 0, e.what());
   }
-  write_file_atomic(path, text);
+  return write_file_atomic(path, text, existing);
 }
 
 }  // namespace restyle::io

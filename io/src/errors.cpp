@@ -6,7 +6,9 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -48,27 +50,63 @@ int sync(int fd, bool data_only) {
   return 0;
 }
 
-int commit(int fd, const std::string& tmp, const std::string& path) {
+namespace {
+
+// `tmp` renamed to `path` unless `path` exists: 0, EEXIST or the errno.
+int rename_new(const std::string& tmp, const std::string& path) {
+  if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, path.c_str(), RENAME_NOREPLACE) == 0) return 0;
+  if (errno != EINVAL && errno != ENOSYS) return errno;
+  // A file system without RENAME_NOREPLACE: a hard link is refused on an
+  // existing name too.
+  if (::link(tmp.c_str(), path.c_str()) != 0) return errno;
+  ::unlink(tmp.c_str());
+  return 0;
+}
+
+constexpr int kMaxNumbered = 10000;
+
+}  // namespace
+
+int commit(int fd, const std::string& tmp, const std::string& path, Existing existing,
+           std::string* written) {
   int err = ::fchmod(fd, 0644) == 0 ? sync(fd, false) : errno;
   if (::close(fd) != 0 && err == 0) err = errno;
-  if (err == 0 && std::rename(tmp.c_str(), path.c_str()) != 0) err = errno;
-  return err;
+  if (err != 0) return err;
+  if (existing == Existing::kReplace) {
+    *written = path;
+    return std::rename(tmp.c_str(), path.c_str()) == 0 ? 0 : errno;
+  }
+  for (int n = 1; n <= kMaxNumbered; ++n) {
+    *written = n == 1 ? path : numbered_path(path, n);
+    err = rename_new(tmp, *written);
+    if (err != EEXIST) return err;
+  }
+  return EEXIST;
 }
 
 }  // namespace detail
 
-void write_file_atomic(const std::string& path, std::string_view content) {
+std::string numbered_path(const std::string& path, int n) {
+  const std::filesystem::path p(path);
+  return (p.parent_path() / (p.stem().string() + "-" + std::to_string(n) + p.extension().string()))
+      .string();
+}
+
+std::string write_file_atomic(const std::string& path, std::string_view content,
+                              Existing existing) {
   std::string tmp = path + ".tmp-XXXXXX";
   const int fd = mkstemp(tmp.data());
   if (fd < 0) throw FileError(path, 0, std::string("cannot write: ") + std::strerror(errno));
   int err = 0;
   detail::write_all(fd, content, &err);
   if (err != 0) ::close(fd);
-  if (err == 0) err = detail::commit(fd, tmp, path);
+  std::string written = path;
+  if (err == 0) err = detail::commit(fd, tmp, path, existing, &written);
   if (err != 0) {
     ::unlink(tmp.c_str());
     throw FileError(path, 0, std::string("cannot write: ") + std::strerror(err));
   }
+  return written;
 }
 
 std::string read_file(const std::string& path) {

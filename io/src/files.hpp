@@ -5,6 +5,8 @@
 #include <string>
 #include <string_view>
 
+#include "restyle/io/errors.hpp"
+
 // The system calls behind io's file writes (write_file_atomic, the recording
 // writer), each again after EINTR: a recorder's Ctrl-C must not fail a write.
 namespace restyle::io::detail {
@@ -17,8 +19,11 @@ std::size_t write_all(int fd, std::string_view bytes, int* error);
 int sync(int fd, bool data_only);
 
 // Gives `tmp`, open as `fd`, its final name: mode 0644 (not mkstemp's 0600),
-// fsync, close (in every case), rename to `path`. 0 or the errno of the step
-// that failed; `tmp` is left where it is either way.
-int commit(int fd, const std::string& tmp, const std::string& path);
+// fsync, close (in every case), rename to `path` or, with Existing::kKeep
+// when `path` exists, to the first free numbered_path(). 0 or the errno of
+// the step that failed; `tmp` is left where it is then. `*written` is the
+// name taken.
+int commit(int fd, const std::string& tmp, const std::string& path, Existing existing,
+           std::string* written);
 
 }  // namespace restyle::io::detail

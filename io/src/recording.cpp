@@ -478,10 +478,11 @@ void RecordingWriter::flush(bool sync) {
                         partial_ + " (restyle-replay repair keeps them)");
 }
 
-void RecordingWriter::finish(std::int64_t closed_us) {
+std::string RecordingWriter::finish(std::int64_t closed_us, Existing existing) {
   append_record(buffer_, crc_, true, RecordKind::kEnd, closed_us, end_payload(frames_, records_));
   flush();
-  const int err = detail::commit(fd_, partial_, path_);
+  std::string written;
+  const int err = detail::commit(fd_, partial_, path_, existing, &written);
   fd_ = -1;
   // Said only while it is there: a folder removed under the recorder took it.
   if (err != 0)
@@ -489,6 +490,7 @@ void RecordingWriter::finish(std::int64_t closed_us) {
                     std::string("cannot write: ") + std::strerror(err) +
                         (::access(partial_.c_str(), F_OK) == 0 ? "; the recording is in " + partial_
                                                                : std::string()));
+  return written;
 }
 
 void RecordingWriter::discard() noexcept {

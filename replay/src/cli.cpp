@@ -145,6 +145,7 @@ struct RecordArgs {
   std::vector<std::string> subjects;
   std::uint64_t frames = 0;
   double duration = 0;
+  bool overwrite = false;
 };
 
 int do_record(const RecordArgs& a) {
@@ -156,6 +157,7 @@ int do_record(const RecordArgs& a) {
   o.format = a.format == "native" ? RecordFormat::kNative : RecordFormat::kBvh;
   o.max_frames = a.frames;
   o.duration_s = a.duration;
+  o.overwrite = a.overwrite;
   Recorder recorder(o);
   recorder.set_status([](const std::string& line) {
     std::fprintf(stderr, "restyle-replay record: %s\n", line.c_str());
@@ -304,9 +306,13 @@ int run_replay_cli(int argc, char** argv) {
   record->add_option("--duration", ra.duration, "stop after S seconds (0 = no limit)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  record->add_flag("--overwrite", ra.overwrite,
+                   "replace an existing file; without it a take whose file exists is written as "
+                   "NAME-2.bvh (or the next free number): a take is never lost to a reused name");
   add_curve_client_options(record, ra.curve, "output (--output-curve-secret)");
 
   std::string repair_in, repair_out;
+  bool repair_overwrite = false;
   CLI::App* repair = app.add_subcommand(
       "repair",
       "write the good records of a damaged or cut-off native recording (.rsrec) into a new one,\n"
@@ -322,6 +328,7 @@ int run_replay_cli(int argc, char** argv) {
                    "the file to write (not FILE itself): a native recording, or a BVH when it "
                    "ends in .bvh")
       ->required();
+  repair->add_flag("--overwrite", repair_overwrite, "replace OUT when it exists (kept by default)");
 
   ControlArgs ca;
   CLI::App* control = app.add_subcommand(
@@ -369,7 +376,8 @@ int run_replay_cli(int argc, char** argv) {
     if (*play) return do_play(pa);
     if (*record) return do_record(ra);
     if (*repair) {
-      std::fputs(format_repair(repair_recording(repair_in, repair_out)).c_str(), stdout);
+      std::fputs(format_repair(repair_recording(repair_in, repair_out, repair_overwrite)).c_str(),
+                 stdout);
       return 0;
     }
     if (*control) {

@@ -50,6 +50,7 @@ struct Track {
   explicit Track(Take t) : take(std::move(t)) {}
   Take take;
   std::string path;
+  std::string name_to_take;  // `path`, or the free name it takes when `path` exists
   // The native file (--format native), or the journal of a BVH take: the
   // stream as a native recording, removed once the BVH is written, kept for
   // `repair` if the recorder dies first. Written as the records come from
@@ -197,6 +198,16 @@ Track* Recorder::Impl::track_for(std::string_view subject) {
   auto t = std::make_unique<Track>(Take(std::string(subject), options.format, options.max_frames));
   const char* ext = options.format == RecordFormat::kBvh ? ".bvh" : ".rsrec";
   t->path = folder_mode ? folder + "/" + t->take.name + ext : options.output;
+  t->name_to_take = t->path;
+  std::error_code ec;
+  if (!options.overwrite && fs::exists(t->path, ec)) {
+    // The name it will most likely take (another writer may take it first).
+    for (int n = 2; fs::exists(t->name_to_take, ec); ++n)
+      t->name_to_take = io::numbered_path(t->path, n);
+    if (status)
+      status(t->path + " exists and is kept: " + t->take.name + "'s take will be written as " +
+             t->name_to_take + "; --overwrite replaces it");
+  }
   tracks.push_back(std::move(t));
   return tracks.back().get();
 }
@@ -336,10 +347,11 @@ void Recorder::Impl::open_writer(Track& t) {
     t.pending.clear();
     const std::string& partial = t.writer->partial_path();
     if (status)
-      status(bvh ? "recording " + t.take.name + " into " + t.path +
+      status(bvh ? "recording " + t.take.name + " into " + t.name_to_take +
                        " when the recording closes; until then its frames are in " + partial +
-                       " (after a crash: restyle-replay repair " + partial + " -o " + t.path + ")"
-                 : "recording " + t.take.name + " into " + partial + " (named " + t.path +
+                       " (after a crash: restyle-replay repair " + partial + " -o " +
+                       t.name_to_take + ")"
+                 : "recording " + t.take.name + " into " + partial + " (named " + t.name_to_take +
                        " when the recording closes)");
   } catch (const io::FileError&) {
     t.writer.reset();
@@ -383,6 +395,7 @@ void Recorder::Impl::failed(Track& t) {
 }
 
 void Recorder::Impl::write(RecordSummary& sum) {
+  const io::Existing existing = options.overwrite ? io::Existing::kReplace : io::Existing::kKeep;
   std::exception_ptr first_error;  // the first file that could not be written
   std::uint64_t written = 0;
   for (auto& tp : tracks) {
@@ -406,7 +419,7 @@ void Recorder::Impl::write(RecordSummary& sum) {
       if (options.format == RecordFormat::kBvh) {
         const Motion m = k.motion();
         try {
-          io::write_bvh(t.path, m);
+          k.sum.path = io::write_bvh(t.path, m, existing);
         } catch (const io::FileError& e) {
           // The journal keeps the take for repair.
           bool kept = false;
@@ -419,17 +432,16 @@ void Recorder::Impl::write(RecordSummary& sum) {
           throw io::FileError(t.path, 0,
                               e.reason() + "; its frames are in " + t.writer->partial_path() +
                                   " (restyle-replay repair " + t.writer->partial_path() + " -o " +
-                                  t.path + " writes the BVH)");
+                                  t.name_to_take + " writes the BVH)");
         }
         if (t.writer) t.writer->discard();
         k.sum.rows = k.rows;
         k.sum.frame_time_s = m.frame_time_s;
       } else {
         if (t.write_error) std::rethrow_exception(t.write_error);
-        t.writer->finish(wall_us());
+        k.sum.path = t.writer->finish(wall_us(), existing);
         k.sum.frame_time_s = k.frame_time();
       }
-      k.sum.path = t.path;
       ++written;
     } catch (const io::FileError&) {
       // The other subjects' files are still written; this one is reported.

@@ -71,12 +71,16 @@ std::uint64_t repairable_frames(const io::SalvagedRecording& salvaged) {
   return sum.frames;
 }
 
-RepairSummary repair_recording(const std::string& input, const std::string& output) {
+RepairSummary repair_recording(const std::string& input, const std::string& output,
+                               bool overwrite) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (input == output || fs::equivalent(input, output, ec))
     throw UsageError("repair: -o must name another file than " + input +
                      " (the damaged original is kept)");
+  // A repair runs after something went wrong: it must not cost another take.
+  if (!overwrite && fs::exists(output, ec))
+    throw io::FileError(output, 0, "exists and is kept; give another name, or --overwrite");
   io::SalvagedRecording s = io::salvage_recording(io::read_file(input), input);
   RepairSummary sum;
   sum.input = input;

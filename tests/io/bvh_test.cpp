@@ -590,6 +590,35 @@ TEST(BvhWrite, FailedWriteLeavesNoFileAndNoTempFile) {
   fs::remove_all(dir);
 }
 
+// Existing::kKeep: a file that exists is never written over, even by a
+// writer that finds the name taken between its look and its rename; the new
+// file takes the next free number. kReplace replaces.
+TEST(BvhWrite, KeepGivesAnExistingNameToNoOtherFile) {
+  EXPECT_EQ(numbered_path("takes/walk.bvh", 2), "takes/walk-2.bvh");
+  EXPECT_EQ(numbered_path("walk", 12), "walk-12");
+  EXPECT_EQ(numbered_path("/t/a.bvh.rsrec", 3), "/t/a.bvh-3.rsrec");
+  const std::string dir = test::temp_dir("bvh-keep");
+  const std::string path = dir + "/take.bvh";
+  Motion first = parse_bvh(kTiny, "tiny.bvh");
+  Motion second = first;
+  second.values(0, 0) += 1.0;
+  EXPECT_EQ(write_bvh(path, first, Existing::kKeep), path);
+  const std::string first_bytes = read_file(path);
+  EXPECT_EQ(write_bvh(path, second, Existing::kKeep), dir + "/take-2.bvh");
+  EXPECT_EQ(write_bvh(path, second, Existing::kKeep), dir + "/take-3.bvh");
+  EXPECT_EQ(read_file(path), first_bytes);
+  EXPECT_NE(read_file(dir + "/take-2.bvh"), first_bytes);
+  // A name taken by someone else between the numbers: skipped.
+  std::ofstream(dir + "/take-4.bvh") << "not ours";
+  EXPECT_EQ(write_bvh(path, second, Existing::kKeep), dir + "/take-5.bvh");
+  EXPECT_EQ(read_file(dir + "/take-4.bvh"), "not ours");
+  EXPECT_EQ(write_bvh(path, second), path);
+  EXPECT_EQ(read_file(path), read_file(dir + "/take-2.bvh"));
+  int entries = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++entries;
+  EXPECT_EQ(entries, 5) << "a temporary file was left in " << dir;
+}
+
 // ---- real data
 
 TEST(BvhRealData, BandaiFactsAndRoundTripOfEveryFile) {

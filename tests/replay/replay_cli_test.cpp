@@ -236,6 +236,18 @@ TEST_F(ReplayCli, RepairThatCannotKeepAFrameWritesNothing) {
   std::string bytes = io::encode_recording(r, "x");
   std::ofstream(path("a.rsrec"), std::ios::binary) << bytes;
   fails({"repair", path("a.rsrec"), "-o", path("a.rsrec")}, 2, "-o must name another file");
+  // An existing OUT is kept unless --overwrite: a repair must not cost another take.
+  std::ofstream(path("taken.rsrec")) << "a take";
+  const CliRun kept = cli({"repair", path("a.rsrec"), "-o", path("taken.rsrec")});
+  EXPECT_EQ(kept.code, 1);
+  EXPECT_TRUE(has(kept.err, path("taken.rsrec") + ": exists and is kept; give another name, or "
+                                                  "--overwrite"))
+      << kept.err;
+  EXPECT_EQ(io::read_file(path("taken.rsrec")), "a take");
+  const CliRun replaced =
+      cli({"repair", path("a.rsrec"), "-o", path("taken.rsrec"), "--overwrite"});
+  EXPECT_EQ(replaced.code, 0) << replaced.err;
+  EXPECT_EQ(io::read_recording(path("taken.rsrec")).frame_count(), 3u);
   fails({"repair", path("nope.rsrec"), "-o", path("out.rsrec")}, 1, "cannot open");
   fails({"repair", path("ok.bvh"), "-o", path("out.rsrec")}, 1, "not a restyle recording");
   const CliRun no_output = cli({"repair", path("a.rsrec")});

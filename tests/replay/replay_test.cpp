@@ -582,6 +582,57 @@ TEST(ReplayRecord, FrameLimitStopsWithACompleteFile) {
   EXPECT_EQ(names, (std::vector<std::string>{"gus.bvh", "out.bvh"}));
 }
 
+// A second take recorded under the name of the first does not replace it:
+// it takes out-2.bvh, in both formats, and says so; --overwrite replaces.
+TEST(ReplayRecord, ATakeNeverReplacesAnotherUnlessAsked) {
+  const std::string dir = test::temp_dir("keep");
+  SynthOptions a;
+  a.duration_s = 1;
+  const std::string clip = write_clip(dir + "/kim.bvh", a);
+  replay::PlayOptions o = play_options({clip});
+  o.loop = true;
+  replay::Player player(o);
+  volatile std::sig_atomic_t stop_player = 0;
+  std::thread play([&] { (void)player.run(stop_player); });
+  // One take of 20 frames into `out`; the path written and what it said.
+  const auto take = [&](const std::string& out, replay::RecordFormat format, bool overwrite) {
+    replay::RecordOptions ro = record_options(player.endpoint(), out, {}, format);
+    ro.max_frames = 20;
+    ro.duration_s = 20;
+    ro.overwrite = overwrite;
+    replay::Recorder recorder(ro);
+    std::string said;
+    recorder.set_status([&](const std::string& line) { said += line + "\n"; });
+    const replay::RecordSummary sum = recorder.run(kNever);
+    EXPECT_EQ(sum.stopped_by, "--frames");
+    return std::make_pair(sum.subjects.at(0).path, said);
+  };
+  const std::string out = dir + "/out.bvh";
+  EXPECT_EQ(take(out, replay::RecordFormat::kBvh, false).first, out);
+  const std::string first = io::read_file(out);
+  const auto [second, said] = take(out, replay::RecordFormat::kBvh, false);
+  EXPECT_EQ(second, dir + "/out-2.bvh");
+  EXPECT_NE(said.find(out + " exists and is kept: kim's take will be written as " + dir +
+                      "/out-2.bvh; --overwrite replaces it"),
+            std::string::npos)
+      << said;
+  EXPECT_NE(said.find("-o " + dir + "/out-2.bvh)"), std::string::npos) << said;  // the crash hint
+  EXPECT_EQ(io::read_file(out), first);
+  EXPECT_EQ(io::read_bvh(second).frame_count(), 20);
+  EXPECT_EQ(take(out, replay::RecordFormat::kBvh, true).first, out);
+  const std::string native = dir + "/out.rsrec";
+  EXPECT_EQ(take(native, replay::RecordFormat::kNative, false).first, native);
+  EXPECT_EQ(take(native, replay::RecordFormat::kNative, false).first, dir + "/out-2.rsrec");
+  EXPECT_EQ(io::read_recording(dir + "/out-2.rsrec").frame_count(), 20u);
+  stop_player = 1;
+  play.join();
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"kim.bvh", "out-2.bvh", "out-2.rsrec", "out.bvh",
+                                             "out.rsrec"}));
+}
+
 TEST(ReplayRecord, StopMidStreamWritesWhatArrived) {
   const std::string dir = test::temp_dir("stop");
   SynthOptions a;

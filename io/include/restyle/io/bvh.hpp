@@ -5,6 +5,7 @@
 #include <string_view>
 
 #include "restyle/core/motion.hpp"
+#include "restyle/io/errors.hpp"
 
 namespace restyle::io {
 
@@ -40,6 +41,8 @@ std::string format_bvh(const Motion& motion);
 
 // format_bvh then write_file_atomic: on any failure (including an invalid
 // motion) throws FileError and leaves neither `path` nor a temporary file.
-void write_bvh(const std::string& path, const Motion& motion);
+// Returns the path written (write_file_atomic's, for Existing::kKeep).
+std::string write_bvh(const std::string& path, const Motion& motion,
+                      Existing existing = Existing::kReplace);
 
 }  // namespace restyle::io

@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "restyle/io/errors.hpp"
 #include "restyle/io/stream.hpp"
 
 namespace restyle::io {
@@ -98,7 +99,9 @@ class RecordingWriter {
   void append(RecordKind kind, std::int64_t received_us, std::string_view payload);
   // Writes what is buffered; `sync` also makes it durable (fdatasync).
   void flush(bool sync = false);
-  void finish(std::int64_t closed_us);
+  // The end record, then the file takes PATH (with Existing::kKeep, when
+  // PATH exists, the first free numbered_path()); returns the name taken.
+  std::string finish(std::int64_t closed_us, Existing existing = Existing::kReplace);
   // Closes and removes the partial file: the take is kept elsewhere.
   void discard() noexcept;
 

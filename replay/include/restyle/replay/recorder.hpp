@@ -33,6 +33,10 @@ struct RecordOptions {
   // Messages libzmq may queue for us before it drops (a lossy sender such as
   // restyled) or blocks (restyle-replay play): a cushion for the file writes.
   int receive_hwm = 100000;
+  // A take is never written over another: when its file exists, it takes
+  // NAME-2.EXT (or -3, ...), said when the subject appears and in the
+  // summary. True: it replaces the file.
+  bool overwrite = false;
 };
 
 struct RecordSubjectSummary {

@@ -34,10 +34,12 @@ struct RepairSummary {
 // `output`, atomically: a whole format-2 recording that `play` reads, or,
 // when `output` ends in .bvh, the BVH `record` would have written of those
 // frames (gaps held, the stream's frame time). Frames left before any
-// skeleton are dropped and counted: nothing can read them. Throws UsageError when `output` is
-// `input` (the damaged original is kept), io::FileError when the input cannot be read, its header
-// is bad, or no frame is left to write (then nothing is written).
-RepairSummary repair_recording(const std::string& input, const std::string& output);
+// skeleton are dropped and counted: nothing can read them. Throws UsageError
+// when `output` is `input` (the damaged original is kept), io::FileError
+// when `output` exists and `overwrite` is false, the input cannot be read,
+// its header is bad, or no frame is left to write (then nothing is written).
+RepairSummary repair_recording(const std::string& input, const std::string& output,
+                               bool overwrite = false);
 
 // The frames repair_recording() writes of `salvaged` into a native file: for
 // play's error, which says how many a repair keeps.
