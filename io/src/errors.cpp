@@ -58,9 +58,14 @@ int rename_new(const std::string& tmp, const std::string& path) {
   if (errno != EINVAL && errno != ENOSYS) return errno;
   // A file system without RENAME_NOREPLACE: a hard link is refused on an
   // existing name too.
-  if (::link(tmp.c_str(), path.c_str()) != 0) return errno;
-  ::unlink(tmp.c_str());
-  return 0;
+  if (::link(tmp.c_str(), path.c_str()) == 0) {
+    ::unlink(tmp.c_str());
+    return 0;
+  }
+  if (errno != EPERM && errno != EOPNOTSUPP && errno != ENOSYS) return errno;
+  // Nor hard links (FAT, some FUSE file systems): a look, then the rename.
+  if (::access(path.c_str(), F_OK) == 0) return EEXIST;
+  return std::rename(tmp.c_str(), path.c_str()) == 0 ? 0 : errno;
 }
 
 constexpr int kMaxNumbered = 10000;
