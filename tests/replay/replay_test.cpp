@@ -197,6 +197,14 @@ replay::RecordOptions record_options(const std::string& endpoint, const std::str
 
 const volatile std::sig_atomic_t kNever = 0;
 
+// The names in a folder, sorted.
+std::vector<std::string> names_in(const std::string& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
 // ---------------------------------------------------------------------------
 
 class ReplayThroughDaemon : public ::testing::Test {
@@ -576,10 +584,7 @@ TEST(ReplayRecord, FrameLimitStopsWithACompleteFile) {
   EXPECT_EQ(sum.subjects[0].frames, 50u);
   EXPECT_EQ(sum.subjects[0].path, dir + "/out.bvh");
   // The BVH's journal is gone once the BVH is written.
-  std::vector<std::string> names;
-  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
-  std::sort(names.begin(), names.end());
-  EXPECT_EQ(names, (std::vector<std::string>{"gus.bvh", "out.bvh"}));
+  EXPECT_EQ(names_in(dir), (std::vector<std::string>{"gus.bvh", "out.bvh"}));
 }
 
 // A second take recorded under the name of the first does not replace it:
@@ -626,11 +631,8 @@ TEST(ReplayRecord, ATakeNeverReplacesAnotherUnlessAsked) {
   EXPECT_EQ(io::read_recording(dir + "/out-2.rsrec").frame_count(), 20u);
   stop_player = 1;
   play.join();
-  std::vector<std::string> names;
-  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
-  std::sort(names.begin(), names.end());
-  EXPECT_EQ(names, (std::vector<std::string>{"kim.bvh", "out-2.bvh", "out-2.rsrec", "out.bvh",
-                                             "out.rsrec"}));
+  EXPECT_EQ(names_in(dir), (std::vector<std::string>{"kim.bvh", "out-2.bvh", "out-2.rsrec",
+                                                     "out.bvh", "out.rsrec"}));
 }
 
 TEST(ReplayRecord, StopMidStreamWritesWhatArrived) {
