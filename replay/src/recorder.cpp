@@ -421,14 +421,14 @@ void Recorder::Impl::write(RecordSummary& sum) {
         try {
           k.sum.path = io::write_bvh(t.path, m, existing);
         } catch (const io::FileError& e) {
-          // The journal keeps the take for repair.
-          bool kept = false;
-          if (t.writer && !t.write_error) try {
-              t.writer->flush(true);
-              kept = true;
-            } catch (const io::FileError&) {
-            }
-          if (!kept) throw;
+          // The journal keeps the take for repair, once what it holds is on
+          // disk; without one the BVH's error is all there is to say.
+          if (!t.writer || t.write_error) throw;
+          try {
+            t.writer->flush(true);
+          } catch (const io::FileError&) {
+            throw e;
+          }
           throw io::FileError(t.path, 0,
                               e.reason() + "; its frames are in " + t.writer->partial_path() +
                                   " (restyle-replay repair " + t.writer->partial_path() + " -o " +
