@@ -1,16 +1,23 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/io/bvh.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <stdexcept>
 #include <unordered_map>
 #include <utility>
 #include <vector>
 
 #include "restyle/io/errors.hpp"
+#include "files.hpp"
 
 namespace restyle::io {
 namespace {
@@ -410,14 +417,13 @@ void append_fixed6(std::string& out, double v) {
   out.append(buf, e);
 }
 
-void validate(const Motion& m) {
-  const std::vector<Joint>& joints = m.skeleton.joints;
+// What format_bvh cannot write back, on the skeleton: `columns` is the
+// number of motion columns it must describe.
+void validate_skeleton(const Skeleton& skeleton, int columns) {
+  const std::vector<Joint>& joints = skeleton.joints;
   if (joints.empty()) throw std::invalid_argument("cannot write BVH: the skeleton has no joints");
-  if (!(m.frame_time_s > 0.0) || !std::isfinite(m.frame_time_s))
-    throw std::invalid_argument("cannot write BVH: frame time must be positive and finite, is " +
-                                std::to_string(m.frame_time_s));
   std::unordered_map<std::string_view, int> names;
-  std::vector<bool> column_used(static_cast<size_t>(std::max(m.channel_count(), 0)), false);
+  std::vector<bool> column_used(static_cast<size_t>(std::max(columns, 0)), false);
   for (size_t i = 0; i < joints.size(); ++i) {
     const Joint& j = joints[i];
     if (j.name.empty() || j.name.find_first_of("\r\n{}") != std::string::npos ||
@@ -436,10 +442,10 @@ void validate(const Motion& m) {
           "' comes before its parent; joints must be root first, parents before children");
     }
     const int n = static_cast<int>(j.channels.size());
-    if (j.first_channel < 0 || j.first_channel + n > m.channel_count())
+    if (j.first_channel < 0 || j.first_channel + n > columns)
       throw std::invalid_argument("cannot write BVH: channels of joint '" + j.name +
-                                  "' lie outside the motion's " +
-                                  std::to_string(m.channel_count()) + " columns");
+                                  "' lie outside the motion's " + std::to_string(columns) +
+                                  " columns");
     for (int k = 0; k < n; ++k) {
       if (column_used[j.first_channel + k])
         throw std::invalid_argument("cannot write BVH: joint '" + j.name +
@@ -454,10 +460,24 @@ void validate(const Motion& m) {
         throw std::invalid_argument("cannot write BVH: joint '" + j.name +
                                     "' has a non-finite End Site");
   }
-  if (m.skeleton.channel_count() != m.channel_count())
-    throw std::invalid_argument(
-        "cannot write BVH: the skeleton has " + std::to_string(m.skeleton.channel_count()) +
-        " channels but the motion has " + std::to_string(m.channel_count()) + " columns");
+  if (skeleton.channel_count() != columns)
+    throw std::invalid_argument("cannot write BVH: the skeleton has " +
+                                std::to_string(skeleton.channel_count()) +
+                                " channels but the motion has " + std::to_string(columns) +
+                                " columns");
+}
+
+void validate_frame_time(double frame_time_s) {
+  if (!(frame_time_s > 0.0) || !std::isfinite(frame_time_s))
+    throw std::invalid_argument("cannot write BVH: frame time must be positive and finite, is " +
+                                std::to_string(frame_time_s));
+}
+
+void validate(const Motion& m) {
+  if (m.skeleton.joints.empty())
+    throw std::invalid_argument("cannot write BVH: the skeleton has no joints");
+  validate_frame_time(m.frame_time_s);
+  validate_skeleton(m.skeleton, m.channel_count());
   if (!m.values.allFinite())
     throw std::invalid_argument("cannot write BVH: the motion holds NaN or infinite values");
 }
@@ -471,28 +491,17 @@ void append_offset(std::string& out, const Eigen::Vector3d& v) {
   out += '\n';
 }
 
-}  // namespace
-
-Motion parse_bvh(std::string_view text, const std::string& path_for_errors) {
-  return Parser(text, path_for_errors).parse();
-}
-
-Motion read_bvh(const std::string& path) { return parse_bvh(read_file(path), path); }
-
-std::string format_bvh(const Motion& m) {
-  validate(m);
-  const std::vector<Joint>& joints = m.skeleton.joints;
+// The HIERARCHY block of a valid skeleton: depth-first from the root, tab
+// indentation, End Sites after a joint's child joints. Returns the motion
+// columns in the order a row lists them (the joints' order in the file).
+std::vector<int> append_hierarchy(std::string& out, const Skeleton& skeleton) {
+  const std::vector<Joint>& joints = skeleton.joints;
   std::vector<std::vector<int>> children(joints.size());
   for (size_t i = 1; i < joints.size(); ++i)
     children[joints[i].parent].push_back(static_cast<int>(i));
-
-  std::string out;
-  out.reserve(joints.size() * 120 + static_cast<size_t>(m.values.size()) * 11 + 64);
   out += "HIERARCHY\n";
-  // Depth-first with an explicit stack; `order` records the joints in the
-  // order they are written, which is the order of the MOTION columns.
-  std::vector<int> order;
-  order.reserve(joints.size());
+  std::vector<int> columns;
+  columns.reserve(static_cast<size_t>(skeleton.channel_count()));
   struct Frame {
     int joint;
     size_t next_child;
@@ -518,7 +527,8 @@ std::string format_bvh(const Motion& m) {
       out += channel_name(c);
     }
     out += '\n';
-    order.push_back(j);
+    for (size_t k = 0; k < joint.channels.size(); ++k)
+      columns.push_back(joint.first_channel + static_cast<int>(k));
   };
   open(0);
   while (!stack.empty()) {
@@ -547,25 +557,45 @@ std::string format_bvh(const Motion& m) {
     out += "}\n";
     stack.pop_back();
   }
+  return columns;
+}
 
+void append_motion_header(std::string& out, std::uint64_t frames, double frame_time_s) {
   out += "MOTION\nFrames:\t";
-  out += std::to_string(m.frame_count());
+  out += std::to_string(frames);
   out += "\nFrame Time:\t";
-  append_shortest(out, m.frame_time_s);
+  append_shortest(out, frame_time_s);
   out += '\n';
-  for (Eigen::Index r = 0; r < m.values.rows(); ++r) {
-    const double* row = m.values.data() + r * m.values.cols();
-    bool first = true;
-    for (int j : order) {
-      const Joint& joint = joints[j];
-      for (size_t k = 0; k < joint.channels.size(); ++k) {
-        if (!first) out += ' ';
-        first = false;
-        append_fixed6(out, row[joint.first_channel + static_cast<int>(k)]);
-      }
-    }
-    out += '\n';
+}
+
+// One MOTION row: the values of `row` in the order of `columns`.
+template <typename T>
+void append_row(std::string& out, const std::vector<int>& columns, const T* row) {
+  bool first = true;
+  for (int c : columns) {
+    if (!first) out += ' ';
+    first = false;
+    append_fixed6(out, static_cast<double>(row[c]));
   }
+  out += '\n';
+}
+
+}  // namespace
+
+Motion parse_bvh(std::string_view text, const std::string& path_for_errors) {
+  return Parser(text, path_for_errors).parse();
+}
+
+Motion read_bvh(const std::string& path) { return parse_bvh(read_file(path), path); }
+
+std::string format_bvh(const Motion& m) {
+  validate(m);
+  std::string out;
+  out.reserve(m.skeleton.joints.size() * 120 + static_cast<size_t>(m.values.size()) * 11 + 64);
+  const std::vector<int> columns = append_hierarchy(out, m.skeleton);
+  append_motion_header(out, static_cast<std::uint64_t>(m.frame_count()), m.frame_time_s);
+  for (Eigen::Index r = 0; r < m.values.rows(); ++r)
+    append_row(out, columns, m.values.data() + r * m.values.cols());
   return out;
 }
 
@@ -577,6 +607,150 @@ std::string write_bvh(const std::string& path, const Motion& motion, Existing ex
     throw FileError(path, 0, e.what());
   }
   return write_file_atomic(path, text, existing);
+}
+
+namespace {
+
+// Rows are written 64 KB at a time: a recorder of 1,000 subjects holds 64 MB.
+constexpr std::size_t kSpoolChunk = 1 << 16;
+
+// An unnamed file in `folder`, gone when it is closed: O_TMPFILE, or where
+// the file system lacks it, a named one unlinked at once. -1 and errno.
+int open_spool(const std::string& folder) {
+  int fd = ::open(folder.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
+  if (fd >= 0 || (errno != EOPNOTSUPP && errno != EISDIR && errno != EINVAL && errno != ENOENT))
+    return fd;
+  std::string name = folder + "/.restyle-bvh-rows-XXXXXX";
+  fd = mkostemp(name.data(), O_CLOEXEC);
+  if (fd >= 0) ::unlink(name.c_str());
+  return fd;
+}
+
+std::string folder_of(const std::string& path) {
+  const std::string parent = std::filesystem::path(path).parent_path().string();
+  return parent.empty() ? "." : parent;
+}
+
+// Copies `bytes` bytes of `from` (from its start) to the end of `to`: in the
+// kernel where it can, else through a buffer. 0 or the errno.
+int copy_spool(int from, int to, std::uint64_t bytes) {
+  loff_t in = 0;
+  while (bytes > 0) {
+    const ssize_t n = ::copy_file_range(from, &in, to, nullptr, bytes, 0);
+    if (n > 0) {
+      bytes -= static_cast<std::uint64_t>(n);
+      continue;
+    }
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && errno != EXDEV && errno != ENOSYS && errno != EOPNOTSUPP && errno != EINVAL)
+      return errno;
+    break;  // not in the kernel (or a file that is shorter than it was): by hand
+  }
+  std::vector<char> buf(bytes > 0 ? std::size_t{1} << 20 : 0);
+  while (bytes > 0) {
+    const ssize_t n = ::pread(from, buf.data(), std::min<std::uint64_t>(bytes, buf.size()), in);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return errno;
+    if (n == 0) return EIO;  // the spool is shorter than what was written to it
+    int err = 0;
+    detail::write_all(to, std::string_view(buf.data(), static_cast<std::size_t>(n)), &err);
+    if (err != 0) return err;
+    in += n;
+    bytes -= static_cast<std::uint64_t>(n);
+  }
+  return 0;
+}
+
+}  // namespace
+
+BvhWriter::BvhWriter(std::string path, Skeleton skeleton)
+    : path_(std::move(path)), skeleton_(std::move(skeleton)) {
+  try {
+    validate_skeleton(skeleton_, skeleton_.channel_count());
+  } catch (const std::invalid_argument& e) {
+    throw FileError(path_, 0, e.what());
+  }
+  std::string header;
+  columns_ = append_hierarchy(header, skeleton_);
+  const std::string folder = folder_of(path_);
+  spool_fd_ = open_spool(folder);
+  if (spool_fd_ < 0) {
+    const int err = errno;
+    throw FileError(path_, 0,
+                    "cannot write: no file for its frames can be made in " + folder + ": " +
+                        std::strerror(err));
+  }
+}
+
+BvhWriter::~BvhWriter() {
+  if (spool_fd_ >= 0) ::close(spool_fd_);
+}
+
+bool BvhWriter::add(const float* values) {
+  for (int c : columns_)
+    if (!std::isfinite(values[c])) return false;
+  const std::size_t start = buffer_.size();
+  append_row(buffer_, columns_, values);
+  last_row_.assign(buffer_, start, std::string::npos);
+  ++rows_;
+  if (buffer_.size() >= kSpoolChunk) spool();
+  return true;
+}
+
+void BvhWriter::repeat(std::uint64_t times) {
+  for (std::uint64_t i = 0; i < times; ++i) {
+    buffer_ += last_row_;
+    ++rows_;
+    if (buffer_.size() >= kSpoolChunk) spool();
+  }
+}
+
+void BvhWriter::spool() {
+  if (spool_error_ != 0 || spool_fd_ < 0) return;  // held in memory from now on
+  int err = 0;
+  const std::size_t done = detail::write_all(spool_fd_, buffer_, &err);
+  spooled_ += done;
+  buffer_.erase(0, done);
+  spool_error_ = err;
+}
+
+std::string BvhWriter::finish(double frame_time_s, Existing existing) {
+  const int spool = spool_fd_;
+  spool_fd_ = -1;
+  struct Closer {
+    int fd;
+    ~Closer() {
+      if (fd >= 0) ::close(fd);
+    }
+  } closer{spool};
+  try {
+    validate_frame_time(frame_time_s);
+  } catch (const std::invalid_argument& e) {
+    throw FileError(path_, 0, e.what());
+  }
+  if (spool < 0) throw FileError(path_, 0, "cannot write: the BVH is already finished");
+  std::string head;
+  append_hierarchy(head, skeleton_);
+  append_motion_header(head, rows_, frame_time_s);
+  std::string tmp = path_ + ".tmp-XXXXXX";
+  const int fd = mkostemp(tmp.data(), O_CLOEXEC);
+  if (fd < 0) throw FileError(path_, 0, std::string("cannot write: ") + std::strerror(errno));
+  int err = 0;
+  detail::write_all(fd, head, &err);
+  if (err == 0) err = copy_spool(spool, fd, spooled_);
+  if (err == 0) detail::write_all(fd, buffer_, &err);
+  std::string written = path_;
+  if (err != 0)
+    ::close(fd);
+  else
+    err = detail::commit(fd, tmp, path_, existing, &written);
+  if (err != 0) {
+    ::unlink(tmp.c_str());
+    throw FileError(path_, 0, std::string("cannot write: ") + std::strerror(err));
+  }
+  buffer_.clear();
+  buffer_.shrink_to_fit();
+  return written;
 }
 
 }  // namespace restyle::io

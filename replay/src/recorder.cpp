@@ -59,6 +59,10 @@ struct Track {
   std::vector<io::RecordedMessage> pending;
   std::unique_ptr<io::RecordingWriter> writer;
   std::exception_ptr write_error;  // the file failed; nothing more goes into it
+  // The BVH itself cannot be made (a skeleton it cannot hold, no room for
+  // its rows): the subject stops.
+  std::exception_ptr bvh_error;
+  bool told_spool = false;  // the rows' spool failed and that was said
 };
 
 }  // namespace
@@ -76,7 +80,7 @@ struct Recorder::Impl {
   void open_writer(Track& t);
   void native_record(Track& t, io::RecordKind kind, std::string_view payload);
   void flush_files(bool sync);
-  void failed(Track& t);
+  void failed(Track& t, const std::exception_ptr& error);
   bool stopped(const Track& t) const;
 
   RecordOptions options;
@@ -199,6 +203,7 @@ Track* Recorder::Impl::track_for(std::string_view subject) {
   const char* ext = options.format == RecordFormat::kBvh ? ".bvh" : ".rsrec";
   t->path = folder_mode ? folder + "/" + t->take.name + ext : options.output;
   t->name_to_take = t->path;
+  t->take.bvh_path = t->path;
   std::error_code ec;
   if (!options.overwrite && fs::exists(t->path, ec)) {
     // The name it will most likely take (another writer may take it first).
@@ -241,8 +246,23 @@ void Recorder::Impl::on_frame(Track& t, const zmq::message_t& payload) {
     if (!folder_mode) chosen = &t;  // the one file failed: recording stops
     return;
   }
-  if (!t.take.frame(frame_msg)) return;
+  try {
+    if (!t.take.frame(frame_msg)) return;
+  } catch (const io::FileError&) {
+    t.bvh_error = std::current_exception();
+    failed(t, t.bvh_error);
+    ++t.take.sum.ignored;
+    if (!folder_mode) chosen = &t;
+    return;
+  }
   if (!native && !t.writer && !t.write_error) open_writer(t);
+  if (!native && !t.told_spool && t.take.bvh->spool_error() != 0) {
+    t.told_spool = true;
+    if (status)
+      status("cannot write " + t.take.name + "'s BVH rows into " + folder + " as they come: " +
+             std::strerror(t.take.bvh->spool_error()) +
+             "; they are held in memory until recording stops");
+  }
   native_record(t, io::RecordKind::kFrame,
                 std::string_view(static_cast<const char*>(payload.data()), payload.size()));
   if (!folder_mode) chosen = &t;
@@ -334,8 +354,10 @@ bool Recorder::Impl::finished(std::string* why) const {
 }
 
 bool Recorder::Impl::stopped(const Track& t) const {
-  // A BVH is held in memory: its journal failing costs the crash safety only.
-  return options.format == RecordFormat::kNative && t.write_error;
+  // A BVH's rows are spooled apart from its journal: the journal failing
+  // costs the crash safety only.
+  return options.format == RecordFormat::kNative ? t.write_error != nullptr
+                                                 : t.bvh_error != nullptr;
 }
 
 void Recorder::Impl::open_writer(Track& t) {
@@ -356,7 +378,7 @@ void Recorder::Impl::open_writer(Track& t) {
   } catch (const io::FileError&) {
     t.writer.reset();
     t.write_error = std::current_exception();
-    failed(t);
+    failed(t, t.write_error);
   }
 }
 
@@ -375,16 +397,16 @@ void Recorder::Impl::flush_files(bool sync) {
       t->writer->flush(sync);
     } catch (const io::FileError&) {
       t->write_error = std::current_exception();
-      failed(*t);
+      failed(*t, t->write_error);
     }
   }
 }
 
 // A file that cannot be written: said at once, the other subjects go on.
-void Recorder::Impl::failed(Track& t) {
+void Recorder::Impl::failed(Track& t, const std::exception_ptr& error) {
   if (!status) return;
   try {
-    std::rethrow_exception(t.write_error);
+    std::rethrow_exception(error);
   } catch (const io::FileError& e) {
     status(std::string(e.what()) +
            (stopped(t) ? "; recording " + t.take.name + " stops"
@@ -404,7 +426,7 @@ void Recorder::Impl::write(RecordSummary& sum) {
     k.sum.styles = k.any_style ? k.style_list : "";
     if (k.sum.frames == 0 && stopped(t)) {
       // Its file could not be made: that is what is reported.
-      if (!first_error) first_error = t.write_error;
+      if (!first_error) first_error = t.bvh_error ? t.bvh_error : t.write_error;
       sum.subjects.push_back(k.sum);
       continue;
     }
@@ -417,9 +439,9 @@ void Recorder::Impl::write(RecordSummary& sum) {
     }
     try {
       if (options.format == RecordFormat::kBvh) {
-        const Motion m = k.motion();
+        if (t.bvh_error) std::rethrow_exception(t.bvh_error);
         try {
-          k.sum.path = io::write_bvh(t.path, m, existing);
+          k.sum.path = k.write_bvh(existing);
         } catch (const io::FileError& e) {
           // The journal keeps the take for repair, once what it holds is on
           // disk; without one the BVH's error is all there is to say.
@@ -435,8 +457,8 @@ void Recorder::Impl::write(RecordSummary& sum) {
                                   t.name_to_take + " writes the BVH)");
         }
         if (t.writer) t.writer->discard();
-        k.sum.rows = k.rows;
-        k.sum.frame_time_s = m.frame_time_s;
+        k.sum.rows = k.rows();
+        k.sum.frame_time_s = k.frame_time();
       } else {
         if (t.write_error) std::rethrow_exception(t.write_error);
         k.sum.path = t.writer->finish(wall_us(), existing);

@@ -92,6 +92,7 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   // The frames go through what the recorder runs them through, so that a BVH
   // holds what the recorder would have written.
   Take take(s.recording.subject, sum.bvh ? RecordFormat::kBvh : RecordFormat::kNative, 0);
+  take.bvh_path = output;
   io::Recording out;
   out.subject = s.recording.subject;
   out.protocol_version = s.recording.protocol_version;
@@ -108,11 +109,10 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
     throw io::FileError(input, 0, why);
   }
   if (sum.bvh) {
-    const Motion m = take.motion();
-    io::write_bvh(output, m);
-    sum.rows = take.rows;
+    take.write_bvh(io::Existing::kReplace);
+    sum.rows = take.rows();
     sum.held = take.sum.held;
-    sum.frame_time_s = m.frame_time_s;
+    sum.frame_time_s = take.frame_time();
     return sum;
   }
   // The end record's time when it survived, else the last record's.

@@ -54,33 +54,29 @@ bool Take::skeleton(const v1::SkeletonUpdate& update, std::string_view raw) {
 bool Take::frame(const v1::Frame& f) {
   RecordSubjectSummary& s = sum;
   const std::uint64_t number = f.frame_number();
-  const bool bvh = format == RecordFormat::kBvh;
-  if (bvh) {
-    // A BVH holds one layout and increasing frames only.
+  const bool to_bvh = format == RecordFormat::kBvh;
+  if (to_bvh) {
+    // A BVH holds one layout, increasing frames and finite values only.
     const bool layout_ok = (f.skeleton_id() == 0 || f.skeleton_id() == layout) &&
                            f.channels_size() == skeleton_.channel_count();
-    if (!layout_ok || (s.frames > 0 && number <= s.last_frame_number)) {
+    const auto finite = [](float v) { return std::isfinite(v); };
+    if (!layout_ok || (s.frames > 0 && number <= s.last_frame_number) ||
+        !std::all_of(f.channels().begin(), f.channels().end(), finite)) {
       ++s.ignored;
       return false;
     }
+    if (!bvh) bvh = std::make_unique<io::BvhWriter>(bvh_path, skeleton_);
   }
   if (s.frames > 0 && number > s.last_frame_number + 1) {
     const std::uint64_t missing = number - s.last_frame_number - 1;
     ++s.gaps;
     s.missing += missing;
-    if (bvh && missing <= kMaxHeldRows) {
-      const auto channels = static_cast<std::ptrdiff_t>(skeleton_.channel_count());
-      const std::vector<float> held(values.end() - channels, values.end());
-      for (std::uint64_t i = 0; i < missing; ++i)
-        values.insert(values.end(), held.begin(), held.end());
+    if (to_bvh && missing <= kMaxHeldRows) {
+      bvh->repeat(missing);
       s.held += missing;
-      rows += missing;
     }
   }
-  if (bvh) {
-    values.insert(values.end(), f.channels().begin(), f.channels().end());
-    ++rows;
-  }
+  if (to_bvh) bvh->add(f.channels().data());
   times.emplace_back(number, f.capture_time_us());
   if (s.frames == 0) s.first_frame_number = number;
   s.last_frame_number = std::max(s.last_frame_number, number);
@@ -128,17 +124,9 @@ double Take::frame_time() const {
   return measured;
 }
 
-Motion Take::motion() const {
-  Motion m;
-  m.skeleton = skeleton_;
-  m.frame_time_s = frame_time();
-  const int channels = skeleton_.channel_count();
-  m.values.resize(static_cast<Eigen::Index>(rows), channels);
-  for (std::uint64_t r = 0; r < rows; ++r)
-    for (int c = 0; c < channels; ++c)
-      m.values(static_cast<Eigen::Index>(r), c) =
-          values[r * static_cast<std::uint64_t>(channels) + static_cast<std::uint64_t>(c)];
-  return m;
+std::string Take::write_bvh(io::Existing existing) {
+  if (!bvh) throw io::FileError(bvh_path, 0, "cannot write: the BVH holds no frame");
+  return bvh->finish(frame_time(), existing);
 }
 
 }  // namespace restyle::replay

@@ -2,12 +2,14 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <utility>
 #include <vector>
 
 #include "restyle/core/motion.hpp"
+#include "restyle/io/bvh.hpp"
 #include "restyle/io/stream.hpp"
 #include "restyle/replay/recorder.hpp"
 
@@ -30,8 +32,11 @@ struct Take {
   // --frames limit reached.
   bool open() const { return has_skeleton && !eos && !full; }
   // A frame, parsed; call only when open(). True when it is recorded; false
-  // when a BVH cannot hold it (another layout, not after the last frame),
-  // counted in sum.ignored.
+  // when a BVH cannot hold it (another layout, not after the last frame, a
+  // value NaN or infinite), counted in sum.ignored. For a BVH, the first
+  // frame makes the BvhWriter of `bvh_path`, and throws its FileError when it
+  // cannot (a skeleton BVH cannot hold, no room in the folder): nothing is
+  // counted then.
   bool frame(const v1::Frame& f);
   // The end of the stream; true when a native file records it.
   bool end_of_stream();
@@ -39,8 +44,11 @@ struct Take {
   // The frame time a file gets: the announced rate when the capture times
   // agree with it, else what they say.
   double frame_time() const;
-  // The BVH of the take (format kBvh), gaps filled by the held frame.
-  Motion motion() const;
+  // BVH rows so far: frames and the held frames filling gaps.
+  std::uint64_t rows() const { return bvh ? bvh->rows() : 0; }
+  // Writes the BVH (format kBvh, after a frame was taken); the name taken.
+  // Throws io::FileError.
+  std::string write_bvh(io::Existing existing);
 
   std::string name;
   RecordFormat format;
@@ -53,9 +61,10 @@ struct Take {
   double nominal_hz = 0;
   bool eos = false;
   bool full = false;
-  // BVH rows, channels each.
-  std::vector<float> values;
-  std::uint64_t rows = 0;
+  // The BVH (format kBvh): where it goes (set before the first frame), and
+  // its rows, spooled to disk as they come.
+  std::string bvh_path;
+  std::unique_ptr<io::BvhWriter> bvh;
   // (frame number, capture time) of every recorded frame: the frame time.
   std::vector<std::pair<std::uint64_t, std::int64_t>> times;
   RecordSubjectSummary sum;

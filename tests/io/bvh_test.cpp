@@ -2,6 +2,10 @@
 #include "restyle/io/bvh.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+
+#include <cerrno>
+#include <csignal>
 
 #include <algorithm>
 #include <chrono>
@@ -617,6 +621,171 @@ TEST(BvhWrite, KeepGivesAnExistingNameToNoOtherFile) {
   int entries = 0;
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++entries;
   EXPECT_EQ(entries, 5) << "a temporary file was left in " << dir;
+}
+
+// ---- BvhWriter: a BVH a frame at a time
+
+// kTiny's skeleton with `frames` rows of awkward values (float, as a stream
+// carries them), each row `i` repeated `repeats(i)` more times after it.
+struct StreamedTake {
+  Motion motion;                  // what format_bvh is given: the rows, held ones too
+  std::vector<std::vector<float>> frames;  // what the writer is given
+  std::vector<int> repeats;
+};
+StreamedTake streamed_take(int frames, int hold_every) {
+  StreamedTake t;
+  t.motion = parse_bvh(kTiny, "tiny.bvh");
+  const int channels = t.motion.channel_count();
+  std::vector<std::vector<float>> rows;
+  for (int i = 0; i < frames; ++i) {
+    std::vector<float> f(static_cast<size_t>(channels));
+    for (int c = 0; c < channels; ++c)
+      f[static_cast<size_t>(c)] = static_cast<float>(std::sin(0.37 * i + c) * 123.456789 * (c + 1));
+    const int repeat = hold_every > 0 && i % hold_every == hold_every - 1 ? 3 : 0;
+    t.frames.push_back(f);
+    t.repeats.push_back(repeat);
+    for (int k = 0; k <= repeat; ++k) rows.push_back(f);
+  }
+  t.motion.values.resize(static_cast<Eigen::Index>(rows.size()), channels);
+  for (size_t r = 0; r < rows.size(); ++r)
+    for (int c = 0; c < channels; ++c)
+      t.motion.values(static_cast<Eigen::Index>(r), c) = rows[r][static_cast<size_t>(c)];
+  t.motion.frame_time_s = 1.0 / 120;
+  return t;
+}
+
+std::string write_streamed(BvhWriter& w, const StreamedTake& t) {
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    EXPECT_TRUE(w.add(t.frames[i].data()));
+    w.repeat(static_cast<std::uint64_t>(t.repeats[i]));
+  }
+  EXPECT_EQ(w.rows(), static_cast<std::uint64_t>(t.motion.frame_count()));
+  return w.finish(t.motion.frame_time_s);
+}
+
+int entries(const std::string& dir) {
+  int n = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++n;
+  return n;
+}
+
+// Rows spooled as they come (several spool writes: ~900 KB of rows) and held
+// rows make the file format_bvh makes of the whole take, byte for byte; while
+// the take goes on nothing is seen in the folder, and after, the file alone.
+TEST(BvhWriter, WritesTheBytesFormatBvhWrites) {
+  const std::string dir = test::temp_dir("bvh-writer");
+  const StreamedTake t = streamed_take(8000, 97);
+  const std::string path = dir + "/take.bvh";
+  {
+    BvhWriter w(path, t.motion.skeleton);
+    for (size_t i = 0; i < t.frames.size() / 2; ++i) ASSERT_TRUE(w.add(t.frames[i].data()));
+    EXPECT_EQ(entries(dir), 0) << "the spool has a name in " << dir;
+  }  // a writer dropped unfinished leaves nothing
+  EXPECT_EQ(entries(dir), 0);
+  BvhWriter w(path, t.motion.skeleton);
+  EXPECT_EQ(write_streamed(w, t), path);
+  EXPECT_EQ(w.spool_error(), 0);
+  EXPECT_EQ(read_file(path), format_bvh(t.motion));
+  EXPECT_EQ(entries(dir), 1);
+  EXPECT_THROW(w.finish(0.01), FileError);  // once only
+
+  // Columns out of joint order: a row lists them in the hierarchy's order.
+  Motion m;
+  Joint root;
+  root.name = "root";
+  root.channels = {Channel::kXposition, Channel::kZrotation};
+  root.first_channel = 1;
+  Joint child;
+  child.name = "child";
+  child.parent = 0;
+  child.channels = {Channel::kYrotation};
+  child.first_channel = 0;
+  child.has_end_site = true;
+  m.skeleton.joints = {root, child};
+  m.values.resize(2, 3);
+  m.values << 30.25, 10.5, -20, 1, 2, 3;
+  m.frame_time_s = 0.05;
+  BvhWriter w2(dir + "/columns.bvh", m.skeleton);
+  for (int r = 0; r < 2; ++r) {
+    const float row[3] = {static_cast<float>(m.values(r, 0)), static_cast<float>(m.values(r, 1)),
+                          static_cast<float>(m.values(r, 2))};
+    ASSERT_TRUE(w2.add(row));
+  }
+  w2.finish(m.frame_time_s, Existing::kKeep);
+  EXPECT_EQ(read_file(dir + "/columns.bvh"), format_bvh(m));
+  fs::remove_all(dir);
+}
+
+// What format_bvh refuses, the writer refuses: a skeleton when it is made, a
+// frame with a NaN or an infinity (the row is left out, the take goes on), a
+// frame time at the end (nothing is left behind).
+TEST(BvhWriter, RefusesWhatABvhCannotHold) {
+  const std::string dir = test::temp_dir("bvh-writer-bad");
+  const StreamedTake t = streamed_take(10, 0);
+  Skeleton twice = t.motion.skeleton;
+  twice.joints[1].name = "Hips";
+  try {
+    BvhWriter w(dir + "/a.bvh", twice);
+    ADD_FAILURE() << "no error";
+  } catch (const FileError& e) {
+    EXPECT_EQ(e.path(), dir + "/a.bvh");
+    EXPECT_NE(std::string(e.what()).find("duplicate joint name"), std::string::npos) << e.what();
+  }
+  try {
+    BvhWriter w(dir + "/no-such-folder/a.bvh", t.motion.skeleton);
+    ADD_FAILURE() << "no error";
+  } catch (const FileError& e) {
+    EXPECT_NE(std::string(e.what()).find(dir + "/no-such-folder"), std::string::npos) << e.what();
+  }
+  BvhWriter w(dir + "/a.bvh", t.motion.skeleton);
+  ASSERT_TRUE(w.add(t.frames[0].data()));
+  for (const float bad : {NAN, INFINITY, -INFINITY}) {
+    std::vector<float> f = t.frames[1];
+    f[4] = bad;
+    EXPECT_FALSE(w.add(f.data()));
+  }
+  EXPECT_EQ(w.rows(), 1u);
+  try {
+    w.finish(0);
+    ADD_FAILURE() << "no error";
+  } catch (const FileError& e) {
+    EXPECT_NE(std::string(e.what()).find("frame time must be positive"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(entries(dir), 0);
+  fs::remove_all(dir);
+}
+
+// A spool that cannot be written (a file size limit stands in for a full
+// disk; SIGXFSZ ignored, so writes past it fail with EFBIG) costs memory, not
+// rows: when room comes back, the file is whole. When it does not, finish
+// throws and leaves nothing.
+TEST(BvhWriter, AFullSpoolCostsMemoryNotRows) {
+  const std::string dir = test::temp_dir("bvh-writer-full");
+  const StreamedTake t = streamed_take(4000, 50);
+  struct rlimit old {};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  struct rlimit small = old;
+  small.rlim_cur = 100 * 1024 + 3;  // inside a row, after one spool write
+  BvhWriter w(dir + "/a.bvh", t.motion.skeleton);
+  BvhWriter never(dir + "/b.bvh", t.motion.skeleton);
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    ASSERT_TRUE(w.add(t.frames[i].data()));
+    w.repeat(static_cast<std::uint64_t>(t.repeats[i]));
+    ASSERT_TRUE(never.add(t.frames[i].data()));
+  }
+  const int spool_error = w.spool_error();
+  EXPECT_THROW(never.finish(0.01), FileError);
+  const int left_after_failure = entries(dir);
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &old), 0);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_EQ(spool_error, EFBIG);
+  EXPECT_EQ(left_after_failure, 0);
+  EXPECT_EQ(w.finish(t.motion.frame_time_s), dir + "/a.bvh");
+  EXPECT_EQ(read_file(dir + "/a.bvh"), format_bvh(t.motion));
+  fs::remove_all(dir);
 }
 
 // ---- real data

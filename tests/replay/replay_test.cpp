@@ -738,6 +738,51 @@ TEST(ReplayRecord, GapsAreReportedAndHeldInTheBvh) {
   }
 }
 
+// A frame with a NaN (a source's glitch): a BVH cannot hold it, so it is
+// left out and its row held over from the frame before, as a lost frame's
+// is; the frames after it are the take's, where the whole BVH once failed.
+TEST(ReplayRecord, AFrameABvhCannotHoldIsHeldOverNotTheTakesEnd) {
+  const std::string dir = test::temp_dir("nan-frame");
+  SynthOptions a;
+  a.duration_s = 0.5;
+  a.fps = 20;
+  const Motion clip = synthesize_gait(a);
+  RawSource source;
+  const std::string out = dir + "/ivy.bvh";
+  RecorderThread rec(record_options(source.endpoint, out, {"ivy"}, replay::RecordFormat::kBvh));
+  v1::SkeletonUpdate u;
+  u.set_subject("ivy");
+  io::skeleton_to_proto(clip.skeleton, u.mutable_skeleton());
+  u.set_nominal_frame_rate_hz(20);
+  const std::string skeleton = u.SerializeAsString();
+  ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 1; }, 10s,
+                         [&] { source.send("skeleton/ivy", skeleton); }));
+  for (int n = 0; n < 5; ++n) {
+    v1::Frame f;
+    f.set_frame_number(static_cast<std::uint64_t>(n));
+    f.set_capture_time_us(kStartUs + n * 50000);
+    for (int c = 0; c < clip.channel_count(); ++c)
+      f.add_channels(n == 2 && c == 3 ? NAN : static_cast<float>(clip.values(n, c)));
+    source.send("frame/ivy", f.SerializeAsString());
+  }
+  v1::EndOfStream e;
+  e.set_last_frame_number(4);
+  source.send("eos/ivy", e.SerializeAsString());
+  ASSERT_TRUE(rec.finish());
+  ASSERT_EQ(rec.error, "");
+  const replay::RecordSubjectSummary& s = rec.summary.subjects.at(0);
+  EXPECT_EQ(s.frames, 4u);
+  EXPECT_EQ(s.ignored, 1u);
+  EXPECT_EQ(s.held, 1u);
+  EXPECT_EQ(s.rows, 5u);
+  const Motion m = io::read_bvh(out);
+  ASSERT_EQ(m.frame_count(), 5);
+  for (int c = 0; c < m.channel_count(); ++c) {
+    EXPECT_EQ(m.values(2, c), m.values(1, c));
+    EXPECT_NEAR(m.values(3, c), clip.values(3, c), 1e-4 + 1e-6 * std::fabs(clip.values(3, c)));
+  }
+}
+
 // -o names one file and no subject is named: the subject whose frame comes
 // first is recorded; a subject that is only announced (a daemon re-announces
 // ended subjects for a while) neither takes the file nor keeps it waiting.

@@ -1,8 +1,10 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "restyle/core/motion.hpp"
 #include "restyle/io/errors.hpp"
@@ -44,5 +46,51 @@ std::string format_bvh(const Motion& motion);
 // Returns the path written (write_file_atomic's, for Existing::kKeep).
 std::string write_bvh(const std::string& path, const Motion& motion,
                       Existing existing = Existing::kReplace);
+
+// A BVH written a frame at a time, for takes too long to hold in memory (a
+// recording at 120 Hz for hours): each row is formatted as format_bvh would,
+// and goes into an unnamed spool file in the folder of `path`; finish()
+// writes the header, which needs the frame count and time, then copies the
+// rows behind it. The file's bytes are format_bvh's for the same frames.
+// Holds one buffer of rows (and all rows written after the spool failed: a
+// full disk costs memory, not frames).
+class BvhWriter {
+ public:
+  // Throws FileError naming `path` when the skeleton cannot be written as
+  // BVH (format_bvh's reasons) or no spool file can be made in its folder.
+  BvhWriter(std::string path, Skeleton skeleton);
+  ~BvhWriter();
+  BvhWriter(const BvhWriter&) = delete;
+  BvhWriter& operator=(const BvhWriter&) = delete;
+
+  // One frame: the skeleton's channel_count() values in its channel order.
+  // False, and nothing written, when a value is NaN or infinite.
+  bool add(const float* values);
+  // The last row again `times` times (a gap held); not before the first add.
+  void repeat(std::uint64_t times);
+  std::uint64_t rows() const { return rows_; }
+  // 0, or the errno that stopped the spool (the rows since are in memory).
+  int spool_error() const { return spool_error_; }
+  // The header, the rows, then the file takes `path` (with Existing::kKeep,
+  // when it exists, the first free numbered_path()); returns the name
+  // taken. Throws FileError (an invalid frame time, a failed write: then
+  // nothing is left under any name); the writer is closed either way.
+  std::string finish(double frame_time_s, Existing existing = Existing::kReplace);
+
+  const std::string& path() const { return path_; }
+
+ private:
+  void spool();
+
+  std::string path_;
+  Skeleton skeleton_;
+  std::vector<int> columns_;  // the motion columns in a row's order
+  int spool_fd_ = -1;
+  int spool_error_ = 0;
+  std::uint64_t spooled_ = 0;  // bytes in the spool file
+  std::string buffer_;         // rows not yet spooled
+  std::string last_row_;
+  std::uint64_t rows_ = 0;
+};
 
 }  // namespace restyle::io
