@@ -481,6 +481,7 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
 struct RecordRun {
   replay::RecordSummary summary;
   std::string error;
+  std::vector<std::string> status;  // what the recorder said as it went
 };
 
 // Records subjects `a` (`frames_a` frames) and `b` (`frames_b`) into `out`
@@ -491,7 +492,8 @@ struct RecordRun {
 RecordRun record_two(
     const std::string& out, int frames_a, int frames_b, const std::function<void()>& before_stop,
     const std::function<void()>& before_frames = [] {}, const std::string& a = "a",
-    const std::string& b = "b", int expect_recorded = -1) {
+    const std::string& b = "b", int expect_recorded = -1,
+    replay::RecordFormat format = replay::RecordFormat::kNative) {
   if (expect_recorded < 0) expect_recorded = frames_a + frames_b;
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
@@ -502,10 +504,11 @@ RecordRun record_two(
   o.sub_endpoint = pub.get(zmq::sockopt::last_endpoint);
   o.output = out + "/";
   o.subjects = {a, b};
-  o.format = replay::RecordFormat::kNative;
+  o.format = format;
   auto rec = std::make_unique<replay::Recorder>(o);
   volatile std::sig_atomic_t stop = 0;
   RecordRun result;
+  rec->set_status([&](const std::string& line) { result.status.push_back(line); });
   std::thread t([&] {
     try {
       result.summary = rec->run(stop);
@@ -603,6 +606,49 @@ TEST(RecorderFault, DiskFullGivesAClearErrorAndClosedFilesStayValid) {
 
 // The disk fills in the middle of a take: the subject whose file it stops
 // keeps, in its partial file, exactly the frames the error counts.
+// A BVH take whose disk fills in the middle (the size limit set after the
+// skeletons, lifted before the stop): its journal and its rows' spool fail
+// and both are said at once, the rows since are held in memory, and the BVH
+// written at the stop holds every frame sent.
+TEST(RecorderFault, BvhDiskFullMidTakeCostsMemoryNotFrames) {
+  const std::string dir = test::temp_dir("fault-rec-bvh-full");
+  struct rlimit old {};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  const RecordRun r = record_two(
+      dir, 20, 400, [&] { ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &old), 0); },
+      [&] {
+        struct rlimit small = old;
+        small.rlim_cur = 50 * 1024 + 7;
+        ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+      },
+      "a", "b", -1, replay::RecordFormat::kBvh);
+  setrlimit(RLIMIT_FSIZE, &old);
+  std::signal(SIGXFSZ, old_handler);
+  ASSERT_EQ(r.error, "");
+  const auto said = [&](const std::string& fragment) {
+    return std::any_of(r.status.begin(), r.status.end(),
+                       [&](const std::string& l) { return l.find(fragment) != std::string::npos; });
+  };
+  EXPECT_TRUE(said("cannot write b's BVH rows into " + dir + " as they come: File too large"));
+  EXPECT_TRUE(said("the BVH of b is still written when recording stops"));
+  for (const std::string& l : r.status) std::printf("recorder: %s\n", l.c_str());
+  const Motion m = walk(400 / 30.0 + 0.1, 0, 1.0, 9);
+  for (const auto& [name, frames] : {std::pair<std::string, int>{"a", 20}, {"b", 400}}) {
+    const Motion got = io::read_bvh(dir + "/" + name + ".bvh");
+    ASSERT_EQ(got.frame_count(), frames) << name;
+    for (int i = 0; i < frames; ++i)
+      for (int c = 0; c < got.channel_count(); ++c) {
+        const double sent = static_cast<float>(m.values(i, c));
+        ASSERT_NEAR(got.values(i, c), sent, 1e-6 + 1e-6 * std::fabs(sent))
+            << name << " frame " << i << " channel " << c;
+      }
+  }
+  std::set<std::string> left;  // no journal, no spool, no temporary file
+  for (const auto& e : fs::directory_iterator(dir)) left.insert(e.path().filename().string());
+  EXPECT_EQ(left, (std::set<std::string>{"a.bvh", "b.bvh"}));
+}
+
 TEST(RecorderFault, DiskFullMidTakeKeepsWhatReachedTheDisk) {
   const std::string dir = test::temp_dir("fault-rec-full-mid");
   struct rlimit old {};
