@@ -337,7 +337,11 @@ struct Daemon::Impl {
   bool zap_once();  // one of them; false when none was waiting
   std::string answer(const zmq::message_t& request);  // the serialised reply
   void handle(const v1::ControlRequest& req, v1::ControlReply* reply);
-  std::string reload(const std::string& path);
+  // "" when `path` is loaded, else why not (the old model still serves).
+  // Without `force`, a model that does not fit a subject the current one
+  // restyles is refused. `notes` (may be null) gets what changed for subjects.
+  std::string reload(const std::string& path, bool force = false,
+                     std::vector<std::string>* notes = nullptr);
   void fill_subject(const Subject& s, v1::SubjectStatus* status) const;
   // Housekeeping.
   void forget_idle(Clock::time_point now);
@@ -1094,21 +1098,49 @@ void Daemon::Impl::fill_subject(const Subject& s, v1::SubjectStatus* status) con
   status->set_last_capture_time_us(s.last_capture_time_us);
 }
 
-std::string Daemon::Impl::reload(const std::string& path) {
+std::string Daemon::Impl::reload(const std::string& path, bool force,
+                                 std::vector<std::string>* notes) {
+  const auto failed = [&](const std::string& why) {
+    ++reload_failures;
+    spdlog::error("reload failed, still serving {}: {}", model->path, why);
+    return "reload failed, still serving " + model->path + ": " + why;
+  };
   std::unique_ptr<Model> fresh;
   try {
     fresh = load_model(path, config.match_hz);
   } catch (const std::exception& e) {
-    ++reload_failures;
-    spdlog::error("reload failed, still serving {}: {}", model->path, e.what());
-    return std::string("reload failed, still serving ") + model->path + ": " + e.what();
+    return failed(e.what());
   }
+  // A model for another skeleton (the wrong file, mid-show) would stop
+  // restyling everyone on stage: refused unless asked for.
+  std::vector<std::string> misfits;  // why, for each subject restyled now
+  for (auto& s : subjects) {
+    if (!s->has_skeleton || !s->matches) continue;
+    try {
+      io::check_skeleton_matches(fresh->library, s->skeleton, "subject " + s->name);
+    } catch (const std::runtime_error& e) {
+      misfits.push_back(e.what());
+    }
+  }
+  if (!misfits.empty() && !force) {
+    std::string why = path + " does not fit " + std::to_string(misfits.size()) +
+                      (misfits.size() == 1 ? " subject" : " subjects") +
+                      " the current model restyles: " + misfits.front();
+    if (misfits.size() > 1) why += " (and " + std::to_string(misfits.size() - 1) + " more)";
+    return failed(why +
+                  "; a reload with force (restyle-replay control reload --force) loads it anyway "
+                  "and passes them through");
+  }
+  const auto note = [&](const std::string& line) {
+    spdlog::warn("{}", line);
+    if (notes) notes->push_back(line);
+  };
   ++reloads;
   for (auto& s : subjects) {
     SubjectState next = make_subject_state(fresh->live);
     if (!set_style(fresh->live, next, s->state.style, s->state.target_weight, 0.0f)) {
-      spdlog::warn("subject '{}': style '{}' is not in the new model; no style selected", s->name,
-                   s->state.style);
+      note("subject '" + s->name + "': style '" + s->state.style +
+           "' is not in the new model; no style selected");
       set_style(fresh->live, next, "", s->state.target_weight, 0.0f);
     }
     next.bypass = s->state.bypass;
@@ -1121,8 +1153,8 @@ std::string Daemon::Impl::reload(const std::string& path) {
         io::check_skeleton_matches(fresh->library, s->skeleton, "subject " + s->name);
       } catch (const std::runtime_error& e) {
         s->mismatch = e.what();
-        spdlog::error("subject '{}': skeleton does not fit the new model: {}", s->name,
-                      s->mismatch);
+        note("subject '" + s->name + "' is passed through: its skeleton does not fit the new model: " +
+             s->mismatch);
       }
       s->matches = s->mismatch.empty();
     }
@@ -1204,9 +1236,11 @@ void Daemon::Impl::handle(const v1::ControlRequest& req, v1::ControlReply* reply
       return;
     case v1::ControlRequest::kReload: {
       const std::string path = req.reload().path().empty() ? model->path : req.reload().path();
-      const std::string error = reload(path);
+      std::vector<std::string> notes;
+      const std::string error = reload(path, req.reload().force(), &notes);
       if (!error.empty()) return fail(error);
       reply->set_model_path(model->path);
+      for (const std::string& n : notes) reply->add_notes(n);
       return;
     }
     case v1::ControlRequest::kStats: {

@@ -172,7 +172,7 @@ struct ControlArgs {
   std::string endpoint = "tcp://127.0.0.1:5571";
   double timeout_s = 2;
   std::string subject, style, reload_path;
-  bool all = false, on = false, off = false;
+  bool all = false, on = false, off = false, force = false;
   float weight = 1;
   float ramp_s = 0;
 };
@@ -205,6 +205,7 @@ int do_control(const ControlArgs& a, const std::string& command) {
     b->set_ramp_s(a.ramp_s);
   } else {
     req.mutable_reload()->set_path(a.reload_path);
+    req.mutable_reload()->set_force(a.force);
   }
   const v1::ControlReply reply = control_request(a.endpoint, req, a.timeout_s, a.curve);
   if (!reply.ok()) {
@@ -225,6 +226,7 @@ int do_control(const ControlArgs& a, const std::string& command) {
                 a.on ? "on" : "off", a.ramp_s);
   } else {
     std::printf("reload: serving %s\n", reply.model_path().c_str());
+    for (const std::string& n : reply.notes()) std::printf("reload: %s\n", n.c_str());
   }
   return 0;
 }
@@ -364,6 +366,10 @@ int run_replay_cli(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   CLI::App* c_reload = control->add_subcommand("reload", "load the model file again, or PATH");
   c_reload->add_option("path", ca.reload_path, "another model file");
+  c_reload->add_flag("--force", ca.force,
+                     "load it even when it does not fit the skeleton of a subject the current "
+                     "model restyles (such subjects are then passed through); without it, "
+                     "that reload is refused and the current model keeps serving");
 
   try {
     app.parse(argc, argv);

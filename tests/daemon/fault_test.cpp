@@ -420,6 +420,13 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
   bad.emplace_back(dir + "/missing.rslib", "cannot open");
   bad.emplace_back(dir, "is a directory");
   bad.emplace_back("/dev/zero", "is not a regular file");
+  // A whole, valid model for another skeleton: the wrong file, mid-show.
+  StyleLibrary other = walk_library();
+  other.skeleton.joints[3].name = "Other";
+  const std::string other_path = dir + "/other-skeleton.rslib";
+  io::save_library(other_path, other);
+  bad.emplace_back(other_path, other_path + " does not fit 1 subject the current model restyles: "
+                                            "joint 3 is 'Other' in the model");
 
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
@@ -465,10 +472,33 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
       EXPECT_NE(log->str().find(why), std::string::npos) << "the log does not say why";
       EXPECT_EQ(pump(15), 15) << "frames stopped being restyled after a failed reload";
     }
+    // Asked for, the model for another skeleton is loaded: the reply says
+    // that alice is passed through, and she is, without a frame lost; the
+    // first model back restyles her again.
+    v1::ControlRequest force;
+    force.mutable_reload()->set_path(other_path);
+    force.mutable_reload()->set_force(true);
+    const auto forced = request(control, force);
+    ASSERT_TRUE(forced.has_value());
+    EXPECT_TRUE(forced->ok()) << forced->error();
+    EXPECT_EQ(forced->model_path(), other_path);
+    ASSERT_EQ(forced->notes_size(), 1);
+    EXPECT_NE(forced->notes(0).find("subject 'alice' is passed through"), std::string::npos)
+        << forced->notes(0);
+    EXPECT_EQ(pump(60), 0) << "frames restyled by a model that does not fit them";
+    v1::ControlRequest back;
+    back.mutable_reload()->set_path(model);
+    const auto again = request(control, back);
+    ASSERT_TRUE(again.has_value());
+    EXPECT_TRUE(again->ok()) << again->error();
+    EXPECT_EQ(again->notes_size(), 0);
+    const int restyled_back = pump(150);
+    std::printf("the first model back: %d of 150 frames restyled\n", restyled_back);
+    EXPECT_GT(restyled_back, 60) << "the first model back did not restyle alice again";
     const auto st = request(control, stats_request());
     ASSERT_TRUE(st.has_value());
     EXPECT_EQ(st->stats().reload_failures(), bad.size());
-    EXPECT_EQ(st->stats().reloads(), 0u);
+    EXPECT_EQ(st->stats().reloads(), 2u);
     EXPECT_EQ(lost, 0) << "frames lost";
     EXPECT_EQ(st->stats().frames_in(), st->stats().frames_out());
   }
