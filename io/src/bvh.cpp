@@ -16,8 +16,8 @@
 #include <utility>
 #include <vector>
 
-#include "restyle/io/errors.hpp"
 #include "files.hpp"
+#include "restyle/io/errors.hpp"
 
 namespace restyle::io {
 namespace {
@@ -461,10 +461,9 @@ void validate_skeleton(const Skeleton& skeleton, int columns) {
                                     "' has a non-finite End Site");
   }
   if (skeleton.channel_count() != columns)
-    throw std::invalid_argument("cannot write BVH: the skeleton has " +
-                                std::to_string(skeleton.channel_count()) +
-                                " channels but the motion has " + std::to_string(columns) +
-                                " columns");
+    throw std::invalid_argument(
+        "cannot write BVH: the skeleton has " + std::to_string(skeleton.channel_count()) +
+        " channels but the motion has " + std::to_string(columns) + " columns");
 }
 
 void validate_frame_time(double frame_time_s) {
@@ -631,32 +630,43 @@ std::string folder_of(const std::string& path) {
   return parent.empty() ? "." : parent;
 }
 
-// Copies `bytes` bytes of `from` (from its start) to the end of `to`: in the
-// kernel where it can, else through a buffer. 0 or the errno.
+// Copies `bytes` bytes of `from` (from its start) to the end of `to`, in
+// the kernel where it can, else through a buffer, a chunk at a time; each
+// chunk copied is freed in `from` (a hole punched), so that closing a take
+// on a nearly full disk needs room for one chunk more than the BVH, not a
+// second BVH. 0 or the errno.
+constexpr std::uint64_t kCopyChunk = std::uint64_t{16} << 20;
 int copy_spool(int from, int to, std::uint64_t bytes) {
+  std::vector<char> buf;  // only if the kernel cannot copy
   loff_t in = 0;
   while (bytes > 0) {
-    const ssize_t n = ::copy_file_range(from, &in, to, nullptr, bytes, 0);
-    if (n > 0) {
-      bytes -= static_cast<std::uint64_t>(n);
-      continue;
+    const loff_t start = in;
+    std::uint64_t left = std::min(bytes, kCopyChunk);
+    while (left > 0 && buf.empty()) {
+      const ssize_t n = ::copy_file_range(from, &in, to, nullptr, left, 0);
+      if (n > 0) {
+        left -= static_cast<std::uint64_t>(n);
+        continue;
+      }
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0 && errno != EXDEV && errno != ENOSYS && errno != EOPNOTSUPP && errno != EINVAL)
+        return errno;
+      buf.resize(std::size_t{1} << 20);  // by hand from here on
     }
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0 && errno != EXDEV && errno != ENOSYS && errno != EOPNOTSUPP && errno != EINVAL)
-      return errno;
-    break;  // not in the kernel (or a file that is shorter than it was): by hand
-  }
-  std::vector<char> buf(bytes > 0 ? std::size_t{1} << 20 : 0);
-  while (bytes > 0) {
-    const ssize_t n = ::pread(from, buf.data(), std::min<std::uint64_t>(bytes, buf.size()), in);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) return errno;
-    if (n == 0) return EIO;  // the spool is shorter than what was written to it
-    int err = 0;
-    detail::write_all(to, std::string_view(buf.data(), static_cast<std::size_t>(n)), &err);
-    if (err != 0) return err;
-    in += n;
-    bytes -= static_cast<std::uint64_t>(n);
+    while (left > 0) {
+      const ssize_t n = ::pread(from, buf.data(), std::min<std::uint64_t>(left, buf.size()), in);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) return errno;
+      if (n == 0) return EIO;  // the spool is shorter than what was written to it
+      int err = 0;
+      detail::write_all(to, std::string_view(buf.data(), static_cast<std::size_t>(n)), &err);
+      if (err != 0) return err;
+      in += n;
+      left -= static_cast<std::uint64_t>(n);
+    }
+    // Where holes cannot be punched, the spool keeps its room until it closes.
+    (void)::fallocate(from, FALLOC_FL_PUNCH_HOLE | FALLOC_FL_KEEP_SIZE, start, in - start);
+    bytes -= static_cast<std::uint64_t>(in - start);
   }
   return 0;
 }
@@ -672,14 +682,9 @@ BvhWriter::BvhWriter(std::string path, Skeleton skeleton)
   }
   std::string header;
   columns_ = append_hierarchy(header, skeleton_);
-  const std::string folder = folder_of(path_);
-  spool_fd_ = open_spool(folder);
-  if (spool_fd_ < 0) {
-    const int err = errno;
-    throw FileError(path_, 0,
-                    "cannot write: no file for its frames can be made in " + folder + ": " +
-                        std::strerror(err));
-  }
+  // No spool (no room, no descriptor left): the rows are held in memory.
+  spool_fd_ = open_spool(folder_of(path_));
+  if (spool_fd_ < 0) spool_error_ = errno;
 }
 
 BvhWriter::~BvhWriter() {
@@ -715,20 +720,20 @@ void BvhWriter::spool() {
 }
 
 std::string BvhWriter::finish(double frame_time_s, Existing existing) {
-  const int spool = spool_fd_;
-  spool_fd_ = -1;
+  if (finished_) throw FileError(path_, 0, "cannot write: the BVH is already finished");
+  finished_ = true;
   struct Closer {
-    int fd;
+    int& fd;
     ~Closer() {
       if (fd >= 0) ::close(fd);
+      fd = -1;
     }
-  } closer{spool};
+  } closer{spool_fd_};
   try {
     validate_frame_time(frame_time_s);
   } catch (const std::invalid_argument& e) {
     throw FileError(path_, 0, e.what());
   }
-  if (spool < 0) throw FileError(path_, 0, "cannot write: the BVH is already finished");
   std::string head;
   append_hierarchy(head, skeleton_);
   append_motion_header(head, rows_, frame_time_s);
@@ -737,7 +742,7 @@ std::string BvhWriter::finish(double frame_time_s, Existing existing) {
   if (fd < 0) throw FileError(path_, 0, std::string("cannot write: ") + std::strerror(errno));
   int err = 0;
   detail::write_all(fd, head, &err);
-  if (err == 0) err = copy_spool(spool, fd, spooled_);
+  if (err == 0 && spooled_ > 0) err = copy_spool(spool_fd_, fd, spooled_);
   if (err == 0) detail::write_all(fd, buffer_, &err);
   std::string written = path_;
   if (err != 0)

@@ -259,8 +259,8 @@ void Recorder::Impl::on_frame(Track& t, const zmq::message_t& payload) {
   if (!native && !t.told_spool && t.take.bvh->spool_error() != 0) {
     t.told_spool = true;
     if (status)
-      status("cannot write " + t.take.name + "'s BVH rows into " + folder + " as they come: " +
-             std::strerror(t.take.bvh->spool_error()) +
+      status("cannot write " + t.take.name + "'s BVH rows into " + folder +
+             " as they come: " + std::strerror(t.take.bvh->spool_error()) +
              "; they are held in memory until recording stops");
   }
   native_record(t, io::RecordKind::kFrame,

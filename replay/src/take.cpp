@@ -2,6 +2,7 @@
 #include "take.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 
 namespace restyle::replay {
@@ -76,7 +77,10 @@ bool Take::frame(const v1::Frame& f) {
       s.held += missing;
     }
   }
-  if (to_bvh) bvh->add(f.channels().data());
+  if (to_bvh) {
+    [[maybe_unused]] const bool added = bvh->add(f.channels().data());
+    assert(added);  // its values were checked above
+  }
   times.emplace_back(number, f.capture_time_us());
   if (s.frames == 0) s.first_frame_number = number;
   s.last_frame_number = std::max(s.last_frame_number, number);

@@ -634,8 +634,6 @@ TEST(RecorderFault, DiskFullGivesAClearErrorAndClosedFilesStayValid) {
   }
 }
 
-// The disk fills in the middle of a take: the subject whose file it stops
-// keeps, in its partial file, exactly the frames the error counts.
 // A BVH take whose disk fills in the middle (the size limit set after the
 // skeletons, lifted before the stop): its journal and its rows' spool fail
 // and both are said at once, the rows since are held in memory, and the BVH
@@ -679,6 +677,8 @@ TEST(RecorderFault, BvhDiskFullMidTakeCostsMemoryNotFrames) {
   EXPECT_EQ(left, (std::set<std::string>{"a.bvh", "b.bvh"}));
 }
 
+// The disk fills in the middle of a take: the subject whose file it stops
+// keeps, in its partial file, exactly the frames the error counts.
 TEST(RecorderFault, DiskFullMidTakeKeepsWhatReachedTheDisk) {
   const std::string dir = test::temp_dir("fault-rec-full-mid");
   struct rlimit old {};

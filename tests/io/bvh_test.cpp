@@ -4,12 +4,11 @@
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 
-#include <cerrno>
-#include <csignal>
-
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -628,7 +627,7 @@ TEST(BvhWrite, KeepGivesAnExistingNameToNoOtherFile) {
 // kTiny's skeleton with `frames` rows of awkward values (float, as a stream
 // carries them), each row `i` repeated `repeats(i)` more times after it.
 struct StreamedTake {
-  Motion motion;                  // what format_bvh is given: the rows, held ones too
+  Motion motion;                           // what format_bvh is given: the rows, held ones too
   std::vector<std::vector<float>> frames;  // what the writer is given
   std::vector<int> repeats;
 };
@@ -711,8 +710,15 @@ TEST(BvhWriter, WritesTheBytesFormatBvhWrites) {
                           static_cast<float>(m.values(r, 2))};
     ASSERT_TRUE(w2.add(row));
   }
-  w2.finish(m.frame_time_s, Existing::kKeep);
+  EXPECT_EQ(w2.finish(m.frame_time_s, Existing::kKeep), dir + "/columns.bvh");
   EXPECT_EQ(read_file(dir + "/columns.bvh"), format_bvh(m));
+  // A second take under that name keeps the first, as write_bvh does.
+  const std::string first = read_file(dir + "/columns.bvh");
+  BvhWriter w3(dir + "/columns.bvh", m.skeleton);
+  const float row[3] = {1, 2, 3};
+  ASSERT_TRUE(w3.add(row));
+  EXPECT_EQ(w3.finish(m.frame_time_s, Existing::kKeep), dir + "/columns-2.bvh");
+  EXPECT_EQ(read_file(dir + "/columns.bvh"), first);
   fs::remove_all(dir);
 }
 
@@ -731,11 +737,19 @@ TEST(BvhWriter, RefusesWhatABvhCannotHold) {
     EXPECT_EQ(e.path(), dir + "/a.bvh");
     EXPECT_NE(std::string(e.what()).find("duplicate joint name"), std::string::npos) << e.what();
   }
-  try {
+  {
+    // No spool can be made: the rows are held, and the file fails at the end.
     BvhWriter w(dir + "/no-such-folder/a.bvh", t.motion.skeleton);
-    ADD_FAILURE() << "no error";
-  } catch (const FileError& e) {
-    EXPECT_NE(std::string(e.what()).find(dir + "/no-such-folder"), std::string::npos) << e.what();
+    EXPECT_EQ(w.spool_error(), ENOENT);
+    ASSERT_TRUE(w.add(t.frames[0].data()));
+    try {
+      w.finish(0.01);
+      ADD_FAILURE() << "no error";
+    } catch (const FileError& e) {
+      EXPECT_EQ(e.path(), dir + "/no-such-folder/a.bvh");
+      EXPECT_NE(std::string(e.what()).find("No such file or directory"), std::string::npos)
+          << e.what();
+    }
   }
   BvhWriter w(dir + "/a.bvh", t.motion.skeleton);
   ASSERT_TRUE(w.add(t.frames[0].data()));

@@ -6,6 +6,7 @@
 // deadline); no assertion depends on how fast anything runs.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -83,7 +84,10 @@ std::string hierarchy(const Motion& m) {
 
 // A recorder on its own thread.
 struct RecorderThread {
-  explicit RecorderThread(replay::RecordOptions o) : recorder(std::move(o)) {
+  explicit RecorderThread(replay::RecordOptions o,
+                          std::function<void(const std::string&)> status = {})
+      : recorder(std::move(o)) {
+    if (status) recorder.set_status(std::move(status));
     thread = std::thread([this] {
       try {
         summary = recorder.run(stop);
@@ -780,6 +784,70 @@ TEST(ReplayRecord, AFrameABvhCannotHoldIsHeldOverNotTheTakesEnd) {
   for (int c = 0; c < m.channel_count(); ++c) {
     EXPECT_EQ(m.values(2, c), m.values(1, c));
     EXPECT_NEAR(m.values(3, c), clip.values(3, c), 1e-4 + 1e-6 * std::fabs(clip.values(3, c)));
+  }
+}
+
+// A skeleton the stream carries but a BVH cannot (a joint name with braces):
+// said when the first frame comes, that subject stops, the other is
+// recorded, and the error is the run's. A native recording takes it.
+TEST(ReplayRecord, ASkeletonABvhCannotHoldStopsItsSubjectAtTheFirstFrame) {
+  const std::string dir = test::temp_dir("bvh-bad-skeleton");
+  SynthOptions a;
+  a.duration_s = 0.5;
+  a.fps = 20;
+  const Motion clip = synthesize_gait(a);
+  Skeleton braces = clip.skeleton;
+  braces.joints[1].name = "Spine {1}";
+  for (replay::RecordFormat format : {replay::RecordFormat::kBvh, replay::RecordFormat::kNative}) {
+    const bool bvh = format == replay::RecordFormat::kBvh;
+    RawSource source;
+    replay::RecordOptions o =
+        record_options(source.endpoint, dir + (bvh ? "/b/" : "/n/"), {"ivy", "oak"}, format);
+    std::vector<std::string> said;  // read once the recorder's thread is joined
+    RecorderThread rec(o, [&](const std::string& l) { said.push_back(l); });
+    std::map<std::string, std::string> skeletons;
+    for (const auto& [name, sk] :
+         {std::pair<std::string, const Skeleton*>{"ivy", &braces}, {"oak", &clip.skeleton}}) {
+      v1::SkeletonUpdate u;
+      u.set_subject(name);
+      io::skeleton_to_proto(*sk, u.mutable_skeleton());
+      u.set_nominal_frame_rate_hz(20);
+      skeletons[name] = u.SerializeAsString();
+    }
+    ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 2; }, 10s,
+                           [&] {
+                             for (const auto& [name, bytes] : skeletons)
+                               source.send("skeleton/" + name, bytes);
+                           }));
+    for (int n = 0; n < 5; ++n)
+      for (const char* name : {"ivy", "oak"}) {
+        v1::Frame f;
+        f.set_frame_number(static_cast<std::uint64_t>(n));
+        f.set_capture_time_us(kStartUs + n * 50000);
+        for (int c = 0; c < clip.channel_count(); ++c)
+          f.add_channels(static_cast<float>(clip.values(n, c)));
+        source.send(std::string("frame/") + name, f.SerializeAsString());
+      }
+    for (const char* name : {"ivy", "oak"}) {
+      v1::EndOfStream e;
+      e.set_last_frame_number(4);
+      source.send(std::string("eos/") + name, e.SerializeAsString());
+    }
+    ASSERT_TRUE(rec.finish());
+    if (!bvh) {
+      EXPECT_EQ(rec.error, "");
+      EXPECT_EQ(io::read_recording(dir + "/n/ivy.rsrec").frame_count(), 5u);
+      continue;
+    }
+    EXPECT_NE(rec.error.find("ivy.bvh: cannot write BVH: joint 1 has a name that BVH cannot hold"),
+              std::string::npos)
+        << rec.error;
+    EXPECT_TRUE(std::any_of(said.begin(), said.end(), [](const std::string& l) {
+      return l.find("BVH cannot hold") != std::string::npos &&
+             l.find("recording ivy stops") != std::string::npos;
+    }));
+    EXPECT_EQ(io::read_bvh(dir + "/b/oak.bvh").frame_count(), 5);
+    EXPECT_EQ(names_in(dir + "/b"), std::vector<std::string>{"oak.bvh"});
   }
 }
 

@@ -52,12 +52,14 @@ std::string write_bvh(const std::string& path, const Motion& motion,
 // and goes into an unnamed spool file in the folder of `path`; finish()
 // writes the header, which needs the frame count and time, then copies the
 // rows behind it. The file's bytes are format_bvh's for the same frames.
-// Holds one buffer of rows (and all rows written after the spool failed: a
-// full disk costs memory, not frames).
+// Holds one buffer of rows, and every row after the spool failed or could
+// not be made (a full disk, no descriptor left): that costs memory, not
+// frames. At the close the spool's copied parts are freed as the copy goes
+// (holes punched), so the disk needs room for the BVH and 16 MB, once.
 class BvhWriter {
  public:
   // Throws FileError naming `path` when the skeleton cannot be written as
-  // BVH (format_bvh's reasons) or no spool file can be made in its folder.
+  // BVH (format_bvh's reasons).
   BvhWriter(std::string path, Skeleton skeleton);
   ~BvhWriter();
   BvhWriter(const BvhWriter&) = delete;
@@ -69,7 +71,8 @@ class BvhWriter {
   // The last row again `times` times (a gap held); not before the first add.
   void repeat(std::uint64_t times);
   std::uint64_t rows() const { return rows_; }
-  // 0, or the errno that stopped the spool (the rows since are in memory).
+  // 0, or the errno that stopped the spool or kept it from being made (the
+  // rows since are in memory).
   int spool_error() const { return spool_error_; }
   // The header, the rows, then the file takes `path` (with Existing::kKeep,
   // when it exists, the first free numbered_path()); returns the name
@@ -87,6 +90,7 @@ class BvhWriter {
   std::vector<int> columns_;  // the motion columns in a row's order
   int spool_fd_ = -1;
   int spool_error_ = 0;
+  bool finished_ = false;
   std::uint64_t spooled_ = 0;  // bytes in the spool file
   std::string buffer_;         // rows not yet spooled
   std::string last_row_;
