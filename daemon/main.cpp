@@ -10,6 +10,7 @@
 
 #include "restyle/daemon/daemon.hpp"
 #include "restyle/daemon/heap_pages.hpp"
+#include "restyle/io/command_line.hpp"
 #include "restyle/io/curve_keys.hpp"
 
 namespace {
@@ -95,12 +96,12 @@ int main(int argc, char** argv) {
   app.add_option("--style", config.style, "Initial style of every subject (default: none)");
   app.add_option("--weight", config.weight, "Initial style weight, 0..1")
       ->capture_default_str()
-      ->check(CLI::Range(0.0f, 1.0f));
+      ->check(restyle::io::finite_range(0, 1));
   app.add_option("--match-hz", config.match_hz,
                  "Pose matching about this often a subject, Hz (0 = on every frame): a faster\n"
                  "stream is matched on every 2nd, 3rd ... frame, its phase predicted between")
       ->capture_default_str()
-      ->check(CLI::Range(0.0f, 1000.0f));
+      ->check(restyle::io::finite_range(0, 1000));
   app.add_option("--subject-timeout", config.subject_timeout_s,
                  "Seconds of silence after which a subject is forgotten")
       ->capture_default_str();
@@ -124,11 +125,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    // CLI11's own codes (104 not a number, 105 out of its set, 106 missing,
-    // 109 unknown) become 2, bad usage, as for restyle and restyle-replay;
-    // --help stays 0.
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+    return restyle::io::usage_exit(app, e);  // bad usage is 2, as for restyle and restyle-replay
   }
 
   spdlog::set_level(spdlog::level::from_str(log_level));

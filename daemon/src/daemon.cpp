@@ -1112,10 +1112,12 @@ std::string Daemon::Impl::reload(const std::string& path, bool force,
     return failed(e.what());
   }
   // A model for another skeleton (the wrong file, mid-show) would stop
-  // restyling everyone on stage: refused unless asked for.
-  std::vector<std::string> misfits;  // why, for each subject restyled now
+  // restyling everyone on stage: refused unless asked for. The subjects that
+  // count are those streaming (a frame since their last end of stream) whose
+  // skeleton the current model fits.
+  std::vector<std::string> misfits;  // why, for each of them
   for (auto& s : subjects) {
-    if (!s->has_skeleton || !s->matches) continue;
+    if (!s->has_skeleton || !s->matches || !s->has_frame) continue;
     try {
       io::check_skeleton_matches(fresh->library, s->skeleton, "subject " + s->name);
     } catch (const std::runtime_error& e) {
@@ -1148,15 +1150,18 @@ std::string Daemon::Impl::reload(const std::string& path, bool force,
     s->last = FrameResult{};
     s->has_time = false;
     if (s->has_skeleton) {
+      const bool matched = s->matches;
       s->mismatch.clear();
       try {
         io::check_skeleton_matches(fresh->library, s->skeleton, "subject " + s->name);
       } catch (const std::runtime_error& e) {
         s->mismatch = e.what();
-        note("subject '" + s->name + "' is passed through: its skeleton does not fit the new model: " +
-             s->mismatch);
+        note("subject '" + s->name +
+             "' is passed through: its skeleton does not fit the new model: " + s->mismatch);
       }
       s->matches = s->mismatch.empty();
+      if (s->matches && !matched)
+        note("subject '" + s->name + "' is restyled again: its skeleton fits the new model");
     }
   }
   if (std::find(fresh->styles.begin(), fresh->styles.end(), default_style) == fresh->styles.end())

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/replay/cli.hpp"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -10,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "restyle/io/command_line.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/replay/control_client.hpp"
 #include "restyle/replay/player.hpp"
@@ -148,7 +150,18 @@ struct RecordArgs {
   bool overwrite = false;
 };
 
+// A recorder keeps two files open a subject while a take goes (a BVH's
+// journal and its rows' spool; a native file), so the soft limit on open
+// files (often 1,024) would stop it near 500 subjects: it takes the hard one.
+void raise_open_file_limit() {
+  struct rlimit r {};
+  if (getrlimit(RLIMIT_NOFILE, &r) != 0 || r.rlim_cur >= r.rlim_max) return;
+  r.rlim_cur = r.rlim_max;
+  (void)setrlimit(RLIMIT_NOFILE, &r);
+}
+
 int do_record(const RecordArgs& a) {
+  raise_open_file_limit();
   RecordOptions o;
   o.sub_endpoint = a.sub;
   o.curve = a.curve;
@@ -271,7 +284,7 @@ int run_replay_cli(int argc, char** argv) {
                        "before the first frame, wait until N subscriptions cover every subject's "
                        "frame/, skeleton/ and eos/ topics")
           ->capture_default_str()
-          ->check(CLI::NonNegativeNumber);
+          ->check(io::kNonNegative);
   play->add_flag("--no-wait", pa.no_wait, "start at once, subscribed or not")->excludes(wait);
   CLI::Option* secret = play->add_option(
       "--curve-secret", pa.curve_secret,
@@ -307,7 +320,7 @@ int run_replay_cli(int argc, char** argv) {
       ->capture_default_str();
   record->add_option("--duration", ra.duration, "stop after S seconds (0 = no limit)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(io::kNonNegative);
   record->add_flag("--overwrite", ra.overwrite,
                    "replace an existing file; without it a take whose file exists is written as "
                    "NAME-2.bvh (or the next free number): a take is never lost to a reused name");
@@ -341,7 +354,7 @@ int run_replay_cli(int argc, char** argv) {
       ->capture_default_str();
   control->add_option("--timeout", ca.timeout_s, "seconds to wait for the reply")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(io::kPositive);
   add_curve_client_options(control, ca.curve, "control socket (--control-curve-secret)");
   CLI::App* c_list = control->add_subcommand("list", "styles, actions and subjects");
   CLI::App* c_stats =
@@ -352,10 +365,10 @@ int run_replay_cli(int argc, char** argv) {
   c_style->add_flag("--all", ca.all, "every subject, and the default for new ones");
   c_style->add_option("--weight", ca.weight, "weight 0..1")
       ->capture_default_str()
-      ->check(CLI::Range(0.0f, 1.0f));
+      ->check(io::finite_range(0, 1));
   c_style->add_option("--ramp", ca.ramp_s, "crossfade seconds")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(io::kNonNegative);
   CLI::App* c_bypass = control->add_subcommand("bypass", "bypass on or off");
   c_bypass->add_option("--subject", ca.subject, "the subject");
   c_bypass->add_flag("--all", ca.all, "every subject");
@@ -363,7 +376,7 @@ int run_replay_cli(int argc, char** argv) {
   c_bypass->add_flag("--off", ca.off, "restyle again");
   c_bypass->add_option("--ramp", ca.ramp_s, "crossfade seconds")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(io::kNonNegative);
   CLI::App* c_reload = control->add_subcommand("reload", "load the model file again, or PATH");
   c_reload->add_option("path", ca.reload_path, "another model file");
   c_reload->add_flag("--force", ca.force,
@@ -374,8 +387,7 @@ int run_replay_cli(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+    return io::usage_exit(app, e);
   }
   try {
     if (*play || *record) install_stop_handlers();

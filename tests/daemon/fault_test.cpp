@@ -425,8 +425,9 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
   other.skeleton.joints[3].name = "Other";
   const std::string other_path = dir + "/other-skeleton.rslib";
   io::save_library(other_path, other);
-  bad.emplace_back(other_path, other_path + " does not fit 1 subject the current model restyles: "
-                                            "joint 3 is 'Other' in the model");
+  bad.emplace_back(other_path, other_path +
+                                   " does not fit 1 subject the current model restyles: "
+                                   "joint 3 is 'Other' in the model");
 
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
@@ -491,7 +492,9 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
     const auto again = request(control, back);
     ASSERT_TRUE(again.has_value());
     EXPECT_TRUE(again->ok()) << again->error();
-    EXPECT_EQ(again->notes_size(), 0);
+    ASSERT_EQ(again->notes_size(), 1);
+    EXPECT_NE(again->notes(0).find("subject 'alice' is restyled again"), std::string::npos)
+        << again->notes(0);
     const int restyled_back = pump(150);
     std::printf("the first model back: %d of 150 frames restyled\n", restyled_back);
     EXPECT_GT(restyled_back, 60) << "the first model back did not restyle alice again";

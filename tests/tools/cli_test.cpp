@@ -101,6 +101,13 @@ TEST_F(Cli, BadUsageExitsTwo) {
                  "--method", "interpolate", path("b1.bvh"), "-o", path("x.bvh")}),
             2);
   EXPECT_EQ(cli({}), 2);  // no subcommand
+  // A live filter cutoff the filter cannot run with (it fell back to the
+  // default without a word).
+  for (const char* hz : {"0", "-1", "nan"})
+    EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--mode", "live",
+                   "--offset-cutoff", hz, path("b1.bvh"), "-o", path("x.bvh")}),
+              2)
+        << hz;
   // ... and what the options rule out, found after CLI11 is done.
   EXPECT_EQ(cli({"synth", "--style", "normal"}), 2);       // neither -o nor --dataset
   EXPECT_EQ(cli({"eval", "--input", path("b1.bvh")}), 2);  // --input without the other three

@@ -16,6 +16,7 @@
 #include "restyle/core/synth.hpp"
 #include "restyle/core/train.hpp"
 #include "restyle/io/bvh.hpp"
+#include "restyle/io/command_line.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/tools/eval.hpp"
@@ -23,6 +24,10 @@
 
 namespace restyle::tools {
 namespace {
+
+using io::kNonNegative;
+using io::kPositive;
+using io::usage_exit;
 
 // "elderly", "elderly:0.5" or "elderly:0.5+feminine:0.3".
 std::vector<StyleWeight> parse_mix(const std::string& text, double weight) {
@@ -171,14 +176,6 @@ void check_mode_options(const CLI::App& sub, const std::string& mode, const std:
     if (mode == "offline" && sub.get_option(live_only)->count() > 0)
       throw UsageError(std::string(live_only) +
                        " applies to --mode live only; this run is offline");
-}
-
-// CLI11 prints the error and returns codes of its own (104 a value that is
-// not a number, 105 one out of its set, 106 a missing option, 109 an unknown
-// one, ...); the README promises 2 for bad usage, and 0 stays 0 (--help).
-int usage_exit(const CLI::App& app, const CLI::Error& e) {
-  const int code = app.exit(e);
-  return code == 0 ? 0 : 2;
 }
 
 struct SynthArgs {
@@ -367,12 +364,13 @@ int run_cli(int argc, char** argv) {
   apply
       ->add_option("--offset-cutoff", aa.live.offset_cutoff_hz,
                    "live: causal low-pass cutoff on the offset, Hz")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(kPositive);
   apply
       ->add_option("--match-hz", aa.live.match_hz,
                    "live: pose matching about this often a subject, Hz (0 = every frame)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(kNonNegative);
   apply->add_option("input", aa.in, "input BVH")->required();
   apply->add_option("-o,--output", aa.out, "output BVH (input's hierarchy, frame count and time)")
       ->required();
@@ -427,11 +425,12 @@ int run_cli(int argc, char** argv) {
       ->capture_default_str();
   eval->add_option("--offset-cutoff", ea.config.live_options.offset_cutoff_hz,
                    "live: causal low-pass cutoff on the offset, Hz")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(kPositive);
   eval->add_option("--match-hz", ea.config.live_options.match_hz,
                    "live: pose matching about this often a subject, Hz (0 = every frame)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(kNonNegative);
   eval->add_option("--mask", ea.mask, "joints to offset: default, paper, or joint names")
       ->delimiter(',');
   eval->add_option("--out-dir", ea.config.out_dir, "write every restyled clip here");
