@@ -488,10 +488,9 @@ TEST(BvhWrite, KeepsValuesWithin5e7AndFrameTimeExactly) {
   EXPECT_NEAR(back.frame_time_s, m.frame_time_s, 1e-9 * m.frame_time_s);
 }
 
-TEST(BvhWrite, WritesJointsDepthFirstWhateverTheirChannelColumns) {
-  // A hand-built skeleton whose frame columns are not in joint order: the
-  // file must list them in hierarchy order and read back to the same values.
-  Motion m;
+// A hand-built skeleton whose frame columns are not in joint order: the
+// root's two channels are columns 1 and 2, its child's column 0.
+Skeleton columns_out_of_joint_order() {
   Joint root;
   root.name = "root";
   root.channels = {Channel::kXposition, Channel::kZrotation};
@@ -503,7 +502,15 @@ TEST(BvhWrite, WritesJointsDepthFirstWhateverTheirChannelColumns) {
   child.channels = {Channel::kYrotation};
   child.first_channel = 0;
   child.has_end_site = true;
-  m.skeleton.joints = {root, child};
+  Skeleton s;
+  s.joints = {root, child};
+  return s;
+}
+
+TEST(BvhWrite, WritesJointsDepthFirstWhateverTheirChannelColumns) {
+  // The file must list the columns in hierarchy order and read back to the same values.
+  Motion m;
+  m.skeleton = columns_out_of_joint_order();
   m.values.resize(1, 3);
   m.values << 30, 10, 20;
   Motion back = parse_bvh(format_bvh(m), "w.bvh");
@@ -690,17 +697,7 @@ TEST(BvhWriter, WritesTheBytesFormatBvhWrites) {
 
   // Columns out of joint order: a row lists them in the hierarchy's order.
   Motion m;
-  Joint root;
-  root.name = "root";
-  root.channels = {Channel::kXposition, Channel::kZrotation};
-  root.first_channel = 1;
-  Joint child;
-  child.name = "child";
-  child.parent = 0;
-  child.channels = {Channel::kYrotation};
-  child.first_channel = 0;
-  child.has_end_site = true;
-  m.skeleton.joints = {root, child};
+  m.skeleton = columns_out_of_joint_order();
   m.values.resize(2, 3);
   m.values << 30.25, 10.5, -20, 1, 2, 3;
   m.frame_time_s = 0.05;

@@ -686,37 +686,54 @@ class RawSource {
   zmq::socket_t pub_{context_, zmq::socket_type::pub};
 };
 
-// A jump in frame numbers: reported, and held in the BVH.
-TEST(ReplayRecord, GapsAreReportedAndHeldInTheBvh) {
-  const std::string dir = test::temp_dir("gaps");
+// Half a second of the synthetic walk at 20 fps.
+Motion short_walk() {
   SynthOptions a;
   a.duration_s = 0.5;
   a.fps = 20;
-  const Motion clip = synthesize_gait(a);
+  return synthesize_gait(a);
+}
+
+// The SkeletonUpdate of `skeleton` for `subject`, announced at 20 Hz.
+std::string skeleton_update(const std::string& subject, const Skeleton& skeleton) {
+  v1::SkeletonUpdate u;
+  u.set_subject(subject);
+  io::skeleton_to_proto(skeleton, u.mutable_skeleton());
+  u.set_nominal_frame_rate_hz(20);
+  return u.SerializeAsString();
+}
+
+// Row `row` of `clip` as frame number `number`, captured 50 ms a number apart.
+v1::Frame clip_frame(const Motion& clip, int row, int number) {
+  v1::Frame f;
+  f.set_frame_number(static_cast<std::uint64_t>(number));
+  f.set_capture_time_us(kStartUs + number * 50000);
+  for (int c = 0; c < clip.channel_count(); ++c)
+    f.add_channels(static_cast<float>(clip.values(row, c)));
+  return f;
+}
+
+std::string end_of_stream(std::uint64_t last_frame_number) {
+  v1::EndOfStream e;
+  e.set_last_frame_number(last_frame_number);
+  return e.SerializeAsString();
+}
+
+// A jump in frame numbers: reported, and held in the BVH.
+TEST(ReplayRecord, GapsAreReportedAndHeldInTheBvh) {
+  const std::string dir = test::temp_dir("gaps");
+  const Motion clip = short_walk();
   for (replay::RecordFormat format : {replay::RecordFormat::kBvh, replay::RecordFormat::kNative}) {
     const bool bvh = format == replay::RecordFormat::kBvh;
     RawSource source;
     const std::string out = dir + (bvh ? "/ivy.bvh" : "/ivy.rsrec");
     RecorderThread rec(record_options(source.endpoint, out, {"ivy"}, format));
-    v1::SkeletonUpdate u;
-    u.set_subject("ivy");
-    io::skeleton_to_proto(clip.skeleton, u.mutable_skeleton());
-    u.set_nominal_frame_rate_hz(20);
-    const std::string skeleton = u.SerializeAsString();
+    const std::string skeleton = skeleton_update("ivy", clip.skeleton);
     ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 1; }, 10s,
                            [&] { source.send("skeleton/ivy", skeleton); }));
-    const std::vector<int> numbers = {0, 1, 2, 5, 6};
-    for (int n : numbers) {
-      v1::Frame f;
-      f.set_frame_number(static_cast<std::uint64_t>(n));
-      f.set_capture_time_us(kStartUs + n * 50000);
-      for (int c = 0; c < clip.channel_count(); ++c)
-        f.add_channels(static_cast<float>(clip.values(n, c)));
-      source.send("frame/ivy", f.SerializeAsString());
-    }
-    v1::EndOfStream e;
-    e.set_last_frame_number(6);
-    source.send("eos/ivy", e.SerializeAsString());
+    for (int n : {0, 1, 2, 5, 6})
+      source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
+    source.send("eos/ivy", end_of_stream(6));
     ASSERT_TRUE(rec.finish());
     ASSERT_EQ(rec.error, "");
     const replay::RecordSubjectSummary& s = rec.summary.subjects.at(0);
@@ -747,31 +764,19 @@ TEST(ReplayRecord, GapsAreReportedAndHeldInTheBvh) {
 // is; the frames after it are the take's, where the whole BVH once failed.
 TEST(ReplayRecord, AFrameABvhCannotHoldIsHeldOverNotTheTakesEnd) {
   const std::string dir = test::temp_dir("nan-frame");
-  SynthOptions a;
-  a.duration_s = 0.5;
-  a.fps = 20;
-  const Motion clip = synthesize_gait(a);
+  const Motion clip = short_walk();
   RawSource source;
   const std::string out = dir + "/ivy.bvh";
   RecorderThread rec(record_options(source.endpoint, out, {"ivy"}, replay::RecordFormat::kBvh));
-  v1::SkeletonUpdate u;
-  u.set_subject("ivy");
-  io::skeleton_to_proto(clip.skeleton, u.mutable_skeleton());
-  u.set_nominal_frame_rate_hz(20);
-  const std::string skeleton = u.SerializeAsString();
+  const std::string skeleton = skeleton_update("ivy", clip.skeleton);
   ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 1; }, 10s,
                          [&] { source.send("skeleton/ivy", skeleton); }));
   for (int n = 0; n < 5; ++n) {
-    v1::Frame f;
-    f.set_frame_number(static_cast<std::uint64_t>(n));
-    f.set_capture_time_us(kStartUs + n * 50000);
-    for (int c = 0; c < clip.channel_count(); ++c)
-      f.add_channels(n == 2 && c == 3 ? NAN : static_cast<float>(clip.values(n, c)));
+    v1::Frame f = clip_frame(clip, n, n);
+    if (n == 2) f.set_channels(3, NAN);
     source.send("frame/ivy", f.SerializeAsString());
   }
-  v1::EndOfStream e;
-  e.set_last_frame_number(4);
-  source.send("eos/ivy", e.SerializeAsString());
+  source.send("eos/ivy", end_of_stream(4));
   ASSERT_TRUE(rec.finish());
   ASSERT_EQ(rec.error, "");
   const replay::RecordSubjectSummary& s = rec.summary.subjects.at(0);
@@ -792,10 +797,7 @@ TEST(ReplayRecord, AFrameABvhCannotHoldIsHeldOverNotTheTakesEnd) {
 // recorded, and the error is the run's. A native recording takes it.
 TEST(ReplayRecord, ASkeletonABvhCannotHoldStopsItsSubjectAtTheFirstFrame) {
   const std::string dir = test::temp_dir("bvh-bad-skeleton");
-  SynthOptions a;
-  a.duration_s = 0.5;
-  a.fps = 20;
-  const Motion clip = synthesize_gait(a);
+  const Motion clip = short_walk();
   Skeleton braces = clip.skeleton;
   braces.joints[1].name = "Spine {1}";
   for (replay::RecordFormat format : {replay::RecordFormat::kBvh, replay::RecordFormat::kNative}) {
@@ -805,34 +807,18 @@ TEST(ReplayRecord, ASkeletonABvhCannotHoldStopsItsSubjectAtTheFirstFrame) {
         record_options(source.endpoint, dir + (bvh ? "/b/" : "/n/"), {"ivy", "oak"}, format);
     std::vector<std::string> said;  // read once the recorder's thread is joined
     RecorderThread rec(o, [&](const std::string& l) { said.push_back(l); });
-    std::map<std::string, std::string> skeletons;
-    for (const auto& [name, sk] :
-         {std::pair<std::string, const Skeleton*>{"ivy", &braces}, {"oak", &clip.skeleton}}) {
-      v1::SkeletonUpdate u;
-      u.set_subject(name);
-      io::skeleton_to_proto(*sk, u.mutable_skeleton());
-      u.set_nominal_frame_rate_hz(20);
-      skeletons[name] = u.SerializeAsString();
-    }
+    const std::map<std::string, std::string> skeletons = {
+        {"ivy", skeleton_update("ivy", braces)}, {"oak", skeleton_update("oak", clip.skeleton)}};
     ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 2; }, 10s,
                            [&] {
                              for (const auto& [name, bytes] : skeletons)
                                source.send("skeleton/" + name, bytes);
                            }));
     for (int n = 0; n < 5; ++n)
-      for (const char* name : {"ivy", "oak"}) {
-        v1::Frame f;
-        f.set_frame_number(static_cast<std::uint64_t>(n));
-        f.set_capture_time_us(kStartUs + n * 50000);
-        for (int c = 0; c < clip.channel_count(); ++c)
-          f.add_channels(static_cast<float>(clip.values(n, c)));
-        source.send(std::string("frame/") + name, f.SerializeAsString());
-      }
-    for (const char* name : {"ivy", "oak"}) {
-      v1::EndOfStream e;
-      e.set_last_frame_number(4);
-      source.send(std::string("eos/") + name, e.SerializeAsString());
-    }
+      for (const char* name : {"ivy", "oak"})
+        source.send(std::string("frame/") + name, clip_frame(clip, n, n).SerializeAsString());
+    for (const char* name : {"ivy", "oak"})
+      source.send(std::string("eos/") + name, end_of_stream(4));
     ASSERT_TRUE(rec.finish());
     if (!bvh) {
       EXPECT_EQ(rec.error, "");
@@ -856,10 +842,7 @@ TEST(ReplayRecord, ASkeletonABvhCannotHoldStopsItsSubjectAtTheFirstFrame) {
 // ended subjects for a while) neither takes the file nor keeps it waiting.
 TEST(ReplayRecord, OneFileTakesTheFirstSubjectToSendAFrame) {
   const std::string dir = test::temp_dir("onefile");
-  SynthOptions a;
-  a.duration_s = 0.5;
-  a.fps = 20;
-  const Motion clip = synthesize_gait(a);
+  const Motion clip = short_walk();
   RawSource source;
   RecorderThread rec(record_options(source.endpoint, dir + "/one.bvh", {}));
   const auto update = [&](const std::string& subject) {
