@@ -81,7 +81,12 @@ bool Take::frame(const v1::Frame& f) {
     [[maybe_unused]] const bool added = bvh->add(f.channels().data());
     assert(added);  // its values were checked above
   }
-  times.emplace_back(number, f.capture_time_us());
+  const std::int64_t capture_us = f.capture_time_us();
+  if (s.frames > 0 && number > last_number && capture_us > last_capture_us)
+    steps.push_back(static_cast<double>(capture_us - last_capture_us) /
+                    static_cast<double>(number - last_number) * 1e-6);
+  last_number = number;
+  last_capture_us = capture_us;
   if (s.frames == 0) s.first_frame_number = number;
   s.last_frame_number = std::max(s.last_frame_number, number);
   // Which styles the daemon applied, from which frame on.
@@ -109,14 +114,7 @@ bool Take::end_of_stream() {
   return true;
 }
 
-double Take::frame_time() const {
-  std::vector<double> steps;
-  for (std::size_t i = 1; i < times.size(); ++i) {
-    const auto& [n0, c0] = times[i - 1];
-    const auto& [n1, c1] = times[i];
-    if (n1 > n0 && c1 > c0)
-      steps.push_back(static_cast<double>(c1 - c0) / static_cast<double>(n1 - n0) * 1e-6);
-  }
+double Take::frame_time() {
   const double nominal = nominal_hz > 0 ? 1.0 / nominal_hz : 0;
   if (steps.empty()) return nominal > 0 ? nominal : 0.05;
   std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2),

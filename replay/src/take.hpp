@@ -43,7 +43,8 @@ struct Take {
 
   // The frame time a file gets: the announced rate when the capture times
   // agree with it, else what they say.
-  double frame_time() const;
+  // Reorders `steps`.
+  double frame_time();
   // BVH rows so far: frames and the held frames filling gaps.
   std::uint64_t rows() const { return bvh ? bvh->rows() : 0; }
   // Writes the BVH (format kBvh, after a frame was taken); the name taken.
@@ -65,8 +66,12 @@ struct Take {
   // its rows, spooled to disk as they come.
   std::string bvh_path;
   std::unique_ptr<io::BvhWriter> bvh;
-  // (frame number, capture time) of every recorded frame: the frame time.
-  std::vector<std::pair<std::uint64_t, std::int64_t>> times;
+  // The frame time's evidence: the seconds a frame number between each two
+  // recorded frames in a row whose number and capture time both went
+  // forward (8 bytes a frame), and the last recorded frame's.
+  std::vector<double> steps;
+  std::uint64_t last_number = 0;
+  std::int64_t last_capture_us = 0;
   RecordSubjectSummary sum;
   std::string last_style;
   int style_changes = 0;
