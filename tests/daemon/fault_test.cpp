@@ -595,18 +595,11 @@ TEST(RecorderFault, FolderVanishesGivesAClearError) {
 
 TEST(RecorderFault, DiskFullGivesAClearErrorAndClosedFilesStayValid) {
   const std::string dir = test::temp_dir("fault-rec-full");
-  // A file size limit stands in for a full disk: writes past it fail (EFBIG)
-  // the way they fail with ENOSPC. SIGXFSZ would kill the process instead.
-  struct rlimit old {};
-  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
-  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  test::FileSizeLimit limit;  // a full disk
   const RecordRun r = record_two(dir, 20, 400, [&] {
-    struct rlimit small = old;
-    small.rlim_cur = 64 * 1024;  // "a" fits, "b" (~200 KB) does not
-    ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+    ASSERT_TRUE(limit.set(64 * 1024));  // "a" fits, "b" (~200 KB) does not
   });
-  setrlimit(RLIMIT_FSIZE, &old);
-  std::signal(SIGXFSZ, old_handler);
+  limit.lift();
   std::printf("disk full: %s\n", r.error.c_str());
   ASSERT_FALSE(r.error.empty()) << "the recorder said nothing when the disk filled";
   EXPECT_NE(r.error.find("b.rsrec"), std::string::npos) << r.error;
@@ -643,19 +636,11 @@ TEST(RecorderFault, DiskFullGivesAClearErrorAndClosedFilesStayValid) {
 // written at the stop holds every frame sent.
 TEST(RecorderFault, BvhDiskFullMidTakeCostsMemoryNotFrames) {
   const std::string dir = test::temp_dir("fault-rec-bvh-full");
-  struct rlimit old {};
-  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
-  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  test::FileSizeLimit limit;  // a full disk
   const RecordRun r = record_two(
-      dir, 20, 400, [&] { ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &old), 0); },
-      [&] {
-        struct rlimit small = old;
-        small.rlim_cur = 50 * 1024 + 7;
-        ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
-      },
-      "a", "b", -1, replay::RecordFormat::kBvh);
-  setrlimit(RLIMIT_FSIZE, &old);
-  std::signal(SIGXFSZ, old_handler);
+      dir, 20, 400, [&] { ASSERT_TRUE(limit.lift()); },
+      [&] { ASSERT_TRUE(limit.set(50 * 1024 + 7)); }, "a", "b", -1, replay::RecordFormat::kBvh);
+  limit.lift();
   ASSERT_EQ(r.error, "");
   const auto said = [&](const std::string& fragment) {
     return std::any_of(r.status.begin(), r.status.end(),
@@ -684,21 +669,14 @@ TEST(RecorderFault, BvhDiskFullMidTakeCostsMemoryNotFrames) {
 // keeps, in its partial file, exactly the frames the error counts.
 TEST(RecorderFault, DiskFullMidTakeKeepsWhatReachedTheDisk) {
   const std::string dir = test::temp_dir("fault-rec-full-mid");
-  struct rlimit old {};
-  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
-  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  test::FileSizeLimit limit;  // a full disk
   // b stops where its file does: how many frames it records depends on when
   // the flush that fails comes, so the count is not waited for.
   const RecordRun r = record_two(
       dir, 20, 400, [] {},
-      [&] {
-        struct rlimit small = old;
-        small.rlim_cur = 50 * 1024 + 7;  // inside a record of "b"
-        ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
-      },
+      [&] { ASSERT_TRUE(limit.set(50 * 1024 + 7)); },  // inside a record of "b"
       "a", "b", 20);
-  setrlimit(RLIMIT_FSIZE, &old);
-  std::signal(SIGXFSZ, old_handler);
+  limit.lift();
   std::printf("disk full mid-take: %s\n", r.error.c_str());
   ASSERT_FALSE(r.error.empty());
   EXPECT_EQ(io::read_recording(dir + "/a.rsrec").frame_count(), 20u);

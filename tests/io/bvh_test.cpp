@@ -2,13 +2,11 @@
 #include "restyle/io/bvh.hpp"
 
 #include <gtest/gtest.h>
-#include <sys/resource.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
-#include <csignal>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -774,14 +772,10 @@ TEST(BvhWriter, RefusesWhatABvhCannotHold) {
 TEST(BvhWriter, AFullSpoolCostsMemoryNotRows) {
   const std::string dir = test::temp_dir("bvh-writer-full");
   const StreamedTake t = streamed_take(4000, 50);
-  struct rlimit old {};
-  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
-  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
-  struct rlimit small = old;
-  small.rlim_cur = 100 * 1024 + 3;  // inside a row, after one spool write
+  test::FileSizeLimit limit;
   BvhWriter w(dir + "/a.bvh", t.motion.skeleton);
   BvhWriter never(dir + "/b.bvh", t.motion.skeleton);
-  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+  ASSERT_TRUE(limit.set(100 * 1024 + 3));  // inside a row, after one spool write
   for (size_t i = 0; i < t.frames.size(); ++i) {
     ASSERT_TRUE(w.add(t.frames[i].data()));
     w.repeat(static_cast<std::uint64_t>(t.repeats[i]));
@@ -790,8 +784,7 @@ TEST(BvhWriter, AFullSpoolCostsMemoryNotRows) {
   const int spool_error = w.spool_error();
   EXPECT_THROW(never.finish(0.01), FileError);
   const int left_after_failure = entries(dir);
-  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &old), 0);
-  std::signal(SIGXFSZ, old_handler);
+  ASSERT_TRUE(limit.lift());
   EXPECT_EQ(spool_error, EFBIG);
   EXPECT_EQ(left_after_failure, 0);
   EXPECT_EQ(w.finish(t.motion.frame_time_s), dir + "/a.bvh");

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -99,5 +100,23 @@ SignalStorm::~SignalStorm() {
   if (storm_.joinable()) storm_.join();
   if (installed_) sigaction(SIGUSR2, &before_, nullptr);
 }
+
+FileSizeLimit::FileSizeLimit() {
+  if (getrlimit(RLIMIT_FSIZE, &before_) != 0) before_.rlim_cur = before_.rlim_max = RLIM_INFINITY;
+  handler_ = std::signal(SIGXFSZ, SIG_IGN);
+}
+
+FileSizeLimit::~FileSizeLimit() {
+  lift();
+  std::signal(SIGXFSZ, handler_);
+}
+
+bool FileSizeLimit::set(rlim_t bytes) {
+  struct rlimit small = before_;
+  small.rlim_cur = bytes;
+  return setrlimit(RLIMIT_FSIZE, &small) == 0;
+}
+
+bool FileSizeLimit::lift() { return setrlimit(RLIMIT_FSIZE, &before_) == 0; }
 
 }  // namespace restyle::test

@@ -3,6 +3,7 @@
 
 #include <pthread.h>
 #include <signal.h>
+#include <sys/resource.h>
 
 #include <atomic>
 #include <string>
@@ -36,6 +37,26 @@ class SignalStorm {
   bool installed_ = false;
   std::atomic<bool> done_{false};
   std::thread storm_;
+};
+
+// A file size limit standing in for a full disk: while one is set, writes
+// past it fail with EFBIG the way they fail with ENOSPC. SIGXFSZ, which
+// would kill the process instead, is ignored while this lives; the limit and
+// the handler before are put back at the end. For tests that run alone in
+// their process (ctest runs each so).
+class FileSizeLimit {
+ public:
+  FileSizeLimit();
+  ~FileSizeLimit();
+  FileSizeLimit(const FileSizeLimit&) = delete;
+  FileSizeLimit& operator=(const FileSizeLimit&) = delete;
+  // True when the limit was set (or lifted).
+  bool set(rlim_t bytes);
+  bool lift();
+
+ private:
+  struct rlimit before_ {};
+  void (*handler_)(int) = SIG_DFL;
 };
 
 }  // namespace restyle::test
