@@ -721,6 +721,11 @@ void BvhWriter::spool() {
 
 std::string BvhWriter::finish(double frame_time_s, Existing existing) {
   if (finished_) throw FileError(path_, 0, "cannot write: the BVH is already finished");
+  try {
+    validate_frame_time(frame_time_s);  // before anything is given up: the caller can try again
+  } catch (const std::invalid_argument& e) {
+    throw FileError(path_, 0, e.what());
+  }
   finished_ = true;
   struct Closer {
     int& fd;
@@ -729,11 +734,6 @@ std::string BvhWriter::finish(double frame_time_s, Existing existing) {
       fd = -1;
     }
   } closer{spool_fd_};
-  try {
-    validate_frame_time(frame_time_s);
-  } catch (const std::invalid_argument& e) {
-    throw FileError(path_, 0, e.what());
-  }
   std::string head;
   append_hierarchy(head, skeleton_);
   append_motion_header(head, rows_, frame_time_s);

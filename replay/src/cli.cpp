@@ -153,10 +153,19 @@ struct RecordArgs {
 // A recorder keeps two files open a subject while a take goes (a BVH's
 // journal and its rows' spool; a native file), so the soft limit on open
 // files (often 1,024) would stop it near 500 subjects: it takes the hard one.
+// An unlimited hard limit is capped by the kernel's fs.nr_open.
 void raise_open_file_limit() {
   struct rlimit r {};
   if (getrlimit(RLIMIT_NOFILE, &r) != 0 || r.rlim_cur >= r.rlim_max) return;
   r.rlim_cur = r.rlim_max;
+  if (setrlimit(RLIMIT_NOFILE, &r) == 0) return;
+  unsigned long long nr_open = 0;
+  if (std::FILE* f = std::fopen("/proc/sys/fs/nr_open", "r")) {
+    if (std::fscanf(f, "%llu", &nr_open) != 1) nr_open = 0;
+    std::fclose(f);
+  }
+  if (nr_open == 0 || nr_open <= r.rlim_cur) return;
+  r.rlim_cur = static_cast<rlim_t>(nr_open);
   (void)setrlimit(RLIMIT_NOFILE, &r);
 }
 

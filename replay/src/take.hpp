@@ -34,9 +34,8 @@ struct Take {
   // A frame, parsed; call only when open(). True when it is recorded; false
   // when a BVH cannot hold it (another layout, not after the last frame, a
   // value NaN or infinite), counted in sum.ignored. For a BVH, the first
-  // frame makes the BvhWriter of `bvh_path`, and throws its FileError when it
-  // cannot (a skeleton BVH cannot hold, no room in the folder): nothing is
-  // counted then.
+  // frame makes the BvhWriter of `bvh_path`, and throws its FileError when
+  // the skeleton is one a BVH cannot hold: nothing is counted then.
   bool frame(const v1::Frame& f);
   // The end of the stream; true when a native file records it.
   bool end_of_stream();

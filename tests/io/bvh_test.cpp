@@ -719,7 +719,7 @@ TEST(BvhWriter, WritesTheBytesFormatBvhWrites) {
 
 // What format_bvh refuses, the writer refuses: a skeleton when it is made, a
 // frame with a NaN or an infinity (the row is left out, the take goes on), a
-// frame time at the end (nothing is left behind).
+// frame time at the end (nothing is left behind, nothing given up).
 TEST(BvhWriter, RefusesWhatABvhCannotHold) {
   const std::string dir = test::temp_dir("bvh-writer-bad");
   const StreamedTake t = streamed_take(10, 0);
@@ -762,6 +762,9 @@ TEST(BvhWriter, RefusesWhatABvhCannotHold) {
         << e.what();
   }
   EXPECT_EQ(entries(dir), 0);
+  // The refused frame time gave nothing up: with a good one the file is made.
+  EXPECT_EQ(w.finish(0.01), dir + "/a.bvh");
+  EXPECT_EQ(read_bvh(dir + "/a.bvh").frame_count(), 1);
   fs::remove_all(dir);
 }
 

@@ -338,12 +338,12 @@ TEST_F(ReplayCli, ControlWithoutADaemon) {
   EXPECT_EQ(cli({"control", "set-style", "--style", "x"}).code, 2);  // neither --subject nor --all
   EXPECT_EQ(cli({"control"}).code, 2);
   EXPECT_EQ(cli({"--help"}).code, 0);
-  // Numbers CLI11's own checks let through: NaN for a timeout, infinity for
-  // a ramp.
+  // Numbers CLI11's own checks let through: NaN, and a double past a
+  // float's range (1e39 became an infinite ramp).
   const CliRun nan_timeout = cli({"control", "--timeout", "nan", "stats"});
   EXPECT_EQ(nan_timeout.code, 2);
   EXPECT_TRUE(has(nan_timeout.err, "must be a finite number > 0, not nan")) << nan_timeout.err;
-  EXPECT_EQ(cli({"control", "set-style", "--all", "--style", "x", "--ramp", "inf"}).code, 2);
+  EXPECT_EQ(cli({"control", "set-style", "--all", "--style", "x", "--ramp", "1e39"}).code, 2);
   EXPECT_EQ(cli({"control", "bypass", "--all", "--on", "--ramp", "nan"}).code, 2);
   EXPECT_EQ(cli({"control", "set-style", "--all", "--style", "x", "--weight", "nan"}).code, 2);
 }

@@ -76,8 +76,9 @@ class BvhWriter {
   int spool_error() const { return spool_error_; }
   // The header, the rows, then the file takes `path` (with Existing::kKeep,
   // when it exists, the first free numbered_path()); returns the name
-  // taken. Throws FileError (an invalid frame time, a failed write: then
-  // nothing is left under any name); the writer is closed either way.
+  // taken. Throws FileError: for an invalid frame time, with the writer as it
+  // was; for a failed write, with nothing left under any name and the writer
+  // closed, as it is after a success.
   std::string finish(double frame_time_s, Existing existing = Existing::kReplace);
 
   const std::string& path() const { return path_; }

@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <limits>
 #include <string>
 
 namespace restyle::io {
@@ -19,14 +20,18 @@ inline int usage_exit(const CLI::App& app, const CLI::Error& e) {
   return code == 0 ? 0 : 2;
 }
 
+// The largest value any of the options takes: most are floats, and CLI11
+// reads a float option as a long double and casts it, so 1e39 would be inf.
+inline constexpr double kLargestOption = std::numeric_limits<float>::max();
+
 // A finite number above `min` (at least `min` when `inclusive`). CLI11's own
 // checks (PositiveNumber, NonNegativeNumber, Range) let NaN through, since
-// no comparison with it is true, and infinity through NonNegativeNumber.
+// no comparison with it is true, and a double's range into a float option.
 inline CLI::Validator finite_number(double min, bool inclusive, const std::string& name) {
   return CLI::Validator(
       [=](std::string& text) -> std::string {
         double v = 0;
-        if (!CLI::detail::lexical_cast(text, v) || !std::isfinite(v) ||
+        if (!CLI::detail::lexical_cast(text, v) || !(v <= kLargestOption) ||
             (inclusive ? v < min : v <= min))
           return "must be a finite number " + std::string(inclusive ? ">= " : "> ") +
                  (min == 0 ? std::string("0") : std::to_string(min)) + ", not " + text;
