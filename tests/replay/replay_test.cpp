@@ -188,6 +188,15 @@ replay::PlayOptions play_options(std::vector<std::string> files) {
   return o;
 }
 
+// play_options for a 1-s synthetic walk (30 fps), written to `path`, in a loop.
+replay::PlayOptions looping_walk(const std::string& path) {
+  SynthOptions a;
+  a.duration_s = 1;
+  replay::PlayOptions o = play_options({write_clip(path, a)});
+  o.loop = true;
+  return o;
+}
+
 replay::RecordOptions record_options(const std::string& endpoint, const std::string& out,
                                      std::vector<std::string> subjects,
                                      replay::RecordFormat format = replay::RecordFormat::kBvh) {
@@ -564,11 +573,7 @@ TEST(ReplayStart, APlayUnderSignalsSendsEveryFrame) {
 
 TEST(ReplayRecord, FrameLimitStopsWithACompleteFile) {
   const std::string dir = test::temp_dir("limit");
-  SynthOptions a;
-  a.duration_s = 1;
-  const std::string clip = write_clip(dir + "/gus.bvh", a);
-  replay::PlayOptions o = play_options({clip});
-  o.loop = true;
+  const replay::PlayOptions o = looping_walk(dir + "/gus.bvh");
   replay::Player player(o);
   replay::RecordOptions ro = record_options(player.endpoint(), dir + "/out.bvh", {});
   ro.max_frames = 50;
@@ -595,11 +600,7 @@ TEST(ReplayRecord, FrameLimitStopsWithACompleteFile) {
 // it takes out-2.bvh, in both formats, and says so; --overwrite replaces.
 TEST(ReplayRecord, ATakeNeverReplacesAnotherUnlessAsked) {
   const std::string dir = test::temp_dir("keep");
-  SynthOptions a;
-  a.duration_s = 1;
-  const std::string clip = write_clip(dir + "/kim.bvh", a);
-  replay::PlayOptions o = play_options({clip});
-  o.loop = true;
+  const replay::PlayOptions o = looping_walk(dir + "/kim.bvh");
   replay::Player player(o);
   volatile std::sig_atomic_t stop_player = 0;
   std::thread play([&] { (void)player.run(stop_player); });
@@ -641,11 +642,7 @@ TEST(ReplayRecord, ATakeNeverReplacesAnotherUnlessAsked) {
 
 TEST(ReplayRecord, StopMidStreamWritesWhatArrived) {
   const std::string dir = test::temp_dir("stop");
-  SynthOptions a;
-  a.duration_s = 1;
-  const std::string clip = write_clip(dir + "/hal.bvh", a);
-  replay::PlayOptions o = play_options({clip});
-  o.loop = true;
+  const replay::PlayOptions o = looping_walk(dir + "/hal.bvh");
   replay::Player player(o);
   RecorderThread rec(
       record_options(player.endpoint(), dir + "/hal.bvh.out", {}, replay::RecordFormat::kNative));
@@ -713,6 +710,19 @@ v1::Frame clip_frame(const Motion& clip, int row, int number) {
   return f;
 }
 
+// Sends each subject's skeleton until the recorder has them all.
+bool announce(RawSource& source, const RecorderThread& rec,
+              const std::vector<std::pair<std::string, const Skeleton*>>& subjects) {
+  std::vector<std::pair<std::string, std::string>> updates;
+  for (const auto& [name, skeleton] : subjects)
+    updates.emplace_back("skeleton/" + name, skeleton_update(name, *skeleton));
+  return wait_until(
+      [&] { return rec.recorder.subjects_ready() == static_cast<int>(subjects.size()); }, 10s,
+      [&] {
+        for (const auto& [topic, bytes] : updates) source.send(topic, bytes);
+      });
+}
+
 std::string end_of_stream(std::uint64_t last_frame_number) {
   v1::EndOfStream e;
   e.set_last_frame_number(last_frame_number);
@@ -728,9 +738,7 @@ TEST(ReplayRecord, GapsAreReportedAndHeldInTheBvh) {
     RawSource source;
     const std::string out = dir + (bvh ? "/ivy.bvh" : "/ivy.rsrec");
     RecorderThread rec(record_options(source.endpoint, out, {"ivy"}, format));
-    const std::string skeleton = skeleton_update("ivy", clip.skeleton);
-    ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 1; }, 10s,
-                           [&] { source.send("skeleton/ivy", skeleton); }));
+    ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}}));
     for (int n : {0, 1, 2, 5, 6})
       source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
     source.send("eos/ivy", end_of_stream(6));
@@ -768,9 +776,7 @@ TEST(ReplayRecord, AFrameABvhCannotHoldIsHeldOverNotTheTakesEnd) {
   RawSource source;
   const std::string out = dir + "/ivy.bvh";
   RecorderThread rec(record_options(source.endpoint, out, {"ivy"}, replay::RecordFormat::kBvh));
-  const std::string skeleton = skeleton_update("ivy", clip.skeleton);
-  ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 1; }, 10s,
-                         [&] { source.send("skeleton/ivy", skeleton); }));
+  ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}}));
   for (int n = 0; n < 5; ++n) {
     v1::Frame f = clip_frame(clip, n, n);
     if (n == 2) f.set_channels(3, NAN);
@@ -807,13 +813,7 @@ TEST(ReplayRecord, ASkeletonABvhCannotHoldStopsItsSubjectAtTheFirstFrame) {
         record_options(source.endpoint, dir + (bvh ? "/b/" : "/n/"), {"ivy", "oak"}, format);
     std::vector<std::string> said;  // read once the recorder's thread is joined
     RecorderThread rec(o, [&](const std::string& l) { said.push_back(l); });
-    const std::map<std::string, std::string> skeletons = {
-        {"ivy", skeleton_update("ivy", braces)}, {"oak", skeleton_update("oak", clip.skeleton)}};
-    ASSERT_TRUE(wait_until([&] { return rec.recorder.subjects_ready() == 2; }, 10s,
-                           [&] {
-                             for (const auto& [name, bytes] : skeletons)
-                               source.send("skeleton/" + name, bytes);
-                           }));
+    ASSERT_TRUE(announce(source, rec, {{"ivy", &braces}, {"oak", &clip.skeleton}}));
     for (int n = 0; n < 5; ++n)
       for (const char* name : {"ivy", "oak"})
         source.send(std::string("frame/") + name, clip_frame(clip, n, n).SerializeAsString());
