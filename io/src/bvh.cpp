@@ -673,15 +673,13 @@ int copy_spool(int from, int to, std::uint64_t bytes) {
 
 }  // namespace
 
-BvhWriter::BvhWriter(std::string path, Skeleton skeleton)
-    : path_(std::move(path)), skeleton_(std::move(skeleton)) {
+BvhWriter::BvhWriter(std::string path, const Skeleton& skeleton) : path_(std::move(path)) {
   try {
-    validate_skeleton(skeleton_, skeleton_.channel_count());
+    validate_skeleton(skeleton, skeleton.channel_count());
   } catch (const std::invalid_argument& e) {
     throw FileError(path_, 0, e.what());
   }
-  std::string header;
-  columns_ = append_hierarchy(header, skeleton_);
+  columns_ = append_hierarchy(hierarchy_, skeleton);
   // No spool (no room, no descriptor left): the rows are held in memory.
   spool_fd_ = open_spool(folder_of(path_));
   if (spool_fd_ < 0) spool_error_ = errno;
@@ -734,8 +732,7 @@ std::string BvhWriter::finish(double frame_time_s, Existing existing) {
       fd = -1;
     }
   } closer{spool_fd_};
-  std::string head;
-  append_hierarchy(head, skeleton_);
+  std::string head = hierarchy_;
   append_motion_header(head, rows_, frame_time_s);
   std::string tmp = path_ + ".tmp-XXXXXX";
   const int fd = mkostemp(tmp.data(), O_CLOEXEC);

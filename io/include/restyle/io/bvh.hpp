@@ -60,7 +60,7 @@ class BvhWriter {
  public:
   // Throws FileError naming `path` when the skeleton cannot be written as
   // BVH (format_bvh's reasons).
-  BvhWriter(std::string path, Skeleton skeleton);
+  BvhWriter(std::string path, const Skeleton& skeleton);
   ~BvhWriter();
   BvhWriter(const BvhWriter&) = delete;
   BvhWriter& operator=(const BvhWriter&) = delete;
@@ -87,7 +87,7 @@ class BvhWriter {
   void spool();
 
   std::string path_;
-  Skeleton skeleton_;
+  std::string hierarchy_;     // the HIERARCHY block, written at the close
   std::vector<int> columns_;  // the motion columns in a row's order
   int spool_fd_ = -1;
   int spool_error_ = 0;
