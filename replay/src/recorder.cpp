@@ -59,8 +59,8 @@ struct Track {
   std::vector<io::RecordedMessage> pending;
   std::unique_ptr<io::RecordingWriter> writer;
   std::exception_ptr write_error;  // the file failed; nothing more goes into it
-  // The BVH itself cannot be made (a skeleton it cannot hold, no room for
-  // its rows): the subject stops.
+  // The BVH itself cannot be made (a skeleton it cannot hold): the subject
+  // stops.
   std::exception_ptr bvh_error;
   bool told_spool = false;  // the rows' spool failed and that was said
 };
