@@ -83,8 +83,8 @@ bool Take::frame(const v1::Frame& f) {
   }
   const std::int64_t capture_us = f.capture_time_us();
   if (s.frames > 0 && number > last_number && capture_us > last_capture_us)
-    steps.push_back(static_cast<double>(capture_us - last_capture_us) /
-                    static_cast<double>(number - last_number) * 1e-6);
+    steps.add(static_cast<double>(capture_us - last_capture_us) /
+              static_cast<double>(number - last_number) * 1e-6);
   last_number = number;
   last_capture_us = capture_us;
   if (s.frames == 0) s.first_frame_number = number;
@@ -114,12 +114,10 @@ bool Take::end_of_stream() {
   return true;
 }
 
-double Take::frame_time() {
+double Take::frame_time() const {
   const double nominal = nominal_hz > 0 ? 1.0 / nominal_hz : 0;
-  if (steps.empty()) return nominal > 0 ? nominal : 0.05;
-  std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2),
-                   steps.end());
-  const double measured = steps[steps.size() / 2];
+  if (steps.count() == 0) return nominal > 0 ? nominal : 0.05;
+  const double measured = steps.median();
   // The announced rate when the capture times agree with it (it is exact,
   // where the microsecond stamps round), else what the stamps say.
   if (nominal > 0 && std::fabs(nominal - measured) <= 0.01 * measured) return nominal;

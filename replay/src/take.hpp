@@ -11,6 +11,7 @@
 #include "restyle/core/motion.hpp"
 #include "restyle/io/bvh.hpp"
 #include "restyle/io/stream.hpp"
+#include "restyle/replay/frame_steps.hpp"
 #include "restyle/replay/recorder.hpp"
 
 namespace restyle::replay {
@@ -42,8 +43,7 @@ struct Take {
 
   // The frame time a file gets: the announced rate when the capture times
   // agree with it, else what they say.
-  // Reorders `steps`.
-  double frame_time();
+  double frame_time() const;
   // BVH rows so far: frames and the held frames filling gaps.
   std::uint64_t rows() const { return bvh ? bvh->rows() : 0; }
   // Writes the BVH (format kBvh, after a frame was taken); the name taken.
@@ -67,8 +67,8 @@ struct Take {
   std::unique_ptr<io::BvhWriter> bvh;
   // The frame time's evidence: the seconds a frame number between each two
   // recorded frames in a row whose number and capture time both went
-  // forward (8 bytes a frame), and the last recorded frame's.
-  std::vector<double> steps;
+  // forward, counted by value, and the last recorded frame's.
+  FrameSteps steps;
   std::uint64_t last_number = 0;
   std::int64_t last_capture_us = 0;
   RecordSubjectSummary sum;

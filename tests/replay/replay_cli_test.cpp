@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -189,6 +190,34 @@ TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
                   "(format 1, now written as format 2)"))
       << whole;
   EXPECT_EQ(io::read_recording(path("whole2.rsrec")).frame_count(), 10u);
+}
+
+// A source whose capture times jitter and that announces no rate: the BVH's
+// frame time is the median step, as every step sorted gives it.
+TEST_F(ReplayCli, RepairIntoABvhTakesTheMedianStepOfJitteredStamps) {
+  io::Recording r = jo_recording(0);
+  std::vector<double> steps;
+  std::int64_t us = 0;
+  std::uint64_t number = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const std::uint64_t numbers = i % 97 == 0 ? 2 : 1;  // a frame lost now and then
+    const std::int64_t step = static_cast<std::int64_t>(numbers) * 8333 + (i * 7919) % 301 - 150;
+    if (i > 0) {
+      number += numbers;
+      us += step;
+      steps.push_back(static_cast<double>(step) / static_cast<double>(numbers) * 1e-6);
+    }
+    v1::Frame f;
+    f.set_frame_number(number);
+    f.set_capture_time_us(us);
+    for (int c = 0; c < bandai_like_skeleton().channel_count(); ++c) f.add_channels(1.0f * c);
+    r.messages.push_back({io::RecordKind::kFrame, 0, f.SerializeAsString()});
+  }
+  repaired(io::encode_recording(r, "x"), "jitter.rsrec", "jitter.bvh");
+  std::sort(steps.begin(), steps.end());
+  const Motion m = io::read_bvh(path("jitter.bvh"));
+  EXPECT_EQ(m.frame_time_s, steps[steps.size() / 2]);
+  EXPECT_GT(steps.back() - steps.front(), 250e-6);  // the stamps did jitter
 }
 
 // -o FILE.bvh: the BVH the recorder would have written of the frames kept,

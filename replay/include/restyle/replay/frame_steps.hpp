@@ -1,0 +1,49 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <iterator>
+#include <map>
+
+namespace restyle::replay {
+
+// The seconds a frame number between recorded frames, counted by value, and
+// their median: the frame time a recorded file gets when the capture times
+// say something else than the announced rate (replay/src/take.cpp).
+//
+// A take of hours holds millions of steps but few values: capture times are
+// whole microseconds, so a source on a steady clock gives one or two (8333
+// and 8334 us at 120 Hz) and a jittery one a few hundred. Counting them by
+// value keeps the median exact in memory that does not grow with the take;
+// a vector of every step was 8 bytes a frame (35 MB for 10 hours at 120 Hz).
+class FrameSteps {
+ public:
+  // One step; allocates only for a value not seen before.
+  void add(double step_s) {
+    ++counts_[step_s];
+    ++count_;
+  }
+
+  std::uint64_t count() const { return count_; }
+  // The distinct values held: what the memory grows with.
+  std::size_t distinct() const { return counts_.size(); }
+
+  // The value at position count() / 2 of the steps in order (the upper of
+  // the two middle ones for an even count); 0 with none.
+  double median() const {
+    std::uint64_t before = 0;
+    const std::uint64_t middle = count_ / 2;
+    for (const auto& [value, n] : counts_) {
+      if (middle < before + n) return value;
+      before += n;
+    }
+    return 0;
+  }
+
+ private:
+  std::map<double, std::uint64_t> counts_;
+  std::uint64_t count_ = 0;
+};
+
+}  // namespace restyle::replay
