@@ -7,6 +7,7 @@
 
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -70,20 +71,51 @@ int rename_new(const std::string& tmp, const std::string& path) {
 
 constexpr int kMaxNumbered = 10000;
 
+// The folder `path` is named in made durable too: after a rename, the new
+// name is only in the folder's entries, and a power cut before the kernel
+// writes them back would leave the file under its temporary name, or none.
+// Best effort: the file is at its name whatever this says, and a file system
+// that cannot sync a folder (EINVAL) has nothing more to give.
+void sync_folder(const std::string& path) {
+  std::string folder = std::filesystem::path(path).parent_path().string();
+  if (folder.empty()) folder = ".";
+  const int fd = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return;
+  sync(fd, false);
+  ::close(fd);
+}
+
 }  // namespace
+
+mode_t new_file_mode() {
+  // The umask, read without setting it (umask() would, for a moment, for
+  // every thread): /proc/self/status has it since Linux 4.7.
+  mode_t mask = 022;
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line))
+    if (line.rfind("Umask:", 0) == 0) {
+      mask = static_cast<mode_t>(std::strtoul(line.c_str() + 6, nullptr, 8)) & 0777;
+      break;
+    }
+  return 0666 & ~mask;
+}
 
 int commit(int fd, const std::string& tmp, const std::string& path, Existing existing,
            std::string* written) {
-  int err = ::fchmod(fd, 0644) == 0 ? sync(fd, false) : errno;
+  int err = ::fchmod(fd, new_file_mode()) == 0 ? sync(fd, false) : errno;
   if (::close(fd) != 0 && err == 0) err = errno;
   if (err != 0) return err;
   if (existing == Existing::kReplace) {
     *written = path;
-    return std::rename(tmp.c_str(), path.c_str()) == 0 ? 0 : errno;
+    if (std::rename(tmp.c_str(), path.c_str()) != 0) return errno;
+    sync_folder(path);
+    return 0;
   }
   for (int n = 1; n <= kMaxNumbered; ++n) {
     *written = n == 1 ? path : numbered_path(path, n);
     err = rename_new(tmp, *written);
+    if (err == 0) sync_folder(*written);
     if (err != EEXIST) return err;
   }
   return EEXIST;

@@ -296,6 +296,29 @@ TEST(Recording, WriteIsAtomicAndReadBack) {
   EXPECT_THROW(read_recording(dir + "/b.rsrec"), FileError);  // never written
 }
 
+// A finished file has the mode open(..., 0666) would give it under the
+// user's umask, as any other program's: 0644 under 022, but group-writable
+// in a studio that shares its takes with umask 002.
+TEST(Recording, AFinishedFileTakesTheModeTheUmaskGives) {
+  const std::string dir = test::temp_dir("recording-mode");
+  const mode_t saved = ::umask(022);
+  int n = 0;
+  for (const auto& [mask, mode] :
+       {std::pair<mode_t, mode_t>{022, 0644}, {027, 0640}, {002, 0664}}) {
+    ::umask(mask);
+    const std::string whole = dir + "/whole" + std::to_string(n) + ".rsrec";
+    write_recording(whole, sample_recording());
+    RecordingWriter w(dir + "/live" + std::to_string(n++) + ".rsrec", "jo");
+    const std::string live = w.finish(0);
+    for (const std::string& file : {whole, live}) {
+      struct stat st {};
+      ASSERT_EQ(::stat(file.c_str(), &st), 0) << file;
+      EXPECT_EQ(st.st_mode & 0777, mode) << file << " under umask 0" << std::oct << mask;
+    }
+  }
+  ::umask(saved);
+}
+
 std::vector<std::string> files_in(const std::string& dir) {
   std::vector<std::string> names;
   for (const auto& e : std::filesystem::directory_iterator(dir))
