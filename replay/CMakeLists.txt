@@ -8,6 +8,7 @@ add_library(restyle_replay
   src/player.cpp
   src/recorder.cpp
   src/repair.cpp
+  src/syncer.cpp
   src/take.cpp
 )
 add_library(restyle::replay ALIAS restyle_replay)

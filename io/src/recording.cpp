@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #include "restyle/io/recording.hpp"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -471,11 +472,22 @@ void RecordingWriter::flush(bool sync) {
   for (std::size_t& end : frame_ends_) end -= done;
   buffer_.erase(0, done);
   if (err == 0 && sync) err = detail::sync(fd_, true);
-  if (err != 0)
-    throw FileError(path_, 0,
-                    std::string("cannot write: ") + std::strerror(err) + "; the " +
-                        std::to_string(frames_written_) + " frames written before are in " +
-                        partial_ + " (restyle-replay repair keeps them)");
+  if (err != 0) throw sync_failed(err);
+}
+
+int RecordingWriter::duplicate_fd() const {
+  if (fd_ < 0) {
+    errno = EBADF;
+    return -1;
+  }
+  return ::fcntl(fd_, F_DUPFD_CLOEXEC, 0);
+}
+
+FileError RecordingWriter::sync_failed(int err) const {
+  return FileError(path_, 0,
+                   std::string("cannot write: ") + std::strerror(err) + "; the " +
+                       std::to_string(frames_written_) + " frames written before are in " +
+                       partial_ + " (restyle-replay repair keeps them)");
 }
 
 std::string RecordingWriter::finish(std::int64_t closed_us, Existing existing) {

@@ -18,6 +18,7 @@
 #include "restyle/io/recording.hpp"
 #include "restyle/io/stream.hpp"
 #include "restyle/replay/player.hpp"
+#include "restyle/replay/syncer.hpp"
 #include "take.hpp"
 
 namespace restyle::replay {
@@ -63,6 +64,9 @@ struct Track {
   // stops.
   std::exception_ptr bvh_error;
   bool told_spool = false;  // the rows' spool failed and that was said
+  // The writer's file in `syncer`; -1 when it is synced on the receive
+  // thread (no descriptor could be made for the syncer).
+  int sync_handle = -1;
 };
 
 }  // namespace
@@ -80,6 +84,8 @@ struct Recorder::Impl {
   void open_writer(Track& t);
   void native_record(Track& t, io::RecordKind kind, std::string_view payload);
   void flush_files(bool sync);
+  void check_syncs();
+  void stop_syncing();
   void failed(Track& t, const std::exception_ptr& error);
   bool stopped(const Track& t) const;
 
@@ -102,6 +108,8 @@ struct Recorder::Impl {
   // key stops recording: libzmq does not try that connection again.
   bool handshake_up = false, key_refused = false;
   Clock::time_point last_sync = Clock::now();
+  // Makes the writers' files durable once a second, off this thread.
+  std::unique_ptr<Syncer> syncer;
   v1::SkeletonUpdate update_msg;
   v1::Frame frame_msg;
   v1::EndOfStream eos_msg;
@@ -146,6 +154,8 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
     throw;
   }
 
+  syncer = std::make_unique<Syncer>(std::chrono::seconds(1),
+                                    options.sync_file ? options.sync_file : Syncer::fdatasync_file);
   sub.set(zmq::sockopt::linger, 0);
   sub.set(zmq::sockopt::rcvhwm, options.receive_hwm);
   try {
@@ -367,6 +377,7 @@ void Recorder::Impl::open_writer(Track& t) {
     for (const io::RecordedMessage& m : t.pending)
       t.writer->append(m.kind, m.received_us, m.payload);
     t.pending.clear();
+    if (syncer) t.sync_handle = syncer->add(t.writer->duplicate_fd());
     const std::string& partial = t.writer->partial_path();
     if (status)
       status(bvh ? "recording " + t.take.name + " into " + t.name_to_take +
@@ -394,12 +405,35 @@ void Recorder::Impl::flush_files(bool sync) {
   for (auto& t : tracks) {
     if (!t->writer || t->write_error) continue;
     try {
-      t->writer->flush(sync);
+      t->writer->flush(sync && t->sync_handle < 0);
     } catch (const io::FileError&) {
       t->write_error = std::current_exception();
       failed(*t, t->write_error);
     }
   }
+  check_syncs();
+}
+
+// A sync that failed on the syncer's thread is this thread's to tell, as a
+// failed write is.
+void Recorder::Impl::check_syncs() {
+  if (!syncer) return;
+  for (auto& t : tracks) {
+    if (t->sync_handle < 0 || !t->writer || t->write_error) continue;
+    if (const int err = syncer->error(t->sync_handle)) {
+      syncer->remove(t->sync_handle);
+      t->write_error = std::make_exception_ptr(t->writer->sync_failed(err));
+      failed(*t, t->write_error);
+    }
+  }
+}
+
+// Before the files are finished here: the last round's failures told, and
+// the syncer's descriptors closed (after the sync under way).
+void Recorder::Impl::stop_syncing() {
+  check_syncs();
+  syncer.reset();
+  for (auto& t : tracks) t->sync_handle = -1;
 }
 
 // A file that cannot be written: said at once, the other subjects go on.
@@ -417,6 +451,7 @@ void Recorder::Impl::failed(Track& t, const std::exception_ptr& error) {
 }
 
 void Recorder::Impl::write(RecordSummary& sum) {
+  stop_syncing();
   const io::Existing existing = options.overwrite ? io::Existing::kReplace : io::Existing::kKeep;
   std::exception_ptr first_error;  // the first file that could not be written
   std::uint64_t written = 0;

@@ -8,13 +8,17 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <csignal>
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <mutex>
 #include <optional>
+#include <set>
 #include <thread>
 #include <zmq.hpp>
 
@@ -835,6 +839,100 @@ TEST(ReplayRecord, ASkeletonABvhCannotHoldStopsItsSubjectAtTheFirstFrame) {
     EXPECT_EQ(io::read_bvh(dir + "/b/oak.bvh").frame_count(), 5);
     EXPECT_EQ(names_in(dir + "/b"), std::vector<std::string>{"oak.bvh"});
   }
+}
+
+// Files are made durable by the recorder's syncer, never on the thread that
+// reads the stream: a sync that hangs (a stalled network share) holds up no
+// frame, and one that fails stops its own subject's file, said with the
+// frames its partial file keeps, and no other; it is not tried again.
+TEST(ReplayRecord, ASyncThatHangsOrFailsCostsNoOtherSubjectsFrame) {
+  const std::string dir = test::temp_dir("record-sync");
+  const Motion clip = short_walk();
+  RawSource source;
+  replay::RecordOptions o =
+      record_options(source.endpoint, dir + "/", {"ivy", "oak"}, replay::RecordFormat::kNative);
+  std::mutex m;
+  std::condition_variable released_cv;
+  bool released = false;
+  int ivy_syncs = 0, oak_syncs = 0, ivy_waiting = 0;
+  std::set<std::thread::id> sync_threads;
+  o.sync_file = [&](int fd) -> int {
+    const std::string file = fs::read_symlink("/proc/self/fd/" + std::to_string(fd)).string();
+    std::unique_lock<std::mutex> lock(m);
+    sync_threads.insert(std::this_thread::get_id());
+    if (file.find("/oak.rsrec.partial-") != std::string::npos) {
+      ++oak_syncs;
+      return EIO;
+    }
+    ++ivy_syncs;
+    ++ivy_waiting;
+    released_cv.wait(lock, [&] { return released; });
+    --ivy_waiting;
+    return 0;
+  };
+  const auto locked = [&](const auto& read) {
+    std::lock_guard<std::mutex> lock(m);
+    return read();
+  };
+  std::mutex said_mutex;
+  std::vector<std::string> said;
+  const auto was_said = [&](const std::string& fragment) {
+    std::lock_guard<std::mutex> lock(said_mutex);
+    return std::any_of(said.begin(), said.end(),
+                       [&](const std::string& l) { return l.find(fragment) != std::string::npos; });
+  };
+  RecorderThread rec(o, [&](const std::string& l) {
+    std::lock_guard<std::mutex> lock(said_mutex);
+    said.push_back(l);
+  });
+  const std::thread::id reading_thread = rec.thread.get_id();
+  ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}, {"oak", &clip.skeleton}}));
+  // oak's file opens first, so the syncer's round takes it before ivy's.
+  source.send("frame/oak", clip_frame(clip, 0, 0).SerializeAsString());
+  ASSERT_TRUE(wait_until([&] { return rec.recorder.frames_recorded() == 1; }, 10s));
+  source.send("frame/ivy", clip_frame(clip, 0, 0).SerializeAsString());
+  ASSERT_TRUE(wait_until([&] { return locked([&] { return ivy_waiting == 1; }); }, 10s))
+      << "no sync of ivy's file began";
+  ASSERT_TRUE(wait_until([&] { return was_said("recording oak stops"); }, 10s));
+  EXPECT_TRUE(
+      was_said("oak.rsrec: cannot write: Input/output error; the 1 frames written before "
+               "are in " +
+               dir + "/oak.rsrec.partial-"));
+  // While ivy's sync hangs, the rest of the take comes in.
+  for (int n = 1; n < clip.frame_count(); ++n)
+    for (const char* name : {"oak", "ivy"})
+      source.send(std::string("frame/") + name, clip_frame(clip, n, n).SerializeAsString());
+  EXPECT_TRUE(wait_until(
+      [&] {
+        return rec.recorder.frames_recorded() == 1 + static_cast<std::uint64_t>(clip.frame_count());
+      },
+      10s))
+      << rec.recorder.frames_recorded() << " frames recorded while a sync hung";
+  EXPECT_EQ(locked([&] { return ivy_waiting; }), 1) << "the sync returned by itself";
+  {
+    std::lock_guard<std::mutex> lock(m);
+    released = true;
+  }
+  released_cv.notify_all();
+  // A round more: ivy's file is synced again, oak's is not.
+  EXPECT_TRUE(wait_until([&] { return locked([&] { return ivy_syncs >= 2; }); }, 10s));
+  for (const char* name : {"oak", "ivy"})
+    source.send(std::string("eos/") + name, end_of_stream(clip.frame_count() - 1));
+  ASSERT_TRUE(rec.finish());
+  EXPECT_EQ(oak_syncs, 1);
+  EXPECT_EQ(sync_threads.count(reading_thread), 0u)
+      << "a sync ran on the thread reading the stream";
+  EXPECT_EQ(sync_threads.size(), 1u);
+  EXPECT_NE(rec.error.find("oak.rsrec: cannot write: Input/output error"), std::string::npos)
+      << rec.error;
+  EXPECT_EQ(io::read_recording(dir + "/ivy.rsrec").frame_count(),
+            static_cast<std::uint64_t>(clip.frame_count()));
+  const std::vector<std::string> left = names_in(dir);
+  ASSERT_EQ(left.size(), 2u);
+  EXPECT_EQ(left[0], "ivy.rsrec");
+  ASSERT_EQ(left[1].rfind("oak.rsrec.partial-", 0), 0u) << left[1];
+  const std::string partial = dir + "/" + left[1];
+  EXPECT_EQ(io::salvage_recording(io::read_file(partial), partial).recording.frame_count(), 1u);
 }
 
 // -o names one file and no subject is named: the subject whose frame comes

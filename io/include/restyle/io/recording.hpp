@@ -104,6 +104,13 @@ class RecordingWriter {
   std::string finish(std::int64_t closed_us, Existing existing = Existing::kReplace);
   // Closes and removes the partial file: the take is kept elsewhere.
   void discard() noexcept;
+  // A second descriptor of the partial file (close-on-exec; the caller
+  // closes it), for making it durable from another thread; -1 with errno
+  // set when there is none to give.
+  int duplicate_fd() const;
+  // What flush(true) throws when its sync fails with `err`: for a sync made
+  // through duplicate_fd().
+  FileError sync_failed(int err) const;
 
   const std::string& path() const { return path_; }
   const std::string& partial_path() const { return partial_; }

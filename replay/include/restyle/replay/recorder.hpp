@@ -37,6 +37,10 @@ struct RecordOptions {
   // NAME-2.EXT (or -3, ...), said when the subject appears and in the
   // summary. True: it replaces the file.
   bool overwrite = false;
+  // How a file being recorded is made durable, once a second, on a thread of
+  // the recorder's own (replay/syncer.hpp): 0 or the errno of the failure.
+  // Empty: fdatasync. Tests stand in a slow or failing disk.
+  std::function<int(int fd)> sync_file;
 };
 
 struct RecordSubjectSummary {
@@ -75,7 +79,8 @@ std::string format_summary(const RecordSummary& summary);
 // then each subject's stream goes to disk as it comes, as a native recording
 // in NAME.partial-XXXXXX (--format native: NAME.rsrec's; a BVH's journal:
 // NAME.bvh.rsrec's, removed once the BVH is written), flushed every turn of
-// the loop and synced every second: a recorder that is killed, loses power
+// the loop and synced every second from a thread of its own, so that a slow
+// disk holds up no frame: a recorder that is killed, loses power
 // or fills its disk leaves it, and `restyle-replay repair` makes the
 // recording or the BVH from it. Its path is told through set_status().
 class Recorder {

@@ -1,0 +1,76 @@
+// SPDX-License-Identifier: MIT
+#include "restyle/replay/syncer.hpp"
+
+#include <unistd.h>
+
+#include <cerrno>
+
+namespace restyle::replay {
+
+int Syncer::fdatasync_file(int fd) {
+  while (::fdatasync(fd) != 0)
+    if (errno != EINTR) return errno;
+  return 0;
+}
+
+Syncer::Syncer(std::chrono::milliseconds every, SyncFn sync)
+    : every_(every), sync_(std::move(sync)), thread_([this] { run(); }) {}
+
+Syncer::~Syncer() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_one();
+  thread_.join();
+  for (const auto& f : files_)
+    if (f->fd >= 0) ::close(f->fd);
+}
+
+int Syncer::add(int own_fd) {
+  if (own_fd < 0) return -1;
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto f = std::make_unique<File>();
+  f->fd = own_fd;
+  files_.push_back(std::move(f));
+  return static_cast<int>(files_.size() - 1);
+}
+
+void Syncer::remove(int handle) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (handle < 0 || static_cast<std::size_t>(handle) >= files_.size()) return;
+  files_[static_cast<std::size_t>(handle)]->removed = true;
+}
+
+int Syncer::error(int handle) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (handle < 0 || static_cast<std::size_t>(handle) >= files_.size()) return 0;
+  return files_[static_cast<std::size_t>(handle)]->error.load();
+}
+
+void Syncer::run() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (true) {
+    wake_.wait_for(lock, every_, [this] { return stop_; });
+    if (stop_) return;
+    // Descriptors are closed only here, under the lock, between rounds: a
+    // sync never runs on one that was closed (and perhaps reused).
+    round_.clear();
+    for (const auto& f : files_) {
+      if (f->removed && f->fd >= 0) {
+        ::close(f->fd);
+        f->fd = -1;
+      }
+      if (f->fd >= 0 && f->error == 0) round_.push_back(f.get());
+    }
+    lock.unlock();
+    for (File* f : round_) {
+      if (f->removed) continue;
+      if (const int err = sync_(f->fd)) f->error = err;
+    }
+    rounds_.fetch_add(1);
+    lock.lock();
+  }
+}
+
+}  // namespace restyle::replay
