@@ -2,16 +2,17 @@
 #include "restyle/io/errors.hpp"
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 
 #include "files.hpp"
 
@@ -146,17 +147,86 @@ std::string write_file_atomic(const std::string& path, std::string_view content,
   return written;
 }
 
+namespace {
+
+// Opens `path` for reading and says what it is: FileError for what cannot
+// be read as a file.
+int open_to_read(const std::string& path, struct stat* st, int flags = 0) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY | flags);
+  if (fd < 0) throw FileError(path, 0, std::string("cannot open: ") + std::strerror(errno));
+  const char* what = nullptr;
+  if (::fstat(fd, st) != 0) {
+    const int e = errno;
+    ::close(fd);
+    throw FileError(path, 0, std::string("cannot stat: ") + std::strerror(e));
+  }
+  if (S_ISDIR(st->st_mode)) what = "is a directory, expected a file";
+  if (S_ISCHR(st->st_mode)) what = "is a character device, expected a file";
+  if (S_ISBLK(st->st_mode)) what = "is a block device, expected a file";
+  if (S_ISSOCK(st->st_mode)) what = "is a socket, expected a file";
+  if (what) {
+    ::close(fd);
+    throw FileError(path, 0, what);
+  }
+  return fd;
+}
+
+}  // namespace
+
 std::string read_file(const std::string& path) {
-  struct stat st;
-  if (::stat(path.c_str(), &st) != 0)
-    throw FileError(path, 0, std::string("cannot open: ") + std::strerror(errno));
-  if (S_ISDIR(st.st_mode)) throw FileError(path, 0, "is a directory, expected a file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FileError(path, 0, std::string("cannot open: ") + std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw FileError(path, 0, "read error");
-  return ss.str();
+  struct stat st {};
+  const int fd = open_to_read(path, &st);
+  std::string out;
+  if (S_ISREG(st.st_mode) && st.st_size > 0) out.reserve(static_cast<std::size_t>(st.st_size));
+  char chunk[1 << 16];
+  while (true) {
+    const ssize_t n = ::read(fd, chunk, sizeof chunk);
+    if (n == 0) break;
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int e = errno;
+      ::close(fd);
+      throw FileError(path, 0, std::string("read error: ") + std::strerror(e));
+    }
+    out.append(chunk, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return out;
+}
+
+MappedFile::MappedFile(const std::string& path) {
+  struct stat st {};
+  // Without waiting for a writer, should it be a pipe.
+  const int fd = open_to_read(path, &st, O_NONBLOCK);
+  if (!S_ISREG(st.st_mode)) {
+    ::close(fd);
+    throw FileError(path, 0, "is not a regular file");
+  }
+  size_ = static_cast<std::size_t>(st.st_size);
+  if (size_ > 0) {
+    void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+    if (p == MAP_FAILED) {
+      const int e = errno;
+      ::close(fd);
+      throw FileError(path, 0, std::string("cannot map: ") + std::strerror(e));
+    }
+    data_ = static_cast<const char*>(p);
+    ::madvise(p, size_, MADV_SEQUENTIAL);
+  }
+  ::close(fd);  // the mapping stays
+}
+
+MappedFile::~MappedFile() {
+  if (data_) ::munmap(const_cast<char*>(data_), size_);
+}
+
+void MappedFile::release_before(std::size_t offset) noexcept {
+  // In steps of 8 MiB (a multiple of any page size): one call for many records.
+  constexpr std::size_t kStep = std::size_t{8} << 20;
+  if (!data_ || offset < released_ + kStep) return;
+  offset = std::min(offset, size_) / kStep * kStep;
+  ::madvise(const_cast<char*>(data_) + released_, offset - released_, MADV_DONTNEED);
+  released_ = offset;
 }
 
 }  // namespace restyle::io

@@ -350,9 +350,27 @@ Recording decode_recording(std::string_view bytes, const std::string& path) {
   }
 }
 
+Recording read_recording_header(std::string_view bytes, const std::string& path) {
+  Recording r;
+  std::uint32_t version = 0;
+  read_header(bytes, path, r, version);
+  return r;
+}
+
 SalvagedRecording salvage_recording(std::string_view bytes, const std::string& path) {
+  std::vector<RecordedMessage> kept;
+  SalvagedRecording out = salvage_records(bytes, path, [&](const RecordView& v) {
+    kept.push_back({v.kind, v.received_us, std::string(v.payload)});
+  });
+  out.recording.messages = std::move(kept);
+  return out;
+}
+
+SalvagedRecording salvage_records(std::string_view bytes, const std::string& path,
+                                  const std::function<void(const RecordView&)>& keep) {
   SalvagedRecording out;
   Recording& r = out.recording;
+  std::size_t records = 0;
   std::size_t at = read_header(bytes, path, r, out.format_version);
   const bool checked = out.format_version >= 2;
   std::uint32_t crc = crc32(0, bytes.substr(0, at));
@@ -377,7 +395,8 @@ SalvagedRecording salvage_recording(std::string_view bytes, const std::string& p
       if (rec.status != Record::Status::kMessage)
         out.damage.push_back({at + kCrcOffset, at + head,
                               why + "; only its stored checksum was damaged, the record is kept"});
-      r.messages.push_back({rec.kind, rec.received_us, std::string(rec.payload)});
+      keep(RecordView{rec.kind, rec.received_us, rec.payload});
+      ++records;
       frames += rec.kind == RecordKind::kFrame;
       at = rec.next;
       crc = rec.crc;
@@ -387,7 +406,7 @@ SalvagedRecording salvage_recording(std::string_view bytes, const std::string& p
       out.ended = true;
       r.closed_us = rec.received_us;
       // After a loss the counts differ by it, which is already said.
-      const std::string counts = end_counts_differ(rec, at, frames, r.messages.size());
+      const std::string counts = end_counts_differ(rec, at, frames, records);
       if (out.damage.empty() && !counts.empty()) out.damage.push_back({at, rec.next, counts});
       if (rec.next != bytes.size())
         out.damage.push_back({rec.next, bytes.size(), stray_bytes(rec.next, bytes.size())});

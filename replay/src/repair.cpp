@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 
 #include "restyle/io/bvh.hpp"
 #include "restyle/io/errors.hpp"
@@ -23,51 +24,70 @@ bool is_bvh(const std::string& path) {
          std::tolower(static_cast<unsigned char>(ext[3])) == 'h';
 }
 
-// Runs the salvaged messages through a Take as the recorder would, into
-// `sum` and, when `out` is given, the messages a native file keeps.
-void keep(const io::SalvagedRecording& s, bool bvh, Take& take, RepairSummary& sum,
-          io::Recording* out) {
-  v1::SkeletonUpdate update;
-  v1::Frame frame;
-  for (const io::RecordedMessage& m : s.recording.messages) {
-    // Every payload parses: salvage_recording checked.
+// Runs salvaged records through a Take as the recorder would, into `sum`:
+// true for a record a native file keeps.
+class Keeper {
+ public:
+  Keeper(Take& take, bool bvh, RepairSummary& sum) : take_(take), bvh_(bvh), sum_(sum) {}
+
+  bool operator()(const io::RecordView& m) {
+    // Every payload parses: salvage_records checked.
+    const auto size = static_cast<int>(m.payload.size());
     if (m.kind == io::RecordKind::kSkeleton) {
-      update.ParseFromString(m.payload);
-      take.skeleton(update, m.payload);
-      ++sum.other_records;
-    } else if (m.kind == io::RecordKind::kFrame) {
-      if (!take.has_skeleton) {
-        ++sum.frames_without_skeleton;
-        continue;
-      }
-      if (!take.open()) {  // after its end of stream (a BVH's only)
-        ++take.sum.ignored;
-        continue;
-      }
-      frame.ParseFromString(m.payload);
-      // A BVH holds one layout and increasing frames; a native file all.
-      if (!take.frame(frame)) continue;
-    } else {
-      // A native file keeps what follows an end of stream too.
-      if (bvh) (void)take.end_of_stream();
-      ++sum.other_records;
+      update_.ParseFromArray(m.payload.data(), size);
+      take_.skeleton(update_, m.payload);
+      ++sum_.other_records;
+      return true;
     }
-    if (out) out->messages.push_back(m);
+    if (m.kind == io::RecordKind::kFrame) {
+      if (!take_.has_skeleton) {
+        ++sum_.frames_without_skeleton;
+        return false;
+      }
+      if (!take_.open()) {  // after its end of stream (a BVH's only)
+        ++take_.sum.ignored;
+        return false;
+      }
+      frame_.ParseFromArray(m.payload.data(), size);
+      // A BVH holds one layout and increasing frames; a native file all.
+      return take_.frame(frame_);
+    }
+    // A native file keeps what follows an end of stream too.
+    if (bvh_) (void)take_.end_of_stream();
+    ++sum_.other_records;
+    return true;
   }
-  sum.frames = take.sum.frames;
-  sum.first_frame_number = take.sum.first_frame_number;
-  sum.last_frame_number = take.sum.last_frame_number;
-  sum.gaps = take.sum.gaps;
-  sum.missing = take.sum.missing;
-  sum.not_in_bvh = take.sum.ignored;
-}
+
+  // The take's counts into the summary, once every record went through.
+  void count() const {
+    sum_.frames = take_.sum.frames;
+    sum_.first_frame_number = take_.sum.first_frame_number;
+    sum_.last_frame_number = take_.sum.last_frame_number;
+    sum_.gaps = take_.sum.gaps;
+    sum_.missing = take_.sum.missing;
+    sum_.not_in_bvh = take_.sum.ignored;
+  }
+
+ private:
+  Take& take_;
+  bool bvh_;
+  RepairSummary& sum_;
+  v1::SkeletonUpdate update_;
+  v1::Frame frame_;
+};
+
+// Records written into the output between two writes of its buffer.
+constexpr std::uint64_t kFlushEvery = 4096;
 
 }  // namespace
 
 std::uint64_t repairable_frames(const io::SalvagedRecording& salvaged) {
   Take take(salvaged.recording.subject, RecordFormat::kNative, 0);
   RepairSummary sum;
-  keep(salvaged, false, take, sum, nullptr);
+  Keeper keep(take, false, sum);
+  for (const io::RecordedMessage& m : salvaged.recording.messages)
+    keep(io::RecordView{m.kind, m.received_us, m.payload});
+  keep.count();
   return sum.frames;
 }
 
@@ -81,23 +101,40 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   // A repair runs after something went wrong: it must not cost another take.
   if (!overwrite && fs::exists(output, ec))
     throw io::FileError(output, 0, "exists and is kept; give another name, or --overwrite");
-  io::SalvagedRecording s = io::salvage_recording(io::read_file(input), input);
+  // A take of hours is gone through once, a record at a time: the input is
+  // mapped, not read onto the heap, and each record kept is written out as
+  // it is found, so memory does not grow with the file.
+  io::MappedFile file(input);
+  const std::string_view bytes = file.bytes();
+  const io::Recording header = io::read_recording_header(bytes, input);
   RepairSummary sum;
   sum.input = input;
   sum.output = output;
-  sum.input_version = s.format_version;
-  sum.ended = s.ended;
-  sum.damage = s.damage;
   sum.bvh = is_bvh(output);
   // The frames go through what the recorder runs them through, so that a BVH
   // holds what the recorder would have written.
-  Take take(s.recording.subject, sum.bvh ? RecordFormat::kBvh : RecordFormat::kNative, 0);
+  Take take(header.subject, sum.bvh ? RecordFormat::kBvh : RecordFormat::kNative, 0);
   take.bvh_path = output;
-  io::Recording out;
-  out.subject = s.recording.subject;
-  out.protocol_version = s.recording.protocol_version;
-  keep(s, sum.bvh, take, sum, sum.bvh ? nullptr : &out);
+  std::unique_ptr<io::RecordingWriter> out;
+  if (!sum.bvh)
+    out = std::make_unique<io::RecordingWriter>(output, header.subject, header.protocol_version);
+  Keeper keep(take, sum.bvh, sum);
+  std::int64_t last_kept_us = 0;
+  std::uint64_t written = 0;
+  const io::SalvagedRecording s = io::salvage_records(bytes, input, [&](const io::RecordView& m) {
+    if (keep(m) && out) {
+      out->append(m.kind, m.received_us, m.payload);
+      last_kept_us = m.received_us;
+      if (++written % kFlushEvery == 0) out->flush();
+    }
+    file.release_before(static_cast<std::size_t>(m.payload.data() - bytes.data()));
+  });
+  keep.count();
+  sum.input_version = s.format_version;
+  sum.ended = s.ended;
+  sum.damage = s.damage;
   if (sum.frames == 0) {
+    if (out) out->discard();
     std::string why = "no frame could be kept, so nothing was written";
     if (sum.frames_without_skeleton > 0)
       why += ": the skeleton record was lost and the " +
@@ -116,8 +153,7 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
     return sum;
   }
   // The end record's time when it survived, else the last record's.
-  out.closed_us = s.ended ? s.recording.closed_us : out.messages.back().received_us;
-  io::write_recording(output, out);
+  out->finish(s.ended ? s.recording.closed_us : last_kept_us, io::Existing::kReplace);
   return sum;
 }
 

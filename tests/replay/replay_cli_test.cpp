@@ -2,13 +2,16 @@
 // The restyle-replay command line on bad input: one clear line on stderr, a
 // non-zero exit, and nothing half-written left behind.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <new>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "restyle/core/synth.hpp"
@@ -17,6 +20,7 @@
 #include "restyle/io/errors.hpp"
 #include "restyle/io/recording.hpp"
 #include "restyle/replay/cli.hpp"
+#include "restyle/replay/repair.hpp"
 #include "support/test_support.hpp"
 
 namespace restyle::replay {
@@ -190,6 +194,114 @@ TEST_F(ReplayCli, RepairKeepsTheGoodFramesOfADamagedRecording) {
                   "(format 1, now written as format 2)"))
       << whole;
   EXPECT_EQ(io::read_recording(path("whole2.rsrec")).frame_count(), 10u);
+}
+
+// The bytes of VmData in /proc/self/status: the private writable memory
+// (heap and anonymous mappings) that RLIMIT_DATA limits.
+std::size_t data_bytes() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line))
+    if (line.rfind("VmData:", 0) == 0) return std::stoull(line.substr(7)) * 1024;
+  return 0;
+}
+
+constexpr std::uint64_t kLongTake = 80000;  // frames: 44 MB of 132 channels
+
+// In a child process: repairs `input` into `output` with the data segment
+// limited to `limit` bytes; 0 when every frame was kept.
+int repair_within(const std::string& input, const std::string& output, std::size_t limit) {
+  const rlimit data{limit, RLIM_INFINITY};
+  if (::setrlimit(RLIMIT_DATA, &data) != 0) return 3;
+  try {
+    return repair_recording(input, output).frames == kLongTake ? 0 : 4;
+  } catch (const std::bad_alloc&) {
+    return 5;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 6;
+  }
+}
+
+// A take of hours is repaired in the memory of a few records: the input is
+// mapped, and each record kept goes out as it is found. A child process
+// whose data may grow by a third of the file's size (the heap and private
+// memory, not the file's read-only mapping) repairs a 44 MB cut-off
+// recording into a recording and into a BVH; reading the file onto the heap
+// alone would pass that limit.
+TEST_F(ReplayCli, RepairOfAFileLargerThanItsMemoryStreamsIt) {
+  const Skeleton skeleton = bandai_like_skeleton();
+  {
+    io::RecordingWriter w(path("long.rsrec"), "jo");
+    v1::SkeletonUpdate u;
+    u.set_subject("jo");
+    io::skeleton_to_proto(skeleton, u.mutable_skeleton());
+    w.append(io::RecordKind::kSkeleton, 0, u.SerializeAsString());
+    v1::Frame f;
+    for (int c = 0; c < skeleton.channel_count(); ++c) f.add_channels(0.5f * c);
+    for (int i = 0; i < static_cast<int>(kLongTake); ++i) {
+      f.set_frame_number(static_cast<std::uint64_t>(i));
+      f.set_capture_time_us(i * 8333);
+      f.set_channels(0, static_cast<float>(i));
+      w.append(io::RecordKind::kFrame, i, f.SerializeAsString());
+      if (i % 4096 == 0) w.flush();
+    }
+    w.flush();
+  }  // unfinished: the partial file, cut off at its last record
+  std::string partial;
+  for (const auto& e : fs::directory_iterator(dir_))
+    if (e.path().filename().string().rfind("long.rsrec.partial-", 0) == 0)
+      partial = e.path().string();
+  ASSERT_FALSE(partial.empty());
+  const std::size_t size = fs::file_size(partial);
+  ASSERT_GT(size, 40u << 20);
+  for (const char* out : {"long.rsrec", "long.bvh"}) {
+    EXPECT_EXIT(std::_Exit(repair_within(partial, path(out), data_bytes() + size / 3)),
+                ::testing::ExitedWithCode(0), "")
+        << out;
+  }
+  const io::Recording r = io::read_recording(path("long.rsrec"));
+  ASSERT_EQ(r.frame_count(), kLongTake);
+  v1::Frame last;
+  ASSERT_TRUE(last.ParseFromString(r.messages.back().payload));
+  EXPECT_EQ(last.frame_number(), kLongTake - 1);
+  EXPECT_EQ(last.channels(0), static_cast<float>(kLongTake - 1));
+  const Motion m = io::read_bvh(path("long.bvh"));
+  ASSERT_EQ(m.frame_count(), static_cast<int>(kLongTake));
+  EXPECT_EQ(m.values(static_cast<int>(kLongTake) - 1, 0), static_cast<double>(kLongTake - 1));
+  EXPECT_EQ(m.frame_time_s, 8333e-6);
+}
+
+// What is not a file is refused by name before a byte is read: a device
+// would be read until memory ran out (`repair /dev/zero` and `play
+// /dev/zero` did). A pipe is read to its end; repair, which maps its
+// input, refuses one.
+TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
+  const auto fails = [&](const std::vector<std::string>& args, int code, const std::string& what) {
+    const CliRun run = cli(args);
+    EXPECT_EQ(run.code, code) << run.err;
+    EXPECT_EQ(lines(run.err), 1) << run.err;
+    EXPECT_TRUE(has(run.err, what)) << run.err;
+  };
+  EXPECT_THROW(
+      {
+        try {
+          io::read_file("/dev/zero");
+        } catch (const io::FileError& e) {
+          EXPECT_EQ(std::string(e.what()), "/dev/zero: is a character device, expected a file");
+          throw;
+        }
+      },
+      io::FileError);
+  fails({"repair", "/dev/zero", "-o", path("z.rsrec")}, 1, "is a character device");
+  expect_play_fails("/dev/zero", "is a character device, expected a file");
+  ASSERT_EQ(::mkfifo(path("pipe").c_str(), 0600), 0);
+  std::thread writer([&] { std::ofstream(path("pipe"), std::ios::binary) << "through a pipe"; });
+  EXPECT_EQ(io::read_file(path("pipe")), "through a pipe");
+  writer.join();
+  fails({"repair", path("pipe"), "-o", path("p.rsrec")}, 1, "is not a regular file");
+  EXPECT_FALSE(fs::exists(path("z.rsrec")));
+  EXPECT_FALSE(fs::exists(path("p.rsrec")));
 }
 
 // A source whose capture times jitter and that announces no rate: the BVH's

@@ -42,7 +42,32 @@ std::string numbered_path(const std::string& path, int n);
 std::string write_file_atomic(const std::string& path, std::string_view content,
                               Existing existing = Existing::kReplace);
 
-// The whole file, or FileError ("cannot open", "is a directory", ...).
+// The whole file, or FileError ("cannot open", "is a directory", "is a
+// character device", ...). A pipe is read to its end; a device or a socket
+// is refused (/dev/zero would be read until memory ran out).
 std::string read_file(const std::string& path);
+
+// A regular file mapped read-only: its bytes without a copy on the heap, for
+// a file larger than memory would hold twice (restyle-replay repair of a
+// take of hours). FileError as read_file's, and "is not a regular file" for
+// a pipe or a device.
+class MappedFile {
+ public:
+  explicit MappedFile(const std::string& path);
+  ~MappedFile();
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+
+  std::string_view bytes() const { return {data_, size_}; }
+  // Gives the pages before `offset` back to the kernel: a reader that goes
+  // through the file once keeps its memory flat. Bytes there stay readable
+  // (read from the file again when touched).
+  void release_before(std::size_t offset) noexcept;
+
+ private:
+  const char* data_ = nullptr;
+  std::size_t size_ = 0;
+  std::size_t released_ = 0;
+};
 
 }  // namespace restyle::io

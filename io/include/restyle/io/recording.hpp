@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -157,6 +158,26 @@ struct SalvagedRecording {
 // A whole file gives the same records as decode_recording() and no damage.
 // Never reads past `bytes`. Allocates.
 SalvagedRecording salvage_recording(std::string_view bytes, const std::string& path_for_errors);
+
+// The header of a recording: its subject and protocol version (the
+// Recording has no messages). FileError as decode_recording()'s for a bad
+// header.
+Recording read_recording_header(std::string_view bytes, const std::string& path_for_errors);
+
+// A record salvage_records() keeps, its payload a view into the bytes read.
+struct RecordView {
+  RecordKind kind;
+  std::int64_t received_us;
+  std::string_view payload;
+};
+
+// salvage_recording() without holding the records: each one kept goes to
+// `keep` as it is found, in file order, and the result's recording has the
+// header's fields and closed_us but no messages. For a file larger than
+// memory would hold twice (a take of hours): `keep` may write each record
+// out and forget it.
+SalvagedRecording salvage_records(std::string_view bytes, const std::string& path_for_errors,
+                                  const std::function<void(const RecordView&)>& keep);
 
 // read_file(path) then decode_recording; throws FileError.
 Recording read_recording(const std::string& path);
