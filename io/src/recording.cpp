@@ -326,24 +326,35 @@ std::uint32_t stored_crc(std::string_view bytes, std::size_t at) {
 }  // namespace
 
 Recording decode_recording(std::string_view bytes, const std::string& path) {
+  std::vector<RecordedMessage> messages;
+  Recording r = decode_records(bytes, path, [&](const RecordView& v) {
+    messages.push_back({v.kind, v.received_us, std::string(v.payload)});
+  });
+  r.messages = std::move(messages);
+  return r;
+}
+
+Recording decode_records(std::string_view bytes, const std::string& path,
+                         const std::function<void(const RecordView&)>& each) {
   Recording r;
   std::uint32_t version = 0;
   std::size_t at = read_header(bytes, path, r, version);
   const bool checked = version >= 2;
   std::uint32_t crc = crc32(0, bytes.substr(0, at));
-  std::size_t frames = 0;
+  std::size_t frames = 0, records = 0;
   std::string why;
   while (true) {
     const Record rec = read_record(bytes, at, crc, checked, frames, &why);
     if (rec.status == Record::Status::kBad) throw FileError(path, 0, why);
     if (rec.status == Record::Status::kEnd) {
-      why = end_counts_differ(rec, at, frames, r.messages.size());
+      why = end_counts_differ(rec, at, frames, records);
       if (!why.empty()) throw FileError(path, 0, why);
       if (rec.next != bytes.size()) throw FileError(path, 0, stray_bytes(rec.next, bytes.size()));
       r.closed_us = rec.received_us;
       return r;
     }
-    r.messages.push_back({rec.kind, rec.received_us, std::string(rec.payload)});
+    each(RecordView{rec.kind, rec.received_us, rec.payload});
+    ++records;
     frames += rec.kind == RecordKind::kFrame;
     at = rec.next;
     crc = rec.crc;

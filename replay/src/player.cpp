@@ -9,8 +9,10 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <zmq.hpp>
 
 #include "restyle/core/resample.hpp"
@@ -36,9 +38,11 @@ std::int64_t wall_us() {
 }
 
 // One message of a native recording, with what pacing needs from a frame.
+// The payload is a view into the mapped file, or, for a recording played
+// under another subject's name, into the source's re-encoded payloads.
 struct NativeItem {
   io::RecordKind kind;
-  std::string payload;
+  std::string_view payload;
   std::int64_t capture_us = 0;     // frames only
   std::uint64_t frame_number = 0;  // frames only
 };
@@ -55,7 +59,13 @@ struct Source {
   std::uint64_t skeleton_id = 0;
   v1::Frame frame;  // reused for every frame
 
-  // A native recording.
+  // A native recording: the file, mapped (a take of hours is not copied onto
+  // the heap), or read when it is a pipe; the payloads re-encoded for
+  // another subject's name (a deque: a view into one stays valid as more
+  // come).
+  std::unique_ptr<io::MappedFile> map;
+  std::string piped;
+  std::deque<std::string> renamed;
   std::vector<NativeItem> items;
   std::size_t frames_per_pass = 0;
   std::int64_t first_capture_us = 0;
@@ -103,37 +113,24 @@ std::string skeleton_update(const std::string& subject, const Skeleton& s, doubl
   return u.SerializeAsString();
 }
 
-// Loads a native recording into `s`, renaming it to `subject` when that
-// differs from the recorded one.
-void load_native(Source& s, const std::string& bytes, const std::string& rename) {
-  io::Recording rec;
-  try {
-    rec = io::decode_recording(bytes, s.file);
-  } catch (const io::FileError& e) {
-    // A damaged file is not played (its frames would stop at the damage); when
-    // good frames can be kept, say how.
-    std::size_t frames = 0;
-    try {
-      frames = repairable_frames(io::salvage_recording(bytes, s.file));
-    } catch (const io::FileError&) {
-    }
-    if (frames == 0) throw;
-    throw io::FileError(s.file, 0,
-                        e.reason() + "; `restyle-replay repair " + s.file +
-                            " -o NEW.rsrec` keeps its " + std::to_string(frames) + " good frames");
-  }
-  s.name = rename.empty() ? rec.subject : rename;
-  const bool renamed = s.name != rec.subject;
+// Loads a native recording, the file's `bytes` (which `s` holds), into `s`,
+// renaming it to `subject` when that differs from the recorded one.
+void load_native(Source& s, std::string_view bytes, const std::string& rename) {
+  const io::Recording header = io::read_recording_header(bytes, s.file);
+  s.name = rename.empty() ? header.subject : rename;
+  const bool renamed = s.name != header.subject;
   bool have_skeleton = false;
   std::int64_t last_capture = 0;
   std::uint64_t first_number = 0, last_number = 0;
-  for (io::RecordedMessage& m : rec.messages) {
-    NativeItem item{m.kind, std::move(m.payload)};
+  const auto add = [&](const io::RecordView& m) {
+    NativeItem item{m.kind, m.payload};
     const auto reencode = [&](auto& msg) {
-      msg.ParseFromString(item.payload);  // decode_recording checked that it parses
+      // decode_records checked that it parses
+      msg.ParseFromArray(m.payload.data(), static_cast<int>(m.payload.size()));
       if (renamed) {
         msg.set_subject(s.name);
-        item.payload = msg.SerializeAsString();
+        s.renamed.push_back(msg.SerializeAsString());
+        item.payload = s.renamed.back();
       }
     };
     if (item.kind == io::RecordKind::kFrame) {
@@ -161,10 +158,28 @@ void load_native(Source& s, const std::string& bytes, const std::string& rename)
       v1::EndOfStream e;
       reencode(e);
     }
-    s.items.push_back(std::move(item));
+    s.items.push_back(item);
+  };
+  try {
+    io::decode_records(bytes, s.file, add);
+  } catch (const io::FileError& e) {
+    s.items.clear();
+    s.renamed.clear();
+    // A damaged file is not played (its frames would stop at the damage); when
+    // good frames can be kept, say how.
+    std::size_t frames = 0;
+    try {
+      frames = repairable_frames(bytes, s.file);
+    } catch (const io::FileError&) {
+    }
+    if (frames == 0) throw;
+    throw io::FileError(s.file, 0,
+                        e.reason() + "; `restyle-replay repair " + s.file +
+                            " -o NEW.rsrec` keeps its " + std::to_string(frames) + " good frames");
   }
   if (s.frames_per_pass == 0) throw io::FileError(s.file, 0, "the recording holds no frames");
-  if (s.items.back().kind == io::RecordKind::kEndOfStream) s.last_eos = s.items.back().payload;
+  if (s.items.back().kind == io::RecordKind::kEndOfStream)
+    s.last_eos = std::string(s.items.back().payload);
   // A loop pass starts one mean frame period after the last frame, so the
   // timeline and the frame numbers keep increasing.
   const std::int64_t span = last_capture - s.first_capture_us;
@@ -215,7 +230,7 @@ struct Player::Impl {
   bool subscribers_ready() const;
   // Sends [topic, payload], blocking while a subscriber's queue is full;
   // false when `stop` (or the deadline) came first.
-  bool send(const std::string& topic, const std::string& payload,
+  bool send(const std::string& topic, std::string_view payload,
             const volatile std::sig_atomic_t& stop,
             Clock::time_point deadline = Clock::time_point::max());
   void announce_all(const volatile std::sig_atomic_t& stop);
@@ -242,7 +257,17 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
     if (!name.empty() && !io::valid_subject(name))
       throw UsageError("--subject '" + name +
                        "' is not a subject name (1 to 64 bytes, no '/' or NUL)");
-    const std::string bytes = io::read_file(s->file);
+    // Mapped when it is a file (a recording of hours is played from the page
+    // cache, not copied), read when it is a pipe.
+    std::string_view bytes;
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(s->file, ec)) {
+      s->map = std::make_unique<io::MappedFile>(s->file);
+      bytes = s->map->bytes();
+    } else {
+      s->piped = io::read_file(s->file);
+      bytes = s->piped;
+    }
     if (looks_native(bytes)) {
       s->native = true;
       load_native(*s, bytes, name);
@@ -262,6 +287,8 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
       src.frame.set_subject(src.name);
       src.frame.set_skeleton_id(src.skeleton_id);
       src.frame.mutable_channels()->Resize(src.clip.channel_count(), 0.0f);
+      src.map.reset();  // the clip is parsed: its text is not needed
+      std::string().swap(src.piped);
     }
     for (const auto& other : sources)
       if (other->name == s->name)
@@ -334,7 +361,7 @@ bool Player::Impl::subscribers_ready() const {
   return true;
 }
 
-bool Player::Impl::send(const std::string& topic, const std::string& payload,
+bool Player::Impl::send(const std::string& topic, std::string_view payload,
                         const volatile std::sig_atomic_t& stop, Clock::time_point deadline) {
   while (true) {
     try {
@@ -400,18 +427,18 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     ++s.next_item;
   }
   const NativeItem& item = s.items[s.next_item];
-  const std::string* payload = &item.payload;
+  std::string_view payload = item.payload;
   if (s.pass > 0) {
     // Later passes move on in time and frame number, so the stream keeps
     // increasing; the first pass is the recording byte for byte.
     v1::Frame f;
-    f.ParseFromString(item.payload);
+    f.ParseFromArray(item.payload.data(), static_cast<int>(item.payload.size()));
     f.set_capture_time_us(item.capture_us + static_cast<std::int64_t>(s.pass) * s.pass_period_us);
     f.set_frame_number(item.frame_number + s.pass * s.pass_frames);
     if (!io::serialize_into(f, buffer)) throw std::runtime_error("cannot encode a frame");
-    payload = &buffer;
+    payload = buffer;
   }
-  if (!send(s.frame_topic, *payload, stop)) return false;
+  if (!send(s.frame_topic, payload, stop)) return false;
   s.last_frame_number = item.frame_number + s.pass * s.pass_frames;
   ++s.sent;
   ++s.next_item;

@@ -81,12 +81,12 @@ constexpr std::uint64_t kFlushEvery = 4096;
 
 }  // namespace
 
-std::uint64_t repairable_frames(const io::SalvagedRecording& salvaged) {
-  Take take(salvaged.recording.subject, RecordFormat::kNative, 0);
+std::uint64_t repairable_frames(std::string_view bytes, const std::string& path) {
+  const io::Recording header = io::read_recording_header(bytes, path);
+  Take take(header.subject, RecordFormat::kNative, 0);
   RepairSummary sum;
   Keeper keep(take, false, sum);
-  for (const io::RecordedMessage& m : salvaged.recording.messages)
-    keep(io::RecordView{m.kind, m.received_us, m.payload});
+  io::salvage_records(bytes, path, [&](const io::RecordView& m) { keep(m); });
   keep.count();
   return sum.frames;
 }

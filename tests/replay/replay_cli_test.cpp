@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <new>
@@ -20,6 +21,7 @@
 #include "restyle/io/errors.hpp"
 #include "restyle/io/recording.hpp"
 #include "restyle/replay/cli.hpp"
+#include "restyle/replay/player.hpp"
 #include "restyle/replay/repair.hpp"
 #include "support/test_support.hpp"
 
@@ -223,13 +225,36 @@ int repair_within(const std::string& input, const std::string& output, std::size
   }
 }
 
+// In a child process: plays the recording `file` flat out, with the data
+// segment limited to `limit` bytes; 0 when every frame was sent.
+int play_within(const std::string& file, std::size_t limit) {
+  const rlimit data{limit, RLIM_INFINITY};
+  if (::setrlimit(RLIMIT_DATA, &data) != 0) return 3;
+  try {
+    PlayOptions o;
+    o.files = {file};
+    o.pub_endpoint = "tcp://127.0.0.1:*";
+    o.speed = 0;
+    o.wait_subscribers = 0;
+    Player player(o);
+    const volatile std::sig_atomic_t never = 0;
+    return player.run(never).frames_sent == kLongTake ? 0 : 4;
+  } catch (const std::bad_alloc&) {
+    return 5;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 6;
+  }
+}
+
 // A take of hours is repaired in the memory of a few records: the input is
-// mapped, and each record kept goes out as it is found. A child process
+// mapped, and each record kept goes out as it is found. It is played from
+// its mapped file too. A child process
 // whose data may grow by a third of the file's size (the heap and private
 // memory, not the file's read-only mapping) repairs a 44 MB cut-off
 // recording into a recording and into a BVH; reading the file onto the heap
 // alone would pass that limit.
-TEST_F(ReplayCli, RepairOfAFileLargerThanItsMemoryStreamsIt) {
+TEST_F(ReplayCli, ATakeLargerThanItsMemoryIsRepairedAndPlayedFromItsFile) {
   const Skeleton skeleton = bandai_like_skeleton();
   {
     io::RecordingWriter w(path("long.rsrec"), "jo");
@@ -270,12 +295,17 @@ TEST_F(ReplayCli, RepairOfAFileLargerThanItsMemoryStreamsIt) {
   ASSERT_EQ(m.frame_count(), static_cast<int>(kLongTake));
   EXPECT_EQ(m.values(static_cast<int>(kLongTake) - 1, 0), static_cast<double>(kLongTake - 1));
   EXPECT_EQ(m.frame_time_s, 8333e-6);
+  // Played, it is mapped and its records are views into it: the recording
+  // read onto the heap and decoded took twice its size. libzmq's two
+  // threads' stacks (8 MB each) count as data too.
+  EXPECT_EXIT(std::_Exit(play_within(path("long.rsrec"), data_bytes() + (32u << 20) + size / 3)),
+              ::testing::ExitedWithCode(0), "");
 }
 
 // What is not a file is refused by name before a byte is read: a device
 // would be read until memory ran out (`repair /dev/zero` and `play
-// /dev/zero` did). A pipe is read to its end; repair, which maps its
-// input, refuses one.
+// /dev/zero` did). A pipe is read to its end, and played; repair, which
+// maps its input, refuses one.
 TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
   const auto fails = [&](const std::vector<std::string>& args, int code, const std::string& what) {
     const CliRun run = cli(args);
@@ -300,6 +330,21 @@ TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
   EXPECT_EQ(io::read_file(path("pipe")), "through a pipe");
   writer.join();
   fails({"repair", path("pipe"), "-o", path("p.rsrec")}, 1, "is not a regular file");
+  // play reads a clip from a pipe (`play <(zcat take.bvh.gz)`), and maps a file.
+  std::thread clip(
+      [&] { std::ofstream(path("pipe"), std::ios::binary) << io::read_file(path("ok.bvh")); });
+  PlayOptions o;
+  o.files = {path("pipe")};
+  o.rate_hz = 0;  // as the file says
+  o.pub_endpoint = "tcp://127.0.0.1:*";
+  o.speed = 0;
+  o.wait_subscribers = 0;
+  Player player(o);
+  clip.join();
+  const volatile std::sig_atomic_t never = 0;
+  const PlaySummary played = player.run(never);
+  EXPECT_EQ(played.frames_sent,
+            static_cast<std::uint64_t>(io::read_bvh(path("ok.bvh")).frame_count()));
   EXPECT_FALSE(fs::exists(path("z.rsrec")));
   EXPECT_FALSE(fs::exists(path("p.rsrec")));
 }

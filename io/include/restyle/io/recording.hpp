@@ -80,6 +80,22 @@ void write_recording(const std::string& path, const Recording& recording);
 // needs 1333 bytes, 200 remain". Never reads past `bytes`. Allocates.
 Recording decode_recording(std::string_view bytes, const std::string& path_for_errors);
 
+// A record as decode_records() and salvage_records() find it, its payload a
+// view into the bytes read.
+struct RecordView {
+  RecordKind kind;
+  std::int64_t received_us;
+  std::string_view payload;
+};
+
+// decode_recording() without holding the records: each one goes to `each`
+// as it is read, in order, and the result has the header's fields and
+// closed_us but no messages. A file that does not check still throws, after
+// `each` has seen the records before the problem: a caller keeps nothing of
+// them then. For a file mapped rather than read (io::MappedFile).
+Recording decode_records(std::string_view bytes, const std::string& path_for_errors,
+                         const std::function<void(const RecordView&)>& each);
+
 // A recording written as it is made, for a recorder that may be killed, lose
 // power or fill its disk mid-take: records go to PATH.partial-XXXXXX (a new
 // file, never one left by an earlier take) as they come, each checked by its
@@ -163,13 +179,6 @@ SalvagedRecording salvage_recording(std::string_view bytes, const std::string& p
 // Recording has no messages). FileError as decode_recording()'s for a bad
 // header.
 Recording read_recording_header(std::string_view bytes, const std::string& path_for_errors);
-
-// A record salvage_records() keeps, its payload a view into the bytes read.
-struct RecordView {
-  RecordKind kind;
-  std::int64_t received_us;
-  std::string_view payload;
-};
 
 // salvage_recording() without holding the records: each one kept goes to
 // `keep` as it is found, in file order, and the result's recording has the

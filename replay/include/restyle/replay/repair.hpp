@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "restyle/io/recording.hpp"
@@ -41,9 +42,10 @@ struct RepairSummary {
 RepairSummary repair_recording(const std::string& input, const std::string& output,
                                bool overwrite = false);
 
-// The frames repair_recording() writes of `salvaged` into a native file: for
-// play's error, which says how many a repair keeps.
-std::uint64_t repairable_frames(const io::SalvagedRecording& salvaged);
+// The frames repair_recording() writes into a native file of the recording
+// `bytes` (read from `path`), holding none of them: for play's error, which
+// says how many a repair keeps. FileError for a header that is bad.
+std::uint64_t repairable_frames(std::string_view bytes, const std::string& path);
 
 // The report: one line of what was written, then one line a damage (the first
 // eight; more are counted).
