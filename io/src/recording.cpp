@@ -2,6 +2,7 @@
 #include "restyle/io/recording.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -466,8 +467,11 @@ RecordingWriter::RecordingWriter(std::string path, const std::string& subject,
     throw FileError(
         path_, 0,
         "cannot record subject '" + subject + "': a subject is 1 to 64 bytes without '/' or NUL");
-  fd_ = mkstemp(partial_.data());
+  fd_ = mkostemp(partial_.data(), O_CLOEXEC);
   if (fd_ < 0) throw FileError(path_, 0, std::string("cannot write: ") + std::strerror(errno));
+  // Readable as the finished file will be (mkstemp's 0600 otherwise): what a
+  // crash leaves is for whoever would have read the take.
+  (void)::fchmod(fd_, detail::new_file_mode());
   crc_ = append_header(buffer_, kRecordingFormatVersion, protocol_version, subject);
 }
 

@@ -296,8 +296,8 @@ TEST(Recording, WriteIsAtomicAndReadBack) {
   EXPECT_THROW(read_recording(dir + "/b.rsrec"), FileError);  // never written
 }
 
-// A finished file has the mode open(..., 0666) would give it under the
-// user's umask, as any other program's: 0644 under 022, but group-writable
+// A finished file, and a partial one, has the mode open(..., 0666) would
+// give it under the user's umask, as any other program's: 0644 under 022, but group-writable
 // in a studio that shares its takes with umask 002.
 TEST(Recording, AFinishedFileTakesTheModeTheUmaskGives) {
   const std::string dir = test::temp_dir("recording-mode");
@@ -309,6 +309,10 @@ TEST(Recording, AFinishedFileTakesTheModeTheUmaskGives) {
     const std::string whole = dir + "/whole" + std::to_string(n) + ".rsrec";
     write_recording(whole, sample_recording());
     RecordingWriter w(dir + "/live" + std::to_string(n++) + ".rsrec", "jo");
+    struct stat partial {};
+    ASSERT_EQ(::stat(w.partial_path().c_str(), &partial), 0);
+    EXPECT_EQ(partial.st_mode & 0777, mode)
+        << "the partial file, under umask 0" << std::oct << mask;
     const std::string live = w.finish(0);
     for (const std::string& file : {whole, live}) {
       struct stat st {};
