@@ -149,22 +149,31 @@ std::string write_file_atomic(const std::string& path, std::string_view content,
 
 namespace {
 
+// What `st` says a reader cannot read as a file, or nullptr.
+const char* not_a_file(const struct stat& st) {
+  if (S_ISDIR(st.st_mode)) return "is a directory, expected a file";
+  if (S_ISCHR(st.st_mode)) return "is a character device, expected a file";
+  if (S_ISBLK(st.st_mode)) return "is a block device, expected a file";
+  if (S_ISSOCK(st.st_mode)) return "is a socket, expected a file";
+  return nullptr;
+}
+
 // Opens `path` for reading and says what it is: FileError for what cannot
-// be read as a file.
+// be read as a file. A device is refused before it is opened (opening one
+// can wait for a carrier, or rewind a tape), and again after, should the
+// name have changed in between.
 int open_to_read(const std::string& path, struct stat* st, int flags = 0) {
+  if (::stat(path.c_str(), st) != 0)
+    throw FileError(path, 0, std::string("cannot open: ") + std::strerror(errno));
+  if (const char* what = not_a_file(*st)) throw FileError(path, 0, what);
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY | flags);
   if (fd < 0) throw FileError(path, 0, std::string("cannot open: ") + std::strerror(errno));
-  const char* what = nullptr;
   if (::fstat(fd, st) != 0) {
     const int e = errno;
     ::close(fd);
     throw FileError(path, 0, std::string("cannot stat: ") + std::strerror(e));
   }
-  if (S_ISDIR(st->st_mode)) what = "is a directory, expected a file";
-  if (S_ISCHR(st->st_mode)) what = "is a character device, expected a file";
-  if (S_ISBLK(st->st_mode)) what = "is a block device, expected a file";
-  if (S_ISSOCK(st->st_mode)) what = "is a socket, expected a file";
-  if (what) {
+  if (const char* what = not_a_file(*st)) {
     ::close(fd);
     throw FileError(path, 0, what);
   }
@@ -206,24 +215,28 @@ MappedFile::MappedFile(const std::string& path) {
   if (size_ > 0) {
     void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
     if (p == MAP_FAILED) {
-      const int e = errno;
+      // A file system that cannot map it: read onto the heap instead.
       ::close(fd);
-      throw FileError(path, 0, std::string("cannot map: ") + std::strerror(e));
+      copy_ = read_file(path);
+      data_ = copy_.data();
+      size_ = copy_.size();
+      return;
     }
     data_ = static_cast<const char*>(p);
+    mapped_ = true;
     ::madvise(p, size_, MADV_SEQUENTIAL);
   }
   ::close(fd);  // the mapping stays
 }
 
 MappedFile::~MappedFile() {
-  if (data_) ::munmap(const_cast<char*>(data_), size_);
+  if (mapped_) ::munmap(const_cast<char*>(data_), size_);
 }
 
 void MappedFile::release_before(std::size_t offset) noexcept {
   // In steps of 8 MiB (a multiple of any page size): one call for many records.
   constexpr std::size_t kStep = std::size_t{8} << 20;
-  if (!data_ || offset < released_ + kStep) return;
+  if (!mapped_ || offset < released_ + kStep) return;
   offset = std::min(offset, size_) / kStep * kStep;
   ::madvise(const_cast<char*>(data_) + released_, offset - released_, MADV_DONTNEED);
   released_ = offset;

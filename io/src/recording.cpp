@@ -514,10 +514,17 @@ int RecordingWriter::duplicate_fd() const {
     errno = EBADF;
     return -1;
   }
-  return ::fcntl(fd_, F_DUPFD_CLOEXEC, 0);
+  const int fd = ::open(("/proc/self/fd/" + std::to_string(fd_)).c_str(), O_WRONLY | O_CLOEXEC);
+  return fd >= 0 ? fd : ::fcntl(fd_, F_DUPFD_CLOEXEC, 0);
 }
 
-FileError RecordingWriter::sync_failed(int err) const {
+void RecordingWriter::sync_with(const std::function<int(int fd)>& sync) {
+  if (fd_ < 0) throw FileError(path_, 0, "cannot write: the recording is closed");
+  if (const int err = sync(fd_)) throw sync_failed(err);
+}
+
+FileError RecordingWriter::sync_failed(int err) {
+  error_ = err;
   return FileError(path_, 0,
                    std::string("cannot write: ") + std::strerror(err) + "; the " +
                        std::to_string(frames_written_) + " frames written before are in " +
@@ -530,6 +537,7 @@ std::string RecordingWriter::finish(std::int64_t closed_us, Existing existing) {
   std::string written;
   const int err = detail::commit(fd_, partial_, path_, existing, &written);
   fd_ = -1;
+  if (err != 0) error_ = err;
   // Said only while it is there: a folder removed under the recorder took it.
   if (err != 0)
     throw FileError(path_, 0,

@@ -113,6 +113,11 @@ std::string skeleton_update(const std::string& subject, const Skeleton& s, doubl
   return u.SerializeAsString();
 }
 
+// A recording that checks but that play cannot play.
+struct NotPlayable : io::FileError {
+  using io::FileError::FileError;
+};
+
 // Loads a native recording, the file's `bytes` (which `s` holds), into `s`,
 // renaming it to `subject` when that differs from the recorded one.
 void load_native(Source& s, std::string_view bytes, const std::string& rename) {
@@ -135,9 +140,9 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
     };
     if (item.kind == io::RecordKind::kFrame) {
       if (!have_skeleton)
-        throw io::FileError(s.file, 0,
-                            "frame " + std::to_string(s.frames_per_pass + 1) +
-                                " comes before any skeleton; a recording starts with its skeleton");
+        throw NotPlayable(s.file, 0,
+                          "frame " + std::to_string(s.frames_per_pass + 1) +
+                              " comes before any skeleton; a recording starts with its skeleton");
       v1::Frame f;
       reencode(f);
       item.capture_us = f.capture_time_us();
@@ -162,6 +167,8 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
   };
   try {
     io::decode_records(bytes, s.file, add);
+  } catch (const NotPlayable&) {
+    throw;  // a file that checks, but cannot be played: repair would not help
   } catch (const io::FileError& e) {
     s.items.clear();
     s.renamed.clear();

@@ -109,6 +109,7 @@ struct Recorder::Impl {
   bool handshake_up = false, key_refused = false;
   Clock::time_point last_sync = Clock::now();
   // Makes the writers' files durable once a second, off this thread.
+  Syncer::SyncFn sync_file;
   std::unique_ptr<Syncer> syncer;
   v1::SkeletonUpdate update_msg;
   v1::Frame frame_msg;
@@ -154,8 +155,8 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
     throw;
   }
 
-  syncer = std::make_unique<Syncer>(std::chrono::seconds(1),
-                                    options.sync_file ? options.sync_file : Syncer::fdatasync_file);
+  sync_file = options.sync_file ? options.sync_file : Syncer::fdatasync_file;
+  syncer = std::make_unique<Syncer>(std::chrono::seconds(1), sync_file);
   sub.set(zmq::sockopt::linger, 0);
   sub.set(zmq::sockopt::rcvhwm, options.receive_hwm);
   try {
@@ -405,10 +406,13 @@ void Recorder::Impl::flush_files(bool sync) {
   for (auto& t : tracks) {
     if (!t->writer || t->write_error) continue;
     try {
-      t->writer->flush(sync && t->sync_handle < 0);
+      t->writer->flush(false);
+      // A file the syncer could not take is synced here, the same way.
+      if (sync && t->sync_handle < 0) t->writer->sync_with(sync_file);
     } catch (const io::FileError&) {
       t->write_error = std::current_exception();
       failed(*t, t->write_error);
+      if (syncer) syncer->remove(t->sync_handle);
     }
   }
   check_syncs();
@@ -428,9 +432,11 @@ void Recorder::Impl::check_syncs() {
   }
 }
 
-// Before the files are finished here: the last round's failures told, and
-// the syncer's descriptors closed (after the sync under way).
+// Before the files are finished here: the syncer stopped (after the sync
+// under way), every failure it saw told, and its descriptors closed.
 void Recorder::Impl::stop_syncing() {
+  if (!syncer) return;
+  syncer->stop();
   check_syncs();
   syncer.reset();
   for (auto& t : tracks) t->sync_handle = -1;

@@ -2,7 +2,9 @@
 #include "restyle/replay/repair.hpp"
 
 #include <cctype>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 
@@ -121,14 +123,30 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   Keeper keep(take, sum.bvh, sum);
   std::int64_t last_kept_us = 0;
   std::uint64_t written = 0;
-  const io::SalvagedRecording s = io::salvage_records(bytes, input, [&](const io::RecordView& m) {
-    if (keep(m) && out) {
-      out->append(m.kind, m.received_us, m.payload);
-      last_kept_us = m.received_us;
-      if (++written % kFlushEvery == 0) out->flush();
-    }
-    file.release_before(static_cast<std::size_t>(m.payload.data() - bytes.data()));
-  });
+  // A write that fails (a full disk) leaves nothing: the partial output is
+  // removed, and the error is the output's alone (the writer's own would
+  // offer its partial file to a repair).
+  const auto failed_write = [&]() -> io::FileError {
+    const int err = out->error();
+    out->discard();
+    return io::FileError(output, 0,
+                         std::string("cannot write: ") + std::strerror(err != 0 ? err : EIO) +
+                             "; nothing was written");
+  };
+  io::SalvagedRecording s;
+  try {
+    s = io::salvage_records(bytes, input, [&](const io::RecordView& m) {
+      if (keep(m) && out) {
+        out->append(m.kind, m.received_us, m.payload);
+        last_kept_us = m.received_us;
+        if (++written % kFlushEvery == 0) out->flush();
+      }
+      file.release_before(static_cast<std::size_t>(m.payload.data() - bytes.data()));
+    });
+  } catch (const io::FileError& e) {
+    if (out && e.path() == output) throw failed_write();
+    throw;
+  }
   keep.count();
   sum.input_version = s.format_version;
   sum.ended = s.ended;
@@ -145,15 +163,22 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
       why += " (" + sum.damage.front().why + ")";
     throw io::FileError(input, 0, why);
   }
+  // Without --overwrite, a name another program took since the start is
+  // kept too: the output takes the next free number, and says so.
+  const io::Existing existing = overwrite ? io::Existing::kReplace : io::Existing::kKeep;
   if (sum.bvh) {
-    take.write_bvh(io::Existing::kReplace);
+    sum.output = take.write_bvh(existing);
     sum.rows = take.rows();
     sum.held = take.sum.held;
     sum.frame_time_s = take.frame_time();
     return sum;
   }
   // The end record's time when it survived, else the last record's.
-  out->finish(s.ended ? s.recording.closed_us : last_kept_us, io::Existing::kReplace);
+  try {
+    sum.output = out->finish(s.ended ? s.recording.closed_us : last_kept_us, existing);
+  } catch (const io::FileError&) {
+    throw failed_write();
+  }
   return sum;
 }
 

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <new>
 
 namespace restyle::replay {
 
@@ -17,23 +18,33 @@ Syncer::Syncer(std::chrono::milliseconds every, SyncFn sync)
     : every_(every), sync_(std::move(sync)), thread_([this] { run(); }) {}
 
 Syncer::~Syncer() {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    stop_ = true;
-  }
-  wake_.notify_one();
-  thread_.join();
+  stop();
   for (const auto& f : files_)
     if (f->fd >= 0) ::close(f->fd);
 }
 
+void Syncer::stop() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+    stopping_ = true;
+  }
+  wake_.notify_one();
+  if (thread_.joinable()) thread_.join();
+}
+
 int Syncer::add(int own_fd) {
   if (own_fd < 0) return -1;
-  std::lock_guard<std::mutex> lock(mutex_);
-  auto f = std::make_unique<File>();
-  f->fd = own_fd;
-  files_.push_back(std::move(f));
-  return static_cast<int>(files_.size() - 1);
+  try {
+    auto f = std::make_unique<File>();
+    std::lock_guard<std::mutex> lock(mutex_);
+    files_.push_back(std::move(f));
+    files_.back()->fd = own_fd;
+    return static_cast<int>(files_.size() - 1);
+  } catch (const std::bad_alloc&) {
+    ::close(own_fd);
+    return -1;
+  }
 }
 
 void Syncer::remove(int handle) {
@@ -56,6 +67,11 @@ void Syncer::run() {
     // Descriptors are closed only here, under the lock, between rounds: a
     // sync never runs on one that was closed (and perhaps reused).
     round_.clear();
+    try {
+      round_.reserve(files_.size());  // so that the loop below cannot throw
+    } catch (const std::bad_alloc&) {
+      continue;  // the next round tries again
+    }
     for (const auto& f : files_) {
       if (f->removed && f->fd >= 0) {
         ::close(f->fd);
@@ -65,8 +81,14 @@ void Syncer::run() {
     }
     lock.unlock();
     for (File* f : round_) {
+      if (stopping_) break;
       if (f->removed) continue;
-      if (const int err = sync_(f->fd)) f->error = err;
+      int err = EIO;
+      try {
+        err = sync_(f->fd);
+      } catch (...) {
+      }
+      if (err != 0) f->error = err;
     }
     rounds_.fetch_add(1);
     lock.lock();

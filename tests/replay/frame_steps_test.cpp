@@ -55,8 +55,9 @@ TEST(FrameSteps, HoursOfStepsKeepTheMedianInTheMemoryOfTheirValues) {
   }
   EXPECT_EQ(steps.count(), static_cast<std::uint64_t>(frames));
   EXPECT_EQ(steps.median(), middle_of(every));
-  // 301 whole-microsecond values, and at most 3 × 301 thirds of one.
-  EXPECT_LE(steps.distinct(), 301u + 903u);
+  // 301 whole-microsecond values, and 301 more for the steps over three
+  // frame numbers (24,999 ± 150 us in thirds).
+  EXPECT_LE(steps.distinct(), 301u + 301u);
   EXPECT_GE(steps.distinct(), 301u);
 }
 

@@ -2,6 +2,7 @@
 // The restyle-replay command line on bad input: one clear line on stderr, a
 // non-zero exit, and nothing half-written left behind.
 #include <gtest/gtest.h>
+#include <pthread.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -10,6 +11,8 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <memory>
 #include <new>
 #include <string>
 #include <thread>
@@ -210,11 +213,22 @@ std::size_t data_bytes() {
 
 constexpr std::uint64_t kLongTake = 80000;  // frames: 44 MB of 132 channels
 
-// In a child process: repairs `input` into `output` with the data segment
-// limited to `limit` bytes; 0 when every frame was kept.
+// Runs `run(limit)` in a child process, which must exit 0. AddressSanitizer's
+// allocator cannot map its memory under RLIMIT_DATA at all: there the work
+// runs here, without the limit, for the sanitizer's checks alone.
+void within_limit(const std::function<int(std::size_t)>& run, std::size_t limit) {
+#if defined(__SANITIZE_ADDRESS__)
+  EXPECT_EQ(run(0), 0) << "(under AddressSanitizer: no memory limit)";
+#else
+  EXPECT_EXIT(std::_Exit(run(limit)), ::testing::ExitedWithCode(0), "");
+#endif
+}
+
+// Repairs `input` into `output` with the data segment limited to `limit`
+// bytes (0: no limit); 0 when every frame was kept.
 int repair_within(const std::string& input, const std::string& output, std::size_t limit) {
   const rlimit data{limit, RLIM_INFINITY};
-  if (::setrlimit(RLIMIT_DATA, &data) != 0) return 3;
+  if (limit > 0 && ::setrlimit(RLIMIT_DATA, &data) != 0) return 3;
   try {
     return repair_recording(input, output).frames == kLongTake ? 0 : 4;
   } catch (const std::bad_alloc&) {
@@ -225,11 +239,17 @@ int repair_within(const std::string& input, const std::string& output, std::size
   }
 }
 
-// In a child process: plays the recording `file` flat out, with the data
-// segment limited to `limit` bytes; 0 when every frame was sent.
+// Plays the recording `file` flat out, with the data segment limited to
+// `limit` bytes (0: no limit); 0 when every frame was sent.
 int play_within(const std::string& file, std::size_t limit) {
+  // libzmq's threads with stacks of 1 MB: the default follows `ulimit -s`,
+  // and their stacks count as data.
+  pthread_attr_t small;
+  if (::pthread_attr_init(&small) != 0 || ::pthread_attr_setstacksize(&small, 1 << 20) != 0 ||
+      ::pthread_setattr_default_np(&small) != 0)
+    return 7;
   const rlimit data{limit, RLIM_INFINITY};
-  if (::setrlimit(RLIMIT_DATA, &data) != 0) return 3;
+  if (limit > 0 && ::setrlimit(RLIMIT_DATA, &data) != 0) return 3;
   try {
     PlayOptions o;
     o.files = {file};
@@ -280,11 +300,9 @@ TEST_F(ReplayCli, ATakeLargerThanItsMemoryIsRepairedAndPlayedFromItsFile) {
   ASSERT_FALSE(partial.empty());
   const std::size_t size = fs::file_size(partial);
   ASSERT_GT(size, 40u << 20);
-  for (const char* out : {"long.rsrec", "long.bvh"}) {
-    EXPECT_EXIT(std::_Exit(repair_within(partial, path(out), data_bytes() + size / 3)),
-                ::testing::ExitedWithCode(0), "")
-        << out;
-  }
+  for (const char* out : {"long.rsrec", "long.bvh"})
+    within_limit([&](std::size_t limit) { return repair_within(partial, path(out), limit); },
+                 data_bytes() + size / 3);
   const io::Recording r = io::read_recording(path("long.rsrec"));
   ASSERT_EQ(r.frame_count(), kLongTake);
   v1::Frame last;
@@ -297,9 +315,9 @@ TEST_F(ReplayCli, ATakeLargerThanItsMemoryIsRepairedAndPlayedFromItsFile) {
   EXPECT_EQ(m.frame_time_s, 8333e-6);
   // Played, it is mapped and its records are views into it: the recording
   // read onto the heap and decoded took twice its size. libzmq's two
-  // threads' stacks (8 MB each) count as data too.
-  EXPECT_EXIT(std::_Exit(play_within(path("long.rsrec"), data_bytes() + (32u << 20) + size / 3)),
-              ::testing::ExitedWithCode(0), "");
+  // threads' stacks (1 MB each here) count as data too.
+  within_limit([&](std::size_t limit) { return play_within(path("long.rsrec"), limit); },
+               data_bytes() + (4u << 20) + size / 3);
 }
 
 // What is not a file is refused by name before a byte is read: a device
@@ -339,10 +357,17 @@ TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
   o.pub_endpoint = "tcp://127.0.0.1:*";
   o.speed = 0;
   o.wait_subscribers = 0;
-  Player player(o);
+  std::unique_ptr<Player> player;
+  try {
+    player = std::make_unique<Player>(o);
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << e.what();
+    std::ifstream release_the_writer(path("pipe"));
+  }
   clip.join();
+  ASSERT_TRUE(player);
   const volatile std::sig_atomic_t never = 0;
-  const PlaySummary played = player.run(never);
+  const PlaySummary played = player->run(never);
   EXPECT_EQ(played.frames_sent,
             static_cast<std::uint64_t>(io::read_bvh(path("ok.bvh")).frame_count()));
   EXPECT_FALSE(fs::exists(path("z.rsrec")));
@@ -407,6 +432,33 @@ TEST_F(ReplayCli, RepairIntoABvhHoldsWhatRecordWouldHave) {
     for (int c = 0; c < channels; ++c)
       EXPECT_EQ(m.values(row, c), 100.0 * source_frame[static_cast<std::size_t>(row)] + c)
           << row << " " << c;
+}
+
+// A repair whose disk fills (a file-size limit stands in) leaves nothing
+// beside its input, and says so without offering its own partial file to a
+// repair; with room again, the same command writes the file.
+TEST_F(ReplayCli, RepairThatCannotWriteLeavesNothing) {
+  std::ofstream(path("in.rsrec"), std::ios::binary)
+      << io::encode_recording(jo_recording(6000), "x");
+  for (const char* out : {"out.rsrec", "out.bvh"}) {
+    CliRun run;
+    {
+      test::FileSizeLimit limit;
+      ASSERT_TRUE(limit.set(256 * 1024));
+      run = cli({"repair", path("in.rsrec"), "-o", path(out)});
+    }
+    EXPECT_EQ(run.code, 1) << run.err;
+    EXPECT_TRUE(has(run.err, path(out) + ": cannot write: File too large")) << run.err;
+    EXPECT_FALSE(has(run.err, "repair keeps")) << run.err;
+    std::vector<std::string> left;
+    for (const auto& e : fs::directory_iterator(dir_)) left.push_back(e.path().filename().string());
+    std::sort(left.begin(), left.end());
+    EXPECT_EQ(left, (std::vector<std::string>{"in.rsrec", "ok.bvh"})) << out;
+    const CliRun again = cli({"repair", path("in.rsrec"), "-o", path(out)});
+    EXPECT_EQ(again.code, 0) << again.err;
+    EXPECT_TRUE(fs::exists(path(out)));
+    fs::remove(path(out));
+  }
 }
 
 TEST_F(ReplayCli, RepairThatCannotKeepAFrameWritesNothing) {

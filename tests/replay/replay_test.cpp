@@ -857,7 +857,8 @@ TEST(ReplayRecord, ASyncThatHangsOrFailsCostsNoOtherSubjectsFrame) {
   int ivy_syncs = 0, oak_syncs = 0, ivy_waiting = 0;
   std::set<std::thread::id> sync_threads;
   o.sync_file = [&](int fd) -> int {
-    const std::string file = fs::read_symlink("/proc/self/fd/" + std::to_string(fd)).string();
+    std::error_code ec;
+    const std::string file = fs::read_symlink("/proc/self/fd/" + std::to_string(fd), ec).string();
     std::unique_lock<std::mutex> lock(m);
     sync_threads.insert(std::this_thread::get_id());
     if (file.find("/oak.rsrec.partial-") != std::string::npos) {
@@ -885,6 +886,19 @@ TEST(ReplayRecord, ASyncThatHangsOrFailsCostsNoOtherSubjectsFrame) {
     std::lock_guard<std::mutex> lock(said_mutex);
     said.push_back(l);
   });
+  const auto release = [&] {
+    {
+      std::lock_guard<std::mutex> lock(m);
+      released = true;
+    }
+    released_cv.notify_all();
+  };
+  // However the test ends, the hung sync is let go before the recorder stops
+  // (it waits for the syncer).
+  struct OnExit {
+    std::function<void()> run;
+    ~OnExit() { run(); }
+  } release_on_exit{release};
   const std::thread::id reading_thread = rec.thread.get_id();
   ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}, {"oak", &clip.skeleton}}));
   // oak's file opens first, so the syncer's round takes it before ivy's.
@@ -909,11 +923,7 @@ TEST(ReplayRecord, ASyncThatHangsOrFailsCostsNoOtherSubjectsFrame) {
       10s))
       << rec.recorder.frames_recorded() << " frames recorded while a sync hung";
   EXPECT_EQ(locked([&] { return ivy_waiting; }), 1) << "the sync returned by itself";
-  {
-    std::lock_guard<std::mutex> lock(m);
-    released = true;
-  }
-  released_cv.notify_all();
+  release();
   // A round more: ivy's file is synced again, oak's is not.
   EXPECT_TRUE(wait_until([&] { return locked([&] { return ivy_syncs >= 2; }); }, 10s));
   for (const char* name : {"oak", "ivy"})

@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <condition_variable>
@@ -83,7 +84,8 @@ TEST(Syncer, SyncsEveryFileEachRoundOnItsOwnThread) {
   Disk disk(test::temp_dir("syncer-rounds"));
   Syncer syncer(5ms, disk.fn());
   for (int fd : disk.fds) ASSERT_GE(syncer.add(::fcntl(fd, F_DUPFD_CLOEXEC, 0)), 0);
-  ASSERT_TRUE(eventually([&] { return syncer.rounds() >= 4; }));
+  const std::uint64_t added = syncer.rounds();  // rounds before the last add may miss a file
+  ASSERT_TRUE(eventually([&] { return syncer.rounds() >= added + 3; }));
   for (int i = 0; i < 3; ++i) EXPECT_GE(disk.count(i), 2) << "file " << i;
   EXPECT_EQ(disk.count(3), 0);
   std::lock_guard<std::mutex> lock(disk.mutex);
@@ -134,7 +136,7 @@ TEST(Syncer, ASyncThatHangsHoldsUpNoCaller) {
   const int third = syncer.add(::fcntl(disk.fds[2], F_DUPFD_CLOEXEC, 0));
   EXPECT_GE(third, 0);
   EXPECT_EQ(syncer.error(first), 0);
-  syncer.remove(second);  // taken out in the round under way: not synced
+  syncer.remove(second);  // taken out while the round that holds it waits: not synced
   EXPECT_EQ(syncer.rounds(), rounds);
   EXPECT_EQ(disk.count(1), 0);
   {
@@ -145,6 +147,46 @@ TEST(Syncer, ASyncThatHangsHoldsUpNoCaller) {
   ASSERT_TRUE(eventually([&] { return disk.count(2) >= 2; }));
   EXPECT_EQ(disk.count(1), 0);
   EXPECT_GE(disk.count(0), 2);
+}
+
+// A sync under way when the syncer is stopped is waited for, and what it
+// says is still told: the recorder stops the syncer, then asks, then
+// finishes its files (a failure seen only here would be lost to the
+// file's own fsync).
+TEST(Syncer, StoppingWaitsForTheSyncUnderWayAndKeepsWhatItSaid) {
+  Disk disk(test::temp_dir("syncer-stop"));
+  std::condition_variable released_cv;
+  bool released = false, waiting = false;
+  disk.behave = [&](int i, std::unique_lock<std::mutex>& lock) {
+    if (i != 0) return 0;
+    waiting = true;
+    released_cv.wait(lock, [&] { return released; });
+    return EIO;
+  };
+  Syncer syncer(5ms, disk.fn());
+  const int first = syncer.add(::fcntl(disk.fds[0], F_DUPFD_CLOEXEC, 0));
+  const int second = syncer.add(::fcntl(disk.fds[1], F_DUPFD_CLOEXEC, 0));
+  ASSERT_TRUE(eventually([&] {
+    std::lock_guard<std::mutex> lock(disk.mutex);
+    return waiting;
+  }));
+  std::atomic<bool> stopped{false};
+  std::thread stopper([&] {
+    syncer.stop();
+    stopped = true;
+  });
+  std::this_thread::sleep_for(20ms);
+  EXPECT_FALSE(stopped) << "stop() did not wait for the sync under way";
+  {
+    std::lock_guard<std::mutex> lock(disk.mutex);
+    released = true;
+  }
+  released_cv.notify_all();
+  stopper.join();
+  EXPECT_EQ(syncer.error(first), EIO);
+  // The round was cut short at the stop: the file after it was not synced.
+  EXPECT_EQ(disk.count(1), 0);
+  EXPECT_EQ(syncer.error(second), 0);
 }
 
 // Every descriptor given is closed: one removed, after the round under way;

@@ -50,7 +50,9 @@ std::string read_file(const std::string& path);
 // A regular file mapped read-only: its bytes without a copy on the heap, for
 // a file larger than memory would hold twice (restyle-replay repair of a
 // take of hours). FileError as read_file's, and "is not a regular file" for
-// a pipe or a device.
+// a pipe. Where the file system cannot map it, the file is read onto the
+// heap instead. A read error of the disk under a mapping is a SIGBUS, not
+// an error: the price of not copying.
 class MappedFile {
  public:
   explicit MappedFile(const std::string& path);
@@ -68,6 +70,8 @@ class MappedFile {
   const char* data_ = nullptr;
   std::size_t size_ = 0;
   std::size_t released_ = 0;
+  bool mapped_ = false;
+  std::string copy_;  // where the file could not be mapped
 };
 
 }  // namespace restyle::io

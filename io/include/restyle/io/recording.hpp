@@ -121,16 +121,23 @@ class RecordingWriter {
   std::string finish(std::int64_t closed_us, Existing existing = Existing::kReplace);
   // Closes and removes the partial file: the take is kept elsewhere.
   void discard() noexcept;
-  // A second descriptor of the partial file (close-on-exec; the caller
-  // closes it), for making it durable from another thread; -1 with errno
-  // set when there is none to give.
+  // The partial file opened again (close-on-exec; the caller closes it), for
+  // making it durable from another thread; -1 with errno set when there is
+  // no descriptor to give. An open file description of its own where
+  // /proc/self/fd allows (else a dup): an error of the writeback that one
+  // reports to its fsync, the other's reports too (Linux 4.13 on).
   int duplicate_fd() const;
+  // Makes what was written durable through `sync` (fdatasync's stand-in: 0
+  // or an errno); throws as flush(true) does.
+  void sync_with(const std::function<int(int fd)>& sync);
   // What flush(true) throws when its sync fails with `err`: for a sync made
   // through duplicate_fd().
-  FileError sync_failed(int err) const;
+  FileError sync_failed(int err);
 
   const std::string& path() const { return path_; }
   const std::string& partial_path() const { return partial_; }
+  // The errno of the last write, sync or rename that failed; 0 if none.
+  int error() const { return error_; }
   std::uint64_t frames() const { return frames_; }
   std::uint64_t frames_on_disk() const { return frames_written_; }
 
@@ -140,6 +147,7 @@ class RecordingWriter {
   std::string buffer_;
   std::uint32_t crc_ = 0;
   std::uint64_t frames_ = 0, records_ = 0, frames_written_ = 0;
+  int error_ = 0;
   std::vector<std::size_t> frame_ends_;  // where the buffered frame records end
 };
 

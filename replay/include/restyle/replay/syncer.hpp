@@ -26,22 +26,23 @@ namespace restyle::replay {
 // its file while a sync is under way. add(), remove() and error() never wait for a sync.
 class Syncer {
  public:
-  // fdatasync's stand-in: 0, or the errno of the failure.
+  // fdatasync's stand-in: 0, or the errno of the failure. One that throws
+  // counts as EIO.
   using SyncFn = std::function<int(int fd)>;
   // fdatasync, again after EINTR.
   static int fdatasync_file(int fd);
 
   explicit Syncer(std::chrono::milliseconds every, SyncFn sync = fdatasync_file);
-  // Stops the thread (after the sync under way, if any) and closes every
-  // descriptor.
+  // stop(), then closes every descriptor.
   ~Syncer();
   Syncer(const Syncer&) = delete;
   Syncer& operator=(const Syncer&) = delete;
 
   // Syncs the file of `own_fd` from the next round on; the syncer owns that
-  // descriptor (a dup of the writer's: RecordingWriter::duplicate_fd()) and
-  // closes it. A handle, or -1 when `own_fd` is -1 (no descriptor could be
-  // made, EMFILE): the caller syncs that file itself.
+  // descriptor (RecordingWriter::duplicate_fd()) and closes it. A handle, or
+  // -1 when `own_fd` is -1 (no descriptor could be made, EMFILE) or it
+  // cannot be taken (out of memory; it is closed): the caller syncs that
+  // file itself.
   int add(int own_fd);
   // No more syncs of `handle`'s file; its descriptor is closed after the
   // round under way.
@@ -49,6 +50,9 @@ class Syncer {
   // The errno of the first failed sync of `handle`'s file, or 0. A file
   // whose sync failed is not synced again.
   int error(int handle) const;
+  // Stops the thread, after the sync under way (if any); error() still
+  // answers, with what that last sync said. No round runs after.
+  void stop();
   // Rounds finished: every file synced once each.
   std::uint64_t rounds() const { return rounds_.load(); }
 
@@ -67,6 +71,7 @@ class Syncer {
   std::vector<std::unique_ptr<File>> files_;  // a handle is an index
   std::vector<File*> round_;                  // the thread's copy of what to sync
   bool stop_ = false;
+  std::atomic<bool> stopping_{false};  // stop_, for the round under way to see
   std::atomic<std::uint64_t> rounds_{0};
   std::thread thread_;  // last: started once the rest is made
 };
