@@ -38,7 +38,11 @@ struct RepairSummary {
 // skeleton are dropped and counted: nothing can read them. Throws UsageError
 // when `output` is `input` (the damaged original is kept), io::FileError
 // when `output` exists and `overwrite` is false, the input cannot be read,
-// its header is bad, or no frame is left to write (then nothing is written).
+// its header is bad, no frame is left to write, or the output cannot be
+// written (then nothing is written). Without `overwrite`, an `output` made
+// by another program while the repair ran is kept: the summary's output is
+// then the next free numbered name. The input is mapped and each record
+// kept is written as it is found: memory does not grow with the file.
 RepairSummary repair_recording(const std::string& input, const std::string& output,
                                bool overwrite = false);
 
