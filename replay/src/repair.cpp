@@ -120,6 +120,14 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   std::unique_ptr<io::RecordingWriter> out;
   if (!sum.bvh)
     out = std::make_unique<io::RecordingWriter>(output, header.subject, header.protocol_version);
+  // However the repair ends short of its output, it leaves no partial one.
+  struct DiscardUnlessFinished {
+    std::unique_ptr<io::RecordingWriter>& out;
+    bool finished = false;
+    ~DiscardUnlessFinished() {
+      if (out && !finished) out->discard();
+    }
+  } guard{out};
   Keeper keep(take, sum.bvh, sum);
   std::int64_t last_kept_us = 0;
   std::uint64_t written = 0;
@@ -152,7 +160,6 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   sum.ended = s.ended;
   sum.damage = s.damage;
   if (sum.frames == 0) {
-    if (out) out->discard();
     std::string why = "no frame could be kept, so nothing was written";
     if (sum.frames_without_skeleton > 0)
       why += ": the skeleton record was lost and the " +
@@ -176,6 +183,7 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   // The end record's time when it survived, else the last record's.
   try {
     sum.output = out->finish(s.ended ? s.recording.closed_us : last_kept_us, existing);
+    guard.finished = true;
   } catch (const io::FileError&) {
     throw failed_write();
   }

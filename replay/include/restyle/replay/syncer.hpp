@@ -22,8 +22,9 @@ namespace restyle::replay {
 // grow until libzmq dropped frames. Here a slow disk makes the files
 // durable later, and costs no frame.
 //
-// Each file is synced through a descriptor of its own, so the writer may finish, rename or close
-// its file while a sync is under way. add(), remove() and error() never wait for a sync.
+// Each file is synced through a descriptor of its own, so the writer may
+// finish, rename or close its file while a sync is under way. add(),
+// remove() and error() never wait for a sync.
 class Syncer {
  public:
   // fdatasync's stand-in: 0, or the errno of the failure. One that throws
