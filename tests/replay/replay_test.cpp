@@ -5,6 +5,7 @@
 // recording limits and gaps. Every wait is bounded (poll timeouts or a
 // deadline); no assertion depends on how fast anything runs.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <atomic>
@@ -32,6 +33,7 @@
 #include "restyle/io/stream.hpp"
 #include "restyle/replay/player.hpp"
 #include "restyle/replay/recorder.hpp"
+#include "restyle/replay/syncer.hpp"
 #include "restyle/tools/live_apply.hpp"
 #include "support/test_support.hpp"
 
@@ -943,6 +945,67 @@ TEST(ReplayRecord, ASyncThatHangsOrFailsCostsNoOtherSubjectsFrame) {
   ASSERT_EQ(left[1].rfind("oak.rsrec.partial-", 0), 0u) << left[1];
   const std::string partial = dir + "/" + left[1];
   EXPECT_EQ(io::salvage_recording(io::read_file(partial), partial).recording.frame_count(), 1u);
+}
+
+// With no descriptor left for the syncer (the process's file limit reached
+// as the subject's file opens), that file is synced by the thread that
+// reads the stream, through the same sync, and the take is whole.
+TEST(ReplayRecord, AFileTheSyncerCannotOpenIsSyncedWhereItIsRead) {
+  const std::string dir = test::temp_dir("record-sync-emfile");
+  const Motion clip = short_walk();
+  RawSource source;
+  replay::RecordOptions o =
+      record_options(source.endpoint, dir + "/", {"ivy"}, replay::RecordFormat::kNative);
+  std::mutex m;
+  std::set<std::thread::id> sync_threads;
+  o.sync_file = [&](int fd) {
+    {
+      std::lock_guard<std::mutex> lock(m);
+      sync_threads.insert(std::this_thread::get_id());
+    }
+    return replay::Syncer::fdatasync_file(fd);
+  };
+  RecorderThread rec(o);
+  const std::thread::id reading_thread = rec.thread.get_id();
+  ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}}));
+  // The limit where exactly one descriptor number is free: the partial file
+  // takes it, and opening it again for the syncer finds none.
+  rlimit saved{};
+  ASSERT_EQ(::getrlimit(RLIMIT_NOFILE, &saved), 0);
+  std::set<int> open;  // but the listing's own, closed when it is done
+  for (const auto& e : fs::directory_iterator("/proc/self/fd")) {
+    std::error_code ec;
+    const std::string target = fs::read_symlink(e.path(), ec).string();
+    if (target.rfind("/proc/", 0) == 0 && target.size() > 3 &&
+        target.compare(target.size() - 3, 3, "/fd") == 0)
+      continue;
+    open.insert(std::stoi(e.path().filename().string()));
+  }
+  int limit = 0;
+  for (int free = 0; free < 1; ++limit)
+    if (!open.count(limit)) ++free;
+  rlimit tight = saved;
+  tight.rlim_cur = static_cast<rlim_t>(limit);
+  ASSERT_EQ(::setrlimit(RLIMIT_NOFILE, &tight), 0);
+  source.send("frame/ivy", clip_frame(clip, 0, 0).SerializeAsString());
+  const bool first = wait_until([&] { return rec.recorder.frames_recorded() == 1; }, 10s);
+  ASSERT_EQ(::setrlimit(RLIMIT_NOFILE, &saved), 0);
+  ASSERT_TRUE(first);
+  for (int n = 1; n < clip.frame_count(); ++n)
+    source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
+  // A second's sync, on the reading thread.
+  EXPECT_TRUE(wait_until(
+      [&] {
+        std::lock_guard<std::mutex> lock(m);
+        return sync_threads.count(reading_thread) > 0;
+      },
+      10s));
+  source.send("eos/ivy", end_of_stream(clip.frame_count() - 1));
+  ASSERT_TRUE(rec.finish());
+  EXPECT_EQ(rec.error, "");
+  EXPECT_EQ(sync_threads, std::set<std::thread::id>{reading_thread});
+  EXPECT_EQ(io::read_recording(dir + "/ivy.rsrec").frame_count(),
+            static_cast<std::uint64_t>(clip.frame_count()));
 }
 
 // -o names one file and no subject is named: the subject whose frame comes
