@@ -28,6 +28,8 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 constexpr auto kPollTimeout = std::chrono::milliseconds(100);
 constexpr int kBatch = 1024;  // messages handled between two looks at the stop conditions
+// A round of syncs that has run this long is said (check_syncs()).
+constexpr auto kSlowSync = std::chrono::seconds(2);
 
 std::int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -111,6 +113,7 @@ struct Recorder::Impl {
   // Makes the writers' files durable once a second, off this thread.
   Syncer::SyncFn sync_file;
   std::unique_ptr<Syncer> syncer;
+  Clock::time_point told_slow_sync{};  // when a slow sync was last said
   v1::SkeletonUpdate update_msg;
   v1::Frame frame_msg;
   v1::EndOfStream eos_msg;
@@ -422,6 +425,23 @@ void Recorder::Impl::flush_files(bool sync) {
 // failed write is.
 void Recorder::Impl::check_syncs() {
   if (!syncer) return;
+  // A disk that takes seconds to sync, or a share that stalls, is said (once
+  // every 10 s while it lasts): the frames are still taken, but a power cut
+  // would now lose more than the last second.
+  const auto waited = syncer->round_under_way();
+  if (waited >= kSlowSync && status) {
+    const Clock::time_point now = Clock::now();
+    if (now - told_slow_sync >= std::chrono::seconds(10)) {
+      told_slow_sync = now;
+      char line[256];
+      std::snprintf(line, sizeof line,
+                    "the disk has taken %.1f s so far to make the takes durable (a sync of each "
+                    "file once a second): it is slow or stalled; frames are still recorded, and "
+                    "reach it later",
+                    std::chrono::duration<double>(waited).count());
+      status(line);
+    }
+  }
   for (auto& t : tracks) {
     if (t->sync_handle < 0 || !t->writer || t->write_error) continue;
     if (const int err = syncer->error(t->sync_handle)) {

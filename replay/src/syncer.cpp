@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <new>
 
@@ -53,6 +54,13 @@ void Syncer::remove(int handle) {
   files_[static_cast<std::size_t>(handle)]->removed = true;
 }
 
+std::chrono::steady_clock::duration Syncer::round_under_way() const {
+  const std::int64_t began = round_began_;
+  if (began == 0) return {};
+  return std::chrono::steady_clock::now().time_since_epoch() -
+         std::chrono::steady_clock::duration(began);
+}
+
 int Syncer::error(int handle) const {
   std::lock_guard<std::mutex> lock(mutex_);
   if (handle < 0 || static_cast<std::size_t>(handle) >= files_.size()) return 0;
@@ -80,6 +88,8 @@ void Syncer::run() {
       if (f->fd >= 0 && f->error == 0) round_.push_back(f.get());
     }
     lock.unlock();
+    round_began_ =
+        std::max<std::int64_t>(1, std::chrono::steady_clock::now().time_since_epoch().count());
     for (File* f : round_) {
       if (stopping_) break;
       if (f->removed) continue;
@@ -90,6 +100,7 @@ void Syncer::run() {
       }
       if (err != 0) f->error = err;
     }
+    round_began_ = 0;
     rounds_.fetch_add(1);
     lock.lock();
   }

@@ -845,7 +845,7 @@ TEST(ReplayRecord, ASkeletonABvhCannotHoldStopsItsSubjectAtTheFirstFrame) {
 
 // Files are made durable by the recorder's syncer, never on the thread that
 // reads the stream: a sync that hangs (a stalled network share) holds up no
-// frame, and one that fails stops its own subject's file, said with the
+// frame and is said after 2 s, and one that fails stops its own subject's file, said with the
 // frames its partial file keeps, and no other; it is not tried again.
 TEST(ReplayRecord, ASyncThatHangsOrFailsCostsNoOtherSubjectsFrame) {
   const std::string dir = test::temp_dir("record-sync");
@@ -925,6 +925,9 @@ TEST(ReplayRecord, ASyncThatHangsOrFailsCostsNoOtherSubjectsFrame) {
       10s))
       << rec.recorder.frames_recorded() << " frames recorded while a sync hung";
   EXPECT_EQ(locked([&] { return ivy_waiting; }), 1) << "the sync returned by itself";
+  // A sync that waits for seconds is said, while it waits.
+  EXPECT_TRUE(wait_until([&] { return was_said("so far to make the takes durable"); }, 10s));
+  EXPECT_EQ(locked([&] { return ivy_waiting; }), 1);
   release();
   // A round more: ivy's file is synced again, oak's is not.
   EXPECT_TRUE(wait_until([&] { return locked([&] { return ivy_syncs >= 2; }); }, 10s));

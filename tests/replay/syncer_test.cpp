@@ -133,6 +133,9 @@ TEST(Syncer, ASyncThatHangsHoldsUpNoCaller) {
     return waiting;
   }));
   const std::uint64_t rounds = syncer.rounds();
+  const auto waited = syncer.round_under_way();
+  std::this_thread::sleep_for(5ms);
+  EXPECT_GE(syncer.round_under_way(), waited + 5ms) << "the round under way is not timed";
   const int third = syncer.add(::fcntl(disk.fds[2], F_DUPFD_CLOEXEC, 0));
   EXPECT_GE(third, 0);
   EXPECT_EQ(syncer.error(first), 0);
@@ -183,6 +186,7 @@ TEST(Syncer, StoppingWaitsForTheSyncUnderWayAndKeepsWhatItSaid) {
   }
   released_cv.notify_all();
   stopper.join();
+  EXPECT_EQ(syncer.round_under_way(), std::chrono::steady_clock::duration::zero());
   EXPECT_EQ(syncer.error(first), EIO);
   // The round was cut short at the stop: the file after it was not synced.
   EXPECT_EQ(disk.count(1), 0);

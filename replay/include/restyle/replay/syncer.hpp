@@ -56,6 +56,9 @@ class Syncer {
   void stop();
   // Rounds finished: every file synced once each.
   std::uint64_t rounds() const { return rounds_.load(); }
+  // How long the round under way has run (zero between rounds): a disk
+  // that takes seconds, or a share that stalls, shows here.
+  std::chrono::steady_clock::duration round_under_way() const;
 
  private:
   struct File {
@@ -74,7 +77,8 @@ class Syncer {
   bool stop_ = false;
   std::atomic<bool> stopping_{false};  // stop_, for the round under way to see
   std::atomic<std::uint64_t> rounds_{0};
-  std::thread thread_;  // last: started once the rest is made
+  std::atomic<std::int64_t> round_began_{0};  // steady_clock ticks; 0 between rounds
+  std::thread thread_;                        // last: started once the rest is made
 };
 
 }  // namespace restyle::replay
