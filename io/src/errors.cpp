@@ -236,7 +236,9 @@ MappedFile::~MappedFile() {
 void MappedFile::release_before(std::size_t offset) noexcept {
   // In steps of 8 MiB (a multiple of any page size): one call for many records.
   constexpr std::size_t kStep = std::size_t{8} << 20;
-  if (!mapped_ || offset < released_ + kStep) return;
+  if (!mapped_) return;
+  if (offset < released_) released_ = 0;  // read again from the start (a loop)
+  if (offset < released_ + kStep) return;
   offset = std::min(offset, size_) / kStep * kStep;
   ::madvise(const_cast<char*>(data_) + released_, offset - released_, MADV_DONTNEED);
   released_ = offset;

@@ -8,6 +8,7 @@
 #include <array>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <deque>
 #include <filesystem>
@@ -95,6 +96,15 @@ struct Source {
            1e-6;
   }
   double frame_period_s() const { return rate_hz > 0 ? 1.0 / rate_hz : 0.05; }
+  // The pages of the mapped file up to `payload` (when it is one of its own,
+  // not a re-encoded one) go back: a take of hours keeps its memory flat.
+  void played(std::string_view payload) {
+    if (!map) return;
+    const auto at = reinterpret_cast<std::uintptr_t>(payload.data());
+    const auto base = reinterpret_cast<std::uintptr_t>(map->bytes().data());
+    if (at < base || at >= base + map->bytes().size()) return;
+    map->release_before(at - base);
+  }
 };
 
 bool looks_native(std::string_view bytes) {
@@ -164,6 +174,7 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
       reencode(e);
     }
     s.items.push_back(item);
+    s.played(m.payload);  // checked: its pages go back until it is played
   };
   try {
     io::decode_records(bytes, s.file, add);
@@ -446,6 +457,7 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     payload = buffer;
   }
   if (!send(s.frame_topic, payload, stop)) return false;
+  s.played(item.payload);
   s.last_frame_number = item.frame_number + s.pass * s.pass_frames;
   ++s.sent;
   ++s.next_item;
