@@ -83,6 +83,15 @@ class ReplayCli : public ::testing::Test {
     EXPECT_TRUE(has(r.err, what)) << r.err;
     EXPECT_EQ(r.out, "");
   }
+  // Runs `args`, which must fail with exit `code` and one line saying `what`;
+  // the run.
+  CliRun expect_fails(const std::vector<std::string>& args, int code, const std::string& what) {
+    const CliRun run = cli(args);
+    EXPECT_EQ(run.code, code) << run.err;
+    EXPECT_EQ(lines(run.err), 1) << run.err;
+    EXPECT_TRUE(has(run.err, what)) << run.err;
+    return run;
+  }
   // Writes `bytes` to IN and runs `repair IN -o OUT`, which must succeed
   // quietly; its report.
   std::string repaired(const std::string& bytes, const std::string& in, const std::string& out) {
@@ -325,12 +334,6 @@ TEST_F(ReplayCli, ATakeLargerThanItsMemoryIsRepairedAndPlayedFromItsFile) {
 // /dev/zero` did). A pipe is read to its end, and played; repair, which
 // maps its input, refuses one.
 TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
-  const auto fails = [&](const std::vector<std::string>& args, int code, const std::string& what) {
-    const CliRun run = cli(args);
-    EXPECT_EQ(run.code, code) << run.err;
-    EXPECT_EQ(lines(run.err), 1) << run.err;
-    EXPECT_TRUE(has(run.err, what)) << run.err;
-  };
   EXPECT_THROW(
       {
         try {
@@ -341,13 +344,13 @@ TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
         }
       },
       io::FileError);
-  fails({"repair", "/dev/zero", "-o", path("z.rsrec")}, 1, "is a character device");
+  expect_fails({"repair", "/dev/zero", "-o", path("z.rsrec")}, 1, "is a character device");
   expect_play_fails("/dev/zero", "is a character device, expected a file");
   ASSERT_EQ(::mkfifo(path("pipe").c_str(), 0600), 0);
   std::thread writer([&] { std::ofstream(path("pipe"), std::ios::binary) << "through a pipe"; });
   EXPECT_EQ(io::read_file(path("pipe")), "through a pipe");
   writer.join();
-  fails({"repair", path("pipe"), "-o", path("p.rsrec")}, 1, "is not a regular file");
+  expect_fails({"repair", path("pipe"), "-o", path("p.rsrec")}, 1, "is not a regular file");
   // play reads a clip from a pipe (`play <(zcat take.bvh.gz)`), and maps a file.
   std::thread clip(
       [&] { std::ofstream(path("pipe"), std::ios::binary) << io::read_file(path("ok.bvh")); });
@@ -463,11 +466,7 @@ TEST_F(ReplayCli, RepairThatCannotWriteLeavesNothing) {
 
 TEST_F(ReplayCli, RepairThatCannotKeepAFrameWritesNothing) {
   const auto fails = [&](const std::vector<std::string>& args, int code, const std::string& what) {
-    const CliRun run = cli(args);
-    EXPECT_EQ(run.code, code) << run.err;
-    EXPECT_EQ(lines(run.err), 1) << run.err;
-    EXPECT_TRUE(has(run.err, what)) << run.err;
-    EXPECT_EQ(run.out, "");
+    EXPECT_EQ(expect_fails(args, code, what).out, "");
     EXPECT_FALSE(fs::exists(path("out.rsrec")));
   };
   const io::Recording r = jo_recording(3);

@@ -78,6 +78,37 @@ struct Disk {
   std::map<int, int> syncs;  // 3: a descriptor of none of the files
   std::set<std::thread::id> threads;
   std::function<int(int, std::unique_lock<std::mutex>&)> behave;
+
+  // File 0's syncs wait until release(), then return `then`.
+  void hang_first(int then) {
+    behave = [this, then](int i, std::unique_lock<std::mutex>& lock) {
+      if (i != 0) return 0;
+      hung = true;
+      released_cv.wait(lock, [this] { return released; });
+      hung = false;
+      return then;
+    };
+  }
+  // True once a sync of file 0 waits.
+  bool wait_hung() {
+    return eventually([&] {
+      std::lock_guard<std::mutex> lock(mutex);
+      return hung;
+    });
+  }
+  void release() {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      released = true;
+    }
+    released_cv.notify_all();
+  }
+  std::condition_variable released_cv;
+  bool released = false, hung = false;
+  struct ReleaseOnExit {
+    Disk& disk;
+    ~ReleaseOnExit() { disk.release(); }
+  };
 };
 
 TEST(Syncer, SyncsEveryFileEachRoundOnItsOwnThread) {
@@ -116,22 +147,12 @@ TEST(Syncer, AFailedSyncIsToldAndNotTriedAgain) {
 // remove take the lock that a sync is never made under.
 TEST(Syncer, ASyncThatHangsHoldsUpNoCaller) {
   Disk disk(test::temp_dir("syncer-hangs"));
-  std::condition_variable released_cv;
-  bool released = false, waiting = false;
-  disk.behave = [&](int i, std::unique_lock<std::mutex>& lock) {
-    if (i != 0) return 0;
-    waiting = true;
-    released_cv.wait(lock, [&] { return released; });
-    waiting = false;
-    return 0;
-  };
+  disk.hang_first(0);
   Syncer syncer(5ms, disk.fn());
+  const Disk::ReleaseOnExit release_on_exit{disk};  // before the syncer's join, however it ends
   const int first = syncer.add(::fcntl(disk.fds[0], F_DUPFD_CLOEXEC, 0));
   const int second = syncer.add(::fcntl(disk.fds[1], F_DUPFD_CLOEXEC, 0));
-  ASSERT_TRUE(eventually([&] {
-    std::lock_guard<std::mutex> lock(disk.mutex);
-    return waiting;
-  }));
+  ASSERT_TRUE(disk.wait_hung());
   const std::uint64_t rounds = syncer.rounds();
   const auto waited = syncer.round_under_way();
   std::this_thread::sleep_for(5ms);
@@ -142,11 +163,7 @@ TEST(Syncer, ASyncThatHangsHoldsUpNoCaller) {
   syncer.remove(second);  // taken out while the round that holds it waits: not synced
   EXPECT_EQ(syncer.rounds(), rounds);
   EXPECT_EQ(disk.count(1), 0);
-  {
-    std::lock_guard<std::mutex> lock(disk.mutex);
-    released = true;
-  }
-  released_cv.notify_all();
+  disk.release();
   ASSERT_TRUE(eventually([&] { return disk.count(2) >= 2; }));
   EXPECT_EQ(disk.count(1), 0);
   EXPECT_GE(disk.count(0), 2);
@@ -158,21 +175,12 @@ TEST(Syncer, ASyncThatHangsHoldsUpNoCaller) {
 // file's own fsync).
 TEST(Syncer, StoppingWaitsForTheSyncUnderWayAndKeepsWhatItSaid) {
   Disk disk(test::temp_dir("syncer-stop"));
-  std::condition_variable released_cv;
-  bool released = false, waiting = false;
-  disk.behave = [&](int i, std::unique_lock<std::mutex>& lock) {
-    if (i != 0) return 0;
-    waiting = true;
-    released_cv.wait(lock, [&] { return released; });
-    return EIO;
-  };
+  disk.hang_first(EIO);
   Syncer syncer(5ms, disk.fn());
+  const Disk::ReleaseOnExit release_on_exit{disk};  // before the syncer's join, however it ends
   const int first = syncer.add(::fcntl(disk.fds[0], F_DUPFD_CLOEXEC, 0));
   const int second = syncer.add(::fcntl(disk.fds[1], F_DUPFD_CLOEXEC, 0));
-  ASSERT_TRUE(eventually([&] {
-    std::lock_guard<std::mutex> lock(disk.mutex);
-    return waiting;
-  }));
+  ASSERT_TRUE(disk.wait_hung());
   std::atomic<bool> stopped{false};
   std::thread stopper([&] {
     syncer.stop();
@@ -180,11 +188,7 @@ TEST(Syncer, StoppingWaitsForTheSyncUnderWayAndKeepsWhatItSaid) {
   });
   std::this_thread::sleep_for(20ms);
   EXPECT_FALSE(stopped) << "stop() did not wait for the sync under way";
-  {
-    std::lock_guard<std::mutex> lock(disk.mutex);
-    released = true;
-  }
-  released_cv.notify_all();
+  disk.release();
   stopper.join();
   EXPECT_EQ(syncer.round_under_way(), std::chrono::steady_clock::duration::zero());
   EXPECT_EQ(syncer.error(first), EIO);
