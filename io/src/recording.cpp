@@ -551,7 +551,9 @@ void RecordingWriter::discard() noexcept {
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
   buffer_.clear();
-  ::unlink(partial_.c_str());
+  // Once: a second call must not remove a file another writer named since.
+  if (!partial_.empty()) ::unlink(partial_.c_str());
+  partial_.clear();
 }
 
 Recording read_recording(const std::string& path) {

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <exception>
 #include <filesystem>
+#include <optional>
 #include <zmq.hpp>
 
 #include "restyle/io/bvh.hpp"
@@ -113,7 +114,7 @@ struct Recorder::Impl {
   // Makes the writers' files durable once a second, off this thread.
   Syncer::SyncFn sync_file;
   std::unique_ptr<Syncer> syncer;
-  Clock::time_point told_slow_sync{};  // when a slow sync was last said
+  std::optional<Clock::time_point> told_slow_sync;  // when a slow sync was last said
   v1::SkeletonUpdate update_msg;
   v1::Frame frame_msg;
   v1::EndOfStream eos_msg;
@@ -431,7 +432,7 @@ void Recorder::Impl::check_syncs() {
   const auto waited = syncer->round_under_way();
   if (waited >= kSlowSync && status) {
     const Clock::time_point now = Clock::now();
-    if (now - told_slow_sync >= std::chrono::seconds(10)) {
+    if (!told_slow_sync || now - *told_slow_sync >= std::chrono::seconds(10)) {
       told_slow_sync = now;
       char line[256];
       std::snprintf(line, sizeof line,

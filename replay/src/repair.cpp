@@ -174,7 +174,12 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   // kept too: the output takes the next free number, and says so.
   const io::Existing existing = overwrite ? io::Existing::kReplace : io::Existing::kKeep;
   if (sum.bvh) {
-    sum.output = take.write_bvh(existing);
+    try {
+      sum.output = take.write_bvh(existing);
+    } catch (const io::FileError& e) {
+      // The BVH is written through a temporary file: nothing is left.
+      throw io::FileError(output, 0, e.reason() + "; nothing was written");
+    }
     sum.rows = take.rows();
     sum.held = take.sum.held;
     sum.frame_time_s = take.frame_time();

@@ -452,6 +452,7 @@ TEST_F(ReplayCli, RepairThatCannotWriteLeavesNothing) {
     }
     EXPECT_EQ(run.code, 1) << run.err;
     EXPECT_TRUE(has(run.err, path(out) + ": cannot write: File too large")) << run.err;
+    EXPECT_TRUE(has(run.err, "; nothing was written")) << run.err;
     EXPECT_FALSE(has(run.err, "repair keeps")) << run.err;
     std::vector<std::string> left;
     for (const auto& e : fs::directory_iterator(dir_)) left.push_back(e.path().filename().string());

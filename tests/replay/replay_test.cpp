@@ -4,6 +4,7 @@
 // recordings replayed field for field, the capture-time schedule, loops,
 // recording limits and gaps. Every wait is bounded (poll timeouts or a
 // deadline); no assertion depends on how fast anything runs.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 
@@ -972,27 +973,45 @@ TEST(ReplayRecord, AFileTheSyncerCannotOpenIsSyncedWhereItIsRead) {
   const std::thread::id reading_thread = rec.thread.get_id();
   ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}}));
   // The limit where exactly one descriptor number is free: the partial file
-  // takes it, and opening it again for the syncer finds none.
-  rlimit saved{};
-  ASSERT_EQ(::getrlimit(RLIMIT_NOFILE, &saved), 0);
+  // takes it, and opening it again for the syncer finds none. Set back
+  // however the test ends.
+  struct OpenFileLimit {
+    rlimit saved{};
+    bool set = false;
+    ~OpenFileLimit() {
+      if (set) ::setrlimit(RLIMIT_NOFILE, &saved);
+    }
+  } limit_guard;
+  ASSERT_EQ(::getrlimit(RLIMIT_NOFILE, &limit_guard.saved), 0);
   std::set<int> open;  // but the listing's own, closed when it is done
   for (const auto& e : fs::directory_iterator("/proc/self/fd")) {
     std::error_code ec;
     const std::string target = fs::read_symlink(e.path(), ec).string();
-    if (target.rfind("/proc/", 0) == 0 && target.size() > 3 &&
-        target.compare(target.size() - 3, 3, "/fd") == 0)
+    if (ec || (target.rfind("/proc/", 0) == 0 && target.size() > 3 &&
+               target.compare(target.size() - 3, 3, "/fd") == 0))
       continue;
     open.insert(std::stoi(e.path().filename().string()));
   }
   int limit = 0;
   for (int free = 0; free < 1; ++limit)
     if (!open.count(limit)) ++free;
-  rlimit tight = saved;
+  rlimit tight = limit_guard.saved;
   tight.rlim_cur = static_cast<rlim_t>(limit);
   ASSERT_EQ(::setrlimit(RLIMIT_NOFILE, &tight), 0);
+  limit_guard.set = true;
+  // Exactly one number free, or the test would not test this.
+  const int probe = ::fcntl(0, F_DUPFD_CLOEXEC, 0);
+  ASSERT_GE(probe, 0) << "no descriptor number is free under the limit";
+  const int second = ::fcntl(0, F_DUPFD_CLOEXEC, 0);
+  const int second_errno = errno;
+  if (second >= 0) ::close(second);
+  ::close(probe);
+  ASSERT_LT(second, 0) << "two descriptor numbers are free under the limit";
+  ASSERT_EQ(second_errno, EMFILE);
   source.send("frame/ivy", clip_frame(clip, 0, 0).SerializeAsString());
   const bool first = wait_until([&] { return rec.recorder.frames_recorded() == 1; }, 10s);
-  ASSERT_EQ(::setrlimit(RLIMIT_NOFILE, &saved), 0);
+  ASSERT_EQ(::setrlimit(RLIMIT_NOFILE, &limit_guard.saved), 0);
+  limit_guard.set = false;
   ASSERT_TRUE(first);
   for (int n = 1; n < clip.frame_count(); ++n)
     source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());

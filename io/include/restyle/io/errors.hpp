@@ -63,8 +63,8 @@ class MappedFile {
   std::string_view bytes() const { return {data_, size_}; }
   // Gives the pages before `offset` back to the kernel: a reader that goes
   // through the file keeps its memory flat. Bytes there stay readable (read
-  // from the file again when touched); an offset before the last one given
-  // starts again from the start (a reader that loops).
+  // from the file again when touched); an offset before what was given back
+  // so far starts again from the start (a reader that loops).
   void release_before(std::size_t offset) noexcept;
 
  private:
