@@ -15,10 +15,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <set>
 #include <sstream>
 
@@ -519,14 +521,16 @@ struct RecordRun {
 
 // Records subjects `a` (`frames_a` frames) and `b` (`frames_b`) into `out`
 // (a folder), calling `before_frames` once both skeletons are in and
-// `before_stop` once every frame is in (or 5 s have passed). When
+// `before_stop` once every frame is in (or 5 s have passed) and, when
+// `said_first` is given, once the recorder has said it (or 5 s more). When
 // `expect_recorded` (at least that many) is fewer than all, it waits instead
 // until the count of frames recorded stands still.
 RecordRun record_two(
     const std::string& out, int frames_a, int frames_b, const std::function<void()>& before_stop,
     const std::function<void()>& before_frames = [] {}, const std::string& a = "a",
     const std::string& b = "b", int expect_recorded = -1,
-    replay::RecordFormat format = replay::RecordFormat::kNative) {
+    replay::RecordFormat format = replay::RecordFormat::kNative,
+    const std::string& said_first = "") {
   if (expect_recorded < 0) expect_recorded = frames_a + frames_b;
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
@@ -541,7 +545,16 @@ RecordRun record_two(
   auto rec = std::make_unique<replay::Recorder>(o);
   volatile std::sig_atomic_t stop = 0;
   RecordRun result;
-  rec->set_status([&](const std::string& line) { result.status.push_back(line); });
+  std::mutex status_mutex;  // the recorder's thread says, this one reads
+  rec->set_status([&](const std::string& line) {
+    const std::lock_guard<std::mutex> lock(status_mutex);
+    result.status.push_back(line);
+  });
+  const auto said = [&](const std::string& fragment) {
+    const std::lock_guard<std::mutex> lock(status_mutex);
+    return std::any_of(result.status.begin(), result.status.end(),
+                       [&](const std::string& l) { return l.find(fragment) != std::string::npos; });
+  };
   std::thread t([&] {
     try {
       result.summary = rec->run(stop);
@@ -578,6 +591,11 @@ RecordRun record_two(
       std::this_thread::sleep_for(300ms);
     }
   }
+  // What the recorder does at the turn after the last frame (a journal's
+  // write, say) comes before the stop changes what it meets.
+  for (const auto said_by = Clock::now() + 5s;
+       !said_first.empty() && !said(said_first) && Clock::now() < said_by;)
+    std::this_thread::sleep_for(10ms);
   before_stop();
   stop = 1;
   t.join();
@@ -639,7 +657,8 @@ TEST(RecorderFault, BvhDiskFullMidTakeCostsMemoryNotFrames) {
   test::FileSizeLimit limit;  // a full disk
   const RecordRun r = record_two(
       dir, 20, 400, [&] { ASSERT_TRUE(limit.lift()); },
-      [&] { ASSERT_TRUE(limit.set(50 * 1024 + 7)); }, "a", "b", -1, replay::RecordFormat::kBvh);
+      [&] { ASSERT_TRUE(limit.set(50 * 1024 + 7)); }, "a", "b", -1, replay::RecordFormat::kBvh,
+      "the BVH of b is still written when recording stops");
   limit.lift();
   ASSERT_EQ(r.error, "");
   const auto said = [&](const std::string& fragment) {

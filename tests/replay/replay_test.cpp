@@ -955,6 +955,11 @@ TEST(ReplayRecord, ASyncThatHangsOrFailsCostsNoOtherSubjectsFrame) {
 // as the subject's file opens), that file is synced by the thread that
 // reads the stream, through the same sync, and the take is whole.
 TEST(ReplayRecord, AFileTheSyncerCannotOpenIsSyncedWhereItIsRead) {
+#if defined(__SANITIZE_ADDRESS__)
+  // The sanitizers' own checks need a free descriptor (UBSan's vptr check
+  // tests memory through a pipe), which this test takes away.
+  GTEST_SKIP() << "under the sanitizers, which need descriptors of their own";
+#endif
   const std::string dir = test::temp_dir("record-sync-emfile");
   const Motion clip = short_walk();
   RawSource source;
