@@ -131,12 +131,11 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   Keeper keep(take, sum.bvh, sum);
   std::int64_t last_kept_us = 0;
   std::uint64_t written = 0;
-  // A write that fails (a full disk) leaves nothing: the partial output is
-  // removed, and the error is the output's alone (the writer's own would
-  // offer its partial file to a repair).
+  // A write that fails (a full disk) leaves nothing (the guard removes the
+  // partial output), and the error is the output's alone: the writer's own
+  // would offer its partial file to a repair.
   const auto failed_write = [&]() -> io::FileError {
     const int err = out->error();
-    out->discard();
     return io::FileError(output, 0,
                          std::string("cannot write: ") + std::strerror(err != 0 ? err : EIO) +
                              "; nothing was written");

@@ -28,7 +28,6 @@ void Syncer::stop() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stop_ = true;
-    stopping_ = true;
   }
   wake_.notify_one();
   if (thread_.joinable()) thread_.join();
@@ -70,7 +69,7 @@ int Syncer::error(int handle) const {
 void Syncer::run() {
   std::unique_lock<std::mutex> lock(mutex_);
   while (true) {
-    wake_.wait_for(lock, every_, [this] { return stop_; });
+    wake_.wait_for(lock, every_, [this] { return stop_.load(); });
     if (stop_) return;
     // Descriptors are closed only here, under the lock, between rounds: a
     // sync never runs on one that was closed (and perhaps reused).
@@ -91,7 +90,7 @@ void Syncer::run() {
     round_began_ =
         std::max<std::int64_t>(1, std::chrono::steady_clock::now().time_since_epoch().count());
     for (File* f : round_) {
-      if (stopping_) break;
+      if (stop_) break;
       if (f->removed) continue;
       int err = EIO;
       try {

@@ -70,12 +70,13 @@ class Syncer {
 
   const std::chrono::milliseconds every_;
   const SyncFn sync_;
-  mutable std::mutex mutex_;  // guards files_ and stop_; never held during a sync
+  mutable std::mutex mutex_;  // guards files_; never held during a sync
   std::condition_variable wake_;
   std::vector<std::unique_ptr<File>> files_;  // a handle is an index
   std::vector<File*> round_;                  // the thread's copy of what to sync
-  bool stop_ = false;
-  std::atomic<bool> stopping_{false};  // stop_, for the round under way to see
+  // Set under mutex_ (so the wait sees it), read without it by the round
+  // under way.
+  std::atomic<bool> stop_{false};
   std::atomic<std::uint64_t> rounds_{0};
   std::atomic<std::int64_t> round_began_{0};  // steady_clock ticks; 0 between rounds
   std::thread thread_;                        // last: started once the rest is made
