@@ -1297,7 +1297,7 @@ void Daemon::Impl::on_control() {
   // kSideSocketsEvery (run()).
   zmq::message_t msg;
   for (int i = 0; i < kSideBatch; ++i) {
-    if (!control.recv(msg, zmq::recv_flags::dontwait)) return;
+    if (!io::recv_request(control, msg)) return;  // its replies' room known first
     // REP delivers whole messages; extra parts of a multipart request are
     // read so that the reply goes out in step.
     while (msg.more()) (void)control.recv(msg, zmq::recv_flags::none);

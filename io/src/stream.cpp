@@ -186,6 +186,11 @@ bool send_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t&
   return socket.send(payload, zmq::send_flags::dontwait).has_value();  // as above
 }
 
+bool recv_request(zmq::socket_t& rep, zmq::message_t& part) {
+  (void)rep.get(zmq::sockopt::events);  // takes the socket's commands in
+  return rep.recv(part, zmq::recv_flags::dontwait).has_value();
+}
+
 int recv_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t& payload) {
   if (!socket.recv(topic, zmq::recv_flags::dontwait)) return 0;
   int parts = 1;

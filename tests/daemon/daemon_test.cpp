@@ -232,6 +232,50 @@ TEST(StreamTopic, ParsesEnvelopes) {
   EXPECT_EQ(io::parse_topic("frame/" + std::string(65, 'x')).kind, io::TopicKind::kUnknown);
 }
 
+// libzmq's REP judges whether a reply will fit when it takes the request in,
+// from the count of replies its connection has taken, which reaches the
+// socket as a command every 8 replies (half the high-water mark of 16). The
+// socket reads its commands when it finds no request waiting, and on a send
+// at most once a millisecond: one that answers request after request
+// already waiting never does, and its 17th reply is dropped without an
+// error, though every reply before it has long been taken. io::recv_request
+// reads them first. A client sends 64 requests at once here, and each reply
+// must arrive before the next request is taken in.
+TEST(StreamRequest, RepliesAreNotDroppedAsIfTheConnectionWereFull) {
+  zmq::context_t context{1};
+  zmq::socket_t rep{context, zmq::socket_type::rep};
+  rep.set(zmq::sockopt::linger, 0);
+  rep.set(zmq::sockopt::sndhwm, 16);  // the daemon's control socket's
+  rep.set(zmq::sockopt::rcvhwm, 16);
+  rep.bind("tcp://127.0.0.1:*");
+  zmq::socket_t client{context, zmq::socket_type::dealer};
+  client.set(zmq::sockopt::linger, 0);
+  client.connect(rep.get(zmq::sockopt::last_endpoint));
+  constexpr int kRequests = 64;
+  for (int k = 0; k < kRequests; ++k) {
+    client.send(zmq::message_t(), zmq::send_flags::sndmore);  // REQ's empty delimiter
+    client.send(zmq::buffer(std::to_string(k)), zmq::send_flags::none);
+  }
+  zmq::pollitem_t reply_waiting{client.handle(), 0, ZMQ_POLLIN, 0};
+  for (int k = 0; k < kRequests; ++k) {
+    const std::string text = std::to_string(k);
+    zmq::message_t request;
+    bool received = io::recv_request(rep, request);
+    for (const auto deadline = Clock::now() + 3s; !received && Clock::now() < deadline;) {
+      std::this_thread::sleep_for(1ms);
+      received = io::recv_request(rep, request);
+    }
+    ASSERT_TRUE(received) << "request " << k << " never came";
+    ASSERT_EQ(request.to_string(), text);
+    ASSERT_TRUE(rep.send(zmq::buffer(text), zmq::send_flags::dontwait));
+    ASSERT_EQ(zmq::poll(&reply_waiting, 1, 3s), 1) << "the reply to request " << k << " was lost";
+    zmq::message_t delimiter, body;
+    ASSERT_TRUE(client.recv(delimiter));
+    ASSERT_TRUE(client.recv(body));
+    EXPECT_EQ(body.to_string(), text);
+  }
+}
+
 // A signal while the daemon binds and connects (a SIGHUP as it starts)
 // interrupts libzmq's look at its command queue with EINTR; the daemon makes
 // the call again instead of failing to start. A handler without SA_RESTART
@@ -943,6 +987,53 @@ TEST_F(DaemonTest, ControlIsAnsweredWhileFramesKeepComing) {
   }
   ASSERT_EQ(out.size(), last - 1);
   for (std::size_t i = 0; i < out.size(); ++i) EXPECT_EQ(out[i], i + 2);
+}
+
+// A client may keep several requests in flight on one connection (a DEALER,
+// PROTOCOL.md section 1) or ask again the moment its reply comes (a REQ in a
+// loop). libzmq's REP drops a reply without an error when the connection
+// looks full, and it looked full whenever more than 16 requests came in
+// before the socket read its commands again (io::recv_request). Each of
+// 2,000 requests here, 7 in flight at a time (the most PROTOCOL.md section 5
+// promises), must be answered, in order.
+TEST_F(DaemonTest, EveryControlRequestIsAnsweredWithSeveralInFlight) {
+  start();
+  zmq::socket_t dealer{context_, zmq::socket_type::dealer};
+  dealer.set(zmq::sockopt::linger, 0);
+  dealer.connect(daemon_->control_endpoint());
+  v1::ControlRequest req;
+  req.mutable_stats();
+  const std::string bytes = req.SerializeAsString();
+  const auto ask = [&] {
+    dealer.send(zmq::message_t(), zmq::send_flags::sndmore);  // REQ's empty delimiter
+    dealer.send(zmq::buffer(bytes), zmq::send_flags::none);
+  };
+  constexpr int kRequests = 2000, kInFlight = 7;
+  int sent = 0, answered = 0;
+  std::uint64_t first = 0;
+  for (; sent < kInFlight; ++sent) ask();
+  zmq::pollitem_t item{dealer.handle(), 0, ZMQ_POLLIN, 0};
+  while (answered < kRequests) {
+    ASSERT_EQ(zmq::poll(&item, 1, 3s), 1)
+        << "reply " << answered + 1 << " of " << kRequests << " never came";
+    zmq::message_t delimiter, body;
+    ASSERT_TRUE(dealer.recv(delimiter));
+    ASSERT_EQ(delimiter.size(), 0u);
+    ASSERT_TRUE(delimiter.more());
+    ASSERT_TRUE(dealer.recv(body));
+    v1::ControlReply reply;
+    ASSERT_TRUE(reply.ParseFromArray(body.data(), static_cast<int>(body.size())));
+    ASSERT_TRUE(reply.ok()) << reply.error();
+    // The daemon counts the request it answers: consecutive, none skipped.
+    if (answered == 0) first = reply.stats().control_requests();
+    ASSERT_EQ(reply.stats().control_requests(), first + static_cast<std::uint64_t>(answered));
+    ++answered;
+    if (sent < kRequests) {
+      ask();
+      ++sent;
+    }
+  }
+  EXPECT_EQ(stats().control_requests(), first + kRequests);
 }
 
 TEST_F(DaemonTest, ReloadOfACorruptFileKeepsServing) {
