@@ -17,7 +17,7 @@ bool read_zap_request(zmq::socket_t& zap, ZapRequest& request) {
   // credentials (CURVE: the client's 32-byte public key).
   std::vector<zmq::message_t> parts;
   zmq::message_t part;
-  if (!recv_request(zap, part)) return false;
+  if (!zap.recv(part, zmq::recv_flags::dontwait)) return false;
   parts.push_back(std::move(part));
   while (parts.back().more() && parts.size() < 16) {
     zmq::message_t next;

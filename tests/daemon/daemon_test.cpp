@@ -233,14 +233,18 @@ TEST(StreamTopic, ParsesEnvelopes) {
 }
 
 // libzmq's REP judges whether a reply will fit when it takes the request in,
-// from the count of replies its connection has taken, which reaches the
+// from the count of replies its connection has taken off, which reaches the
 // socket as a command every 8 replies (half the high-water mark of 16). The
-// socket reads its commands when it finds no request waiting, and on a send
-// at most once a millisecond: one that answers request after request
-// already waiting never does, and its 17th reply is dropped without an
-// error, though every reply before it has long been taken. io::recv_request
-// reads them first. A client sends 64 requests at once here, and each reply
-// must arrive before the next request is taken in.
+// socket reads its commands when asked for its events, when it finds no
+// request waiting, every 100th receive, and on a send once a millisecond or
+// so. Here a client sends 64 requests at once (fewer than 100) and each
+// reply is taken before the next request is received: a socket that only
+// receives waiting requests and sends within that millisecond reads none,
+// and drops its 17th reply without an error, though every reply before it
+// has long been taken. io::recv_request reads them first. (A plain receive
+// lost a reply in 10 runs of 10 on an idle machine; where 16 round trips
+// take longer than the millisecond, a send reads the commands and the old
+// code passes too.)
 TEST(StreamRequest, RepliesAreNotDroppedAsIfTheConnectionWereFull) {
   zmq::context_t context{1};
   zmq::socket_t rep{context, zmq::socket_type::rep};
@@ -261,9 +265,9 @@ TEST(StreamRequest, RepliesAreNotDroppedAsIfTheConnectionWereFull) {
     const std::string text = std::to_string(k);
     zmq::message_t request;
     bool received = io::recv_request(rep, request);
-    for (const auto deadline = Clock::now() + 3s; !received && Clock::now() < deadline;) {
-      std::this_thread::sleep_for(1ms);
-      received = io::recv_request(rep, request);
+    if (!received) {  // not here yet (that receive has read the commands anyway)
+      zmq::pollitem_t request_waiting{rep.handle(), 0, ZMQ_POLLIN, 0};
+      received = zmq::poll(&request_waiting, 1, 3s) == 1 && io::recv_request(rep, request);
     }
     ASSERT_TRUE(received) << "request " << k << " never came";
     ASSERT_EQ(request.to_string(), text);

@@ -77,16 +77,17 @@ bool send_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t&
 int recv_envelope(zmq::socket_t& socket, zmq::message_t& topic, zmq::message_t& payload);
 
 // Receives the first part of a REP socket's next request without blocking;
-// false when none is waiting. libzmq decides whether the reply will fit as
-// it takes the request in, from the number of replies the connection has
-// taken, which the socket learns from a command every sndhwm/2 replies. It
-// reads those commands only now and then, so requests that keep arriving (a
-// client quick to ask again, a DEALER with several in flight) can make a
-// free connection look full, and the reply is then dropped without an error:
-// a REQ client waits for it forever (the hostile matrix's stats loop, 2 runs
-// in 150 on a loaded machine; docs/RELIABILITY.md, entry 13). Asking for the
-// socket's events first takes its commands in, so a connection's room is
-// known up to the last command sent.
+// false when none is waiting, zmq::error_t on a real error (EINTR included,
+// as recv_envelope). libzmq decides whether the reply will fit as it takes
+// the request in, from the number of replies the connection has taken off,
+// which the socket learns from a command every sndhwm/2 of them. It reads
+// its commands when asked for its events (zmq::poll does), when it finds no
+// request waiting, every 100th receive, and on a send at most once in 3
+// million clock ticks (about 1 ms). A socket that answers request after
+// request already waiting may read none, judge a free connection full and
+// drop the reply without an error: a REQ client then waits for it forever
+// (docs/RELIABILITY.md, entry 13). Asking for the events first reads them,
+// so a connection's room is known up to the last command sent.
 bool recv_request(zmq::socket_t& rep, zmq::message_t& part);
 
 // Runs a libzmq bind, connect, disconnect, zmq_socket_monitor or
