@@ -996,8 +996,8 @@ TEST_F(DaemonTest, ControlIsAnsweredWhileFramesKeepComing) {
 // A client may keep several requests in flight on one connection (a DEALER,
 // PROTOCOL.md section 1) or ask again the moment its reply comes (a REQ in a
 // loop). libzmq's REP drops a reply without an error when the connection
-// looks full, and it looked full whenever more than 16 requests came in
-// before the socket read its commands again (io::recv_request). Each of
+// looks full, and a socket that answered request after request without
+// reading its commands judged a free connection full (io::recv_request). Each of
 // 2,000 requests here, 7 in flight at a time (the most PROTOCOL.md section 5
 // promises), must be answered, in order.
 TEST_F(DaemonTest, EveryControlRequestIsAnsweredWithSeveralInFlight) {
