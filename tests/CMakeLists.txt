@@ -41,6 +41,7 @@ target_link_libraries(daemon_pid_cache_test PRIVATE restyle_pid_cache ${CMAKE_DL
 restyle_add_test(core_segmentation_test core/segmentation_test.cpp core/score_test.cpp)
 
 restyle_add_test(io_model_file_test io/model_file_test.cpp)
+restyle_add_test(io_mapped_file_test io/mapped_file_test.cpp)
 restyle_add_test(io_frame_wire_test io/frame_wire_test.cpp support/alloc_counter.cpp)
 restyle_add_test(core_synth_test core/synth_test.cpp)
 restyle_add_test(core_train_test core/train_test.cpp)

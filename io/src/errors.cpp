@@ -2,13 +2,16 @@
 #include "restyle/io/errors.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cstdio>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -203,7 +206,104 @@ std::string read_file(const std::string& path) {
   return out;
 }
 
-MappedFile::MappedFile(const std::string& path) {
+namespace {
+// The SIGBUS guard of the mapped files. The handler may run on any thread at
+// any moment, so what it reads is a fixed table of atomics, and what it calls
+// is system calls alone (mmap, sigaction, raise).
+constexpr std::size_t kLostNone = static_cast<std::size_t>(-1);
+constexpr int kGuardSlots = 256;
+struct GuardSlot {
+  std::atomic<bool> taken{false};       // owned by a MappedFile
+  std::atomic<std::uintptr_t> begin{0};  // 0 while the slot is not armed
+  std::atomic<std::uintptr_t> end{0};
+  std::atomic<std::size_t> lost_from{kLostNone};
+};
+GuardSlot g_guard[kGuardSlots];
+struct sigaction g_before_guard {};
+std::uintptr_t g_page_size = 4096;
+
+void on_sigbus(int sig, siginfo_t* info, void* context) {
+  const int saved_errno = errno;
+  // si_code > 0: raised by the kernel for an address, not sent by a process.
+  if (info != nullptr && info->si_code > 0) {
+    const auto at = reinterpret_cast<std::uintptr_t>(info->si_addr);
+    for (GuardSlot& slot : g_guard) {
+      const std::uintptr_t begin = slot.begin.load(std::memory_order_acquire);
+      const std::uintptr_t end = slot.end.load(std::memory_order_acquire);
+      if (begin == 0 || at < begin || at >= end) continue;
+      // Zeros from the page that failed to the mapping's end, in its place:
+      // the read that faulted is done again and goes on, and what comes
+      // after a truncation is not asked of the disk page by page.
+      const std::uintptr_t page = at & ~(g_page_size - 1);
+      if (::mmap(reinterpret_cast<void*>(page), end - page, PROT_READ,
+                 MAP_PRIVATE | MAP_ANONYMOUS | MAP_FIXED, -1, 0) == MAP_FAILED)
+        break;
+      // A truncation inside the page before left zeros at its end, with no
+      // fault: that page is not trusted either.
+      std::size_t lost = slot.lost_from.load(std::memory_order_relaxed);
+      const std::size_t offset = page - begin >= g_page_size ? page - begin - g_page_size : 0;
+      while (offset < lost && !slot.lost_from.compare_exchange_weak(lost, offset)) {
+      }
+      errno = saved_errno;
+      return;
+    }
+  }
+  // Not one of ours: where it went before the guard.
+  if ((g_before_guard.sa_flags & SA_SIGINFO) != 0 && g_before_guard.sa_sigaction != nullptr) {
+    g_before_guard.sa_sigaction(sig, info, context);
+  } else if ((g_before_guard.sa_flags & SA_SIGINFO) == 0 &&
+             g_before_guard.sa_handler != SIG_DFL && g_before_guard.sa_handler != SIG_IGN) {
+    g_before_guard.sa_handler(sig);
+  } else if (info != nullptr && info->si_code > 0) {
+    // A fault: the default again, and the read that faulted faults again
+    // on return, ending the process with SIGBUS (an ignored fault would
+    // repeat forever, so SIG_IGN ends it too).
+    struct sigaction dfl {};
+    dfl.sa_handler = SIG_DFL;
+    ::sigemptyset(&dfl.sa_mask);
+    ::sigaction(SIGBUS, &dfl, nullptr);
+  } else if (g_before_guard.sa_handler == SIG_DFL) {
+    // Sent by a process: to the default, once this handler returns.
+    struct sigaction dfl {};
+    dfl.sa_handler = SIG_DFL;
+    ::sigemptyset(&dfl.sa_mask);
+    ::sigaction(SIGBUS, &dfl, nullptr);
+    ::raise(SIGBUS);
+  }
+  errno = saved_errno;
+}
+
+// A slot for [begin, begin + size), or -1 when all are taken.
+int arm_guard(const void* begin, std::size_t size) {
+  static const bool installed = [] {
+    g_page_size = static_cast<std::uintptr_t>(::sysconf(_SC_PAGESIZE));
+    struct sigaction sa {};
+    sa.sa_sigaction = on_sigbus;
+    sa.sa_flags = SA_SIGINFO | SA_RESTART | SA_ONSTACK;
+    ::sigemptyset(&sa.sa_mask);
+    return ::sigaction(SIGBUS, &sa, &g_before_guard) == 0;
+  }();
+  if (!installed) return -1;
+  for (int i = 0; i < kGuardSlots; ++i) {
+    bool free = false;
+    if (!g_guard[i].taken.compare_exchange_strong(free, true)) continue;
+    const auto b = reinterpret_cast<std::uintptr_t>(begin);
+    g_guard[i].lost_from.store(kLostNone, std::memory_order_relaxed);
+    g_guard[i].end.store(b + size, std::memory_order_release);
+    g_guard[i].begin.store(b, std::memory_order_release);
+    return i;
+  }
+  return -1;
+}
+
+void disarm_guard(int i) {
+  g_guard[i].begin.store(0, std::memory_order_release);
+  g_guard[i].end.store(0, std::memory_order_release);
+  g_guard[i].taken.store(false, std::memory_order_release);
+}
+}  // namespace
+
+MappedFile::MappedFile(const std::string& path) : path_(path) {
   struct stat st {};
   // Without waiting for a writer, should it be a pipe.
   const int fd = open_to_read(path, &st, O_NONBLOCK);
@@ -214,8 +314,11 @@ MappedFile::MappedFile(const std::string& path) {
   size_ = static_cast<std::size_t>(st.st_size);
   if (size_ > 0) {
     void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
-    if (p == MAP_FAILED) {
-      // A file system that cannot map it: read onto the heap instead.
+    const int slot = p == MAP_FAILED ? -1 : arm_guard(p, size_);
+    if (slot < 0) {
+      // A file system that cannot map it, or no guard left for one more:
+      // read onto the heap instead.
+      if (p != MAP_FAILED) ::munmap(p, size_);
       ::close(fd);
       copy_ = read_file(path);
       data_ = copy_.data();
@@ -223,20 +326,68 @@ MappedFile::MappedFile(const std::string& path) {
       return;
     }
     data_ = static_cast<const char*>(p);
-    mapped_ = true;
+    guard_ = slot;
+    fd_ = fd;  // kept, for readable() to ask for the size at the last page
     ::madvise(p, size_, MADV_SEQUENTIAL);
+    return;
   }
-  ::close(fd);  // the mapping stays
+  ::close(fd);
 }
 
 MappedFile::~MappedFile() {
-  if (mapped_) ::munmap(const_cast<char*>(data_), size_);
+  if (guard_ < 0) return;
+  disarm_guard(guard_);
+  ::munmap(const_cast<char*>(data_), size_);
+  ::close(fd_);
+}
+
+std::size_t MappedFile::lost_from() const noexcept {
+  if (guard_ < 0) return std::string_view::npos;
+  const std::size_t lost = g_guard[guard_].lost_from.load(std::memory_order_acquire);
+  return lost == kLostNone ? std::string_view::npos : lost;
+}
+
+bool MappedFile::readable(std::string_view part) const noexcept {
+  if (guard_ < 0 || part.empty()) return true;
+  const auto at = reinterpret_cast<std::uintptr_t>(part.data());
+  const auto base = reinterpret_cast<std::uintptr_t>(data_);
+  if (at < base || at >= base + size_) return true;
+  // One byte of each page it spans, and of the page after (a page that is
+  // gone faults there; a truncation inside the part's last page leaves zeros
+  // at its end without a fault, and the page after is gone then).
+  const std::size_t first = at - base;
+  const std::size_t last = std::min(first + part.size(), size_) - 1;
+  const auto touch = [this](std::size_t i) { (void)*static_cast<const volatile char*>(data_ + i); };
+  for (std::size_t i = first; i <= last; i += g_page_size) touch(i);
+  touch(last);
+  const std::size_t next_page = (last / g_page_size + 1) * g_page_size;
+  if (next_page < size_) {
+    touch(next_page);
+  } else {
+    // The mapping's last page has no page after it: the file's size says.
+    struct stat st {};
+    if (::fstat(fd_, &st) == 0 && static_cast<std::size_t>(st.st_size) <= last) {
+      GuardSlot& slot = g_guard[guard_];
+      const std::size_t offset = static_cast<std::size_t>(st.st_size) / g_page_size * g_page_size;
+      std::size_t lost = slot.lost_from.load(std::memory_order_relaxed);
+      while (offset < lost && !slot.lost_from.compare_exchange_weak(lost, offset)) {
+      }
+    }
+  }
+  return lost_from() > last;
+}
+
+FileError MappedFile::lost_error() const {
+  return FileError(path_, 0,
+                   "changed while it was read: from byte " + std::to_string(lost_from()) +
+                       " on it could no longer be read (the file was truncated, or the disk "
+                       "failed a read); nothing from there is trusted");
 }
 
 void MappedFile::release_before(std::size_t offset) noexcept {
   // In steps of 8 MiB (a multiple of any page size): one call for many records.
   constexpr std::size_t kStep = std::size_t{8} << 20;
-  if (!mapped_) return;
+  if (guard_ < 0) return;
   if (offset < released_) released_ = 0;  // read again from the start (a loop)
   if (offset < released_ + kStep) return;
   offset = std::min(offset, size_) / kStep * kStep;

@@ -122,7 +122,14 @@ int do_play(const PlayArgs& a) {
   const PlaySummary sum = player.run(g_stop, progress);
   bar.clear();
   std::printf("%s\n", format_summary(sum).c_str());
-  return 0;
+  // A file that went away while it played ended its subject early: an error.
+  int status = 0;
+  for (const PlaySubjectSummary& s : sum.subjects)
+    if (!s.lost.empty()) {
+      std::fprintf(stderr, "restyle-replay: %s\n", s.lost.c_str());
+      status = 1;
+    }
+  return status;
 }
 
 // --curve-server and --curve-key on a client command: CLI11 checks that both

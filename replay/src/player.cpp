@@ -81,6 +81,11 @@ struct Source {
   std::uint64_t last_frame_number = 0;
   bool done = false;
   bool eos_sent = false;
+  std::string lost;  // why the file went away under the mapping, if it did
+
+  // Whether `payload`, when it is a view into the mapped file, still reads
+  // from it (false once the file was truncated under it, or the disk failed).
+  bool intact(std::string_view payload) const { return !map || map->readable(payload); }
 
   std::uint64_t frames_in_file() const {
     return native ? frames_per_pass : static_cast<std::uint64_t>(clip.frame_count());
@@ -127,6 +132,12 @@ std::string skeleton_update(const std::string& subject, const Skeleton& s, doubl
 struct NotPlayable : io::FileError {
   using io::FileError::FileError;
 };
+
+// The file went away under its mapping (truncated, or a read error) while it
+// was loaded: what was read is not the file, whatever else it looked like.
+void throw_if_lost(const Source& s) {
+  if (s.map && s.map->lost_from() != std::string_view::npos) throw s.map->lost_error();
+}
 
 // Loads a native recording, the file's `bytes` (which `s` holds), into `s`,
 // renaming it to `subject` when that differs from the recorded one.
@@ -179,8 +190,10 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
   try {
     io::decode_records(bytes, s.file, add);
   } catch (const NotPlayable&) {
+    throw_if_lost(s);
     throw;  // a file that checks, but cannot be played: repair would not help
   } catch (const io::FileError& e) {
+    throw_if_lost(s);  // truncated while it was checked: not damage to repair
     s.items.clear();
     s.renamed.clear();
     // A damaged file is not played (its frames would stop at the damage); when
@@ -195,6 +208,7 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
                         e.reason() + "; `restyle-replay repair " + s.file +
                             " -o NEW.rsrec` keeps its " + std::to_string(frames) + " good frames");
   }
+  throw_if_lost(s);
   if (s.frames_per_pass == 0) throw io::FileError(s.file, 0, "the recording holds no frames");
   if (s.items.back().kind == io::RecordKind::kEndOfStream)
     s.last_eos = std::string(s.items.back().payload);
@@ -254,6 +268,9 @@ struct Player::Impl {
   void announce_all(const volatile std::sig_atomic_t& stop);
   bool send_frame(Source& s, std::int64_t start_us, const volatile std::sig_atomic_t& stop);
   void send_eos(Source& s);
+  // Ends `s`, whose file went away under its mapping: its end of stream goes
+  // out, the other subjects play on. True, for send_frame to return.
+  bool lose(Source& s);
 
   PlayOptions options;
   std::vector<std::unique_ptr<Source>> sources;
@@ -290,7 +307,14 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
       s->native = true;
       load_native(*s, bytes, name);
     } else {
-      Motion m = io::parse_bvh(bytes, s->file);
+      Motion m;
+      try {
+        m = io::parse_bvh(bytes, s->file);
+      } catch (const io::FileError&) {
+        throw_if_lost(*s);
+        throw;
+      }
+      throw_if_lost(*s);
       if (m.frame_count() == 0) throw io::FileError(s->file, 0, "the clip has no frames");
       s->name = name.empty() ? std::filesystem::path(s->file).stem().string() : name;
       if (!io::valid_subject(s->name))
@@ -404,8 +428,14 @@ bool Player::Impl::send(const std::string& topic, std::string_view payload,
 }
 
 void Player::Impl::announce_all(const volatile std::sig_atomic_t& stop) {
-  for (auto& s : sources)
-    if (!s->eos_sent) send(s->skeleton_topic, s->skeleton_payload, stop);
+  for (auto& s : sources) {
+    if (s->eos_sent) continue;
+    if (!s->intact(s->skeleton_payload)) {
+      lose(*s);
+      continue;
+    }
+    send(s->skeleton_topic, s->skeleton_payload, stop);
+  }
   last_announce = Clock::now();
 }
 
@@ -434,6 +464,7 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
   // A recording: what precedes the next frame goes first, in order.
   while (s.next_item < s.items.size() && s.items[s.next_item].kind != io::RecordKind::kFrame) {
     const NativeItem& item = s.items[s.next_item];
+    if (!s.intact(item.payload)) return lose(s);
     if (item.kind == io::RecordKind::kSkeleton) {
       s.skeleton_payload = item.payload;
       if (!send(s.skeleton_topic, item.payload, stop)) return false;
@@ -446,6 +477,7 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
   }
   const NativeItem& item = s.items[s.next_item];
   std::string_view payload = item.payload;
+  if (!s.intact(payload)) return lose(s);
   if (s.pass > 0) {
     // Later passes move on in time and frame number, so the stream keeps
     // increasing; the first pass is the recording byte for byte.
@@ -457,10 +489,14 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     payload = buffer;
   }
   if (!send(s.frame_topic, payload, stop)) return false;
-  s.played(item.payload);
   s.last_frame_number = item.frame_number + s.pass * s.pass_frames;
   ++s.sent;
   ++s.next_item;
+  // Truncated in the moment between the check and the copy into the message:
+  // the frame went out as zeros in part (malformed, which a daemon counts and
+  // drops). Nothing more of it does.
+  if (!s.intact(item.payload)) return lose(s);
+  s.played(item.payload);
   // Skip to the next frame, or to the end of the pass.
   std::size_t i = s.next_item;
   while (i < s.items.size() && s.items[i].kind != io::RecordKind::kFrame) ++i;
@@ -468,6 +504,7 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     // Send the trailing skeleton records (not the final end of stream) now.
     while (s.next_item < s.items.size()) {
       const NativeItem& t = s.items[s.next_item];
+      if (!s.intact(t.payload)) return lose(s);
       if (t.kind == io::RecordKind::kSkeleton) {
         s.skeleton_payload = t.payload;
         (void)send(s.skeleton_topic, t.payload, stop);
@@ -483,13 +520,21 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
   return true;
 }
 
+bool Player::Impl::lose(Source& s) {
+  s.lost = s.map->lost_error().what();
+  s.done = true;
+  send_eos(s);
+  return true;
+}
+
 void Player::Impl::send_eos(Source& s) {
   if (s.eos_sent) return;
   s.eos_sent = true;
   // Bounded even after a stop: downstream recorders wait for this message.
   const volatile std::sig_atomic_t never = 0;
   const auto deadline = Clock::now() + std::chrono::seconds(1);
-  if (s.native && s.done && !s.last_eos.empty() && s.sent % s.frames_per_pass == 0) {
+  if (s.native && s.done && s.lost.empty() && !s.last_eos.empty() &&
+      s.sent % s.frames_per_pass == 0) {
     (void)send(s.eos_topic, s.last_eos, never, deadline);
     return;
   }
@@ -588,7 +633,9 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
     }
     if (Clock::now() - p.last_announce >= std::chrono::duration<double>(p.options.announce_every_s))
       p.announce_all(stop);
+    const std::uint64_t sent_before = next->sent;
     if (!p.send_frame(*next, sum.start_time_us, stop)) break;
+    if (next->sent == sent_before) continue;  // its file went away: it ended
     last_send = Clock::now();
     ++sum.frames_sent;
     if (sum.paced) {
@@ -623,6 +670,7 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
     ss.frames_sent = s->sent;
     ss.passes = s->pass + (s->sent % std::max<std::uint64_t>(s->frames_in_file(), 1) ? 1 : 0);
     ss.eos_sent = s->eos_sent;
+    ss.lost = s->lost;
     sum.subjects.push_back(ss);
   }
   return sum;
@@ -670,6 +718,10 @@ std::string format_summary(const PlaySummary& sum) {
     }
   }
   line += sum.interrupted ? "; stopped early, end of stream sent" : "; end of stream sent";
+  for (const PlaySubjectSummary& s : sum.subjects)
+    if (!s.lost.empty())
+      line += "; " + s.subject + " ended after " + std::to_string(s.frames_sent) +
+              " frames: " + s.lost;
   return line + refused;
 }
 

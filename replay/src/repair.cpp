@@ -140,9 +140,20 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
                          std::string("cannot write: ") + std::strerror(err != 0 ? err : EIO) +
                              "; nothing was written");
   };
+  // The input truncated (or unreadable) under the repair: what it read is
+  // not what the file holds now, so nothing is written; what is left of the
+  // file can be repaired again.
+  const auto lost = [&] {
+    return io::FileError(input, 0,
+                         file.lost_error().reason() +
+                             "; nothing was written (repair what is left of it again)");
+  };
   io::SalvagedRecording s;
   try {
     s = io::salvage_records(bytes, input, [&](const io::RecordView& m) {
+      // A record that read as zeros where the file went away under the
+      // mapping is not written out; nor is anything after it.
+      if (!file.readable(m.payload)) throw lost();
       if (keep(m) && out) {
         out->append(m.kind, m.received_us, m.payload);
         last_kept_us = m.received_us;
@@ -152,8 +163,11 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
     });
   } catch (const io::FileError& e) {
     if (out && e.path() == output) throw failed_write();
+    if (file.lost_from() != std::string_view::npos) throw lost();
     throw;
   }
+  // The rest of the file read as zeros (damage, to salvage) once it went away.
+  if (file.lost_from() != std::string_view::npos) throw lost();
   keep.count();
   sum.input_version = s.format_version;
   sum.ended = s.ended;

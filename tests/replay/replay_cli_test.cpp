@@ -8,10 +8,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <memory>
 #include <new>
 #include <string>
@@ -23,6 +26,7 @@
 #include "restyle/io/curve_keys.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/recording.hpp"
+#include "restyle/io/stream.hpp"
 #include "restyle/replay/cli.hpp"
 #include "restyle/replay/player.hpp"
 #include "restyle/replay/repair.hpp"
@@ -327,6 +331,142 @@ TEST_F(ReplayCli, ATakeLargerThanItsMemoryIsRepairedAndPlayedFromItsFile) {
   // threads' stacks (1 MB each here) count as data too.
   within_limit([&](std::size_t limit) { return play_within(path("long.rsrec"), limit); },
                data_bytes() + (4u << 20) + size / 3);
+}
+
+// Writes a finished recording of `frames` frames of `subject` to `file`; the
+// frames' payloads.
+std::vector<std::string> write_take(const std::string& file, const std::string& subject,
+                                    int frames) {
+  io::RecordingWriter w(file, subject);
+  v1::SkeletonUpdate u;
+  u.set_subject(subject);
+  io::skeleton_to_proto(bandai_like_skeleton(), u.mutable_skeleton());
+  w.append(io::RecordKind::kSkeleton, 0, u.SerializeAsString());
+  v1::Frame f;
+  f.set_subject(subject);
+  for (int c = 0; c < bandai_like_skeleton().channel_count(); ++c) f.add_channels(0.25f * c);
+  std::vector<std::string> payloads;
+  for (int i = 0; i < frames; ++i) {
+    f.set_frame_number(static_cast<std::uint64_t>(i));
+    f.set_capture_time_us(i * 50000);
+    f.set_channels(0, static_cast<float>(i));
+    payloads.push_back(f.SerializeAsString());
+    w.append(io::RecordKind::kFrame, i * 50000, payloads.back());
+  }
+  v1::EndOfStream e;
+  e.set_subject(subject);
+  e.set_last_frame_number(static_cast<std::uint64_t>(frames - 1));
+  w.append(io::RecordKind::kEndOfStream, frames * 50000, e.SerializeAsString());
+  (void)w.finish(frames * 50000);
+  return payloads;
+}
+
+// Waits up to 20 s for `ready`, polling.
+bool wait_for(const std::function<bool()>& ready) {
+  for (int i = 0; i < 20000; ++i) {
+    if (ready()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return false;
+}
+
+// A recording truncated while it plays (its mapped pages gone: a SIGBUS,
+// which ended the player) ends its own subject, with its end of stream, and
+// an error; nothing read from the part that went away is sent, and the other
+// subject plays to its end.
+TEST_F(ReplayCli, ARecordingTruncatedWhileItPlaysEndsItsSubjectAlone) {
+  const std::vector<std::string> ann = write_take(path("ann.rsrec"), "ann", 3000);
+  const std::vector<std::string> bob = write_take(path("bob.rsrec"), "bob", 200);
+  const std::string socket = path("play.sock");
+  CliRun run{};
+  std::thread player([&] {
+    run = cli({"play", path("ann.rsrec"), path("bob.rsrec"), "--pub", "ipc://" + socket,
+               "--wait-subscribers", "1", "--speed", "max"});
+  });
+  // Bound, so both files are loaded and mapped: cut the first to a third.
+  const bool bound = wait_for([&] { return fs::exists(socket); });
+  const std::size_t size = fs::file_size(path("ann.rsrec"));
+  if (bound) fs::resize_file(path("ann.rsrec"), size / 3);
+  std::map<std::string, std::vector<std::string>> got;
+  {
+    zmq::context_t context(1);
+    zmq::socket_t sub(context, zmq::socket_type::sub);
+    sub.set(zmq::sockopt::linger, 0);
+    sub.set(zmq::sockopt::rcvhwm, 0);
+    sub.set(zmq::sockopt::subscribe, "");
+    sub.connect("ipc://" + socket);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while ((got["eos/ann"].empty() || got["eos/bob"].empty()) &&
+           std::chrono::steady_clock::now() < deadline) {
+      zmq::pollitem_t item{sub.handle(), 0, ZMQ_POLLIN, 0};
+      if (zmq::poll(&item, 1, std::chrono::milliseconds(100)) <= 0) continue;
+      zmq::message_t t, m;
+      while (io::recv_envelope(sub, t, m) == 2) got[t.to_string()].push_back(m.to_string());
+    }
+  }
+  player.join();
+  ASSERT_TRUE(bound) << "the player never bound " << socket;
+  EXPECT_EQ(run.code, 1) << run.err;
+  EXPECT_EQ(lines(run.err), 1) << run.err;
+  EXPECT_TRUE(has(run.err, "restyle-replay: " + path("ann.rsrec") + ": changed while it was read"))
+      << run.err;
+  EXPECT_TRUE(has(run.out, "; ann ended after ")) << run.out;
+  // ann: the frames from before the cut, each the recorded bytes.
+  const std::vector<std::string>& a = got["frame/ann"];
+  EXPECT_GT(a.size(), 0u);
+  EXPECT_LT(a.size() * ann.front().size(), size / 3);
+  for (std::size_t i = 0; i < a.size() && i < ann.size(); ++i)
+    ASSERT_EQ(a[i], ann[i]) << "frame " << i << " of ann is not what was recorded";
+  ASSERT_EQ(got["eos/ann"].size(), 1u);
+  v1::EndOfStream eos;
+  ASSERT_TRUE(eos.ParseFromString(got["eos/ann"].front()));
+  EXPECT_EQ(eos.last_frame_number(), a.size() - 1) << "the last frame sent, not the recorded end";
+  EXPECT_TRUE(has(run.out, "ann ended after " + std::to_string(a.size()) + " frames")) << run.out;
+  // bob: every frame.
+  EXPECT_EQ(got["frame/bob"], bob);
+  EXPECT_EQ(got["eos/bob"].size(), 1u);
+}
+
+// A recording truncated while it is repaired is not half repaired: the
+// repair stops with an error, leaves no output, and what is left can be
+// repaired again.
+TEST_F(ReplayCli, ARecordingTruncatedWhileItIsRepairedLeavesNothing) {
+  constexpr int kFrames = 60000;  // 33 MB: the output shows progress long before the end
+  const std::vector<std::string> frames = write_take(path("long.rsrec"), "jo", kFrames);
+  const std::size_t size = fs::file_size(path("long.rsrec"));
+  CliRun run{};
+  std::atomic<bool> finished{false};
+  std::thread repair([&] {
+    run = cli({"repair", path("long.rsrec"), "-o", path("fixed.rsrec")});
+    finished = true;
+  });
+  // Once the repair has written its first flush (a fourteenth of the way),
+  // cut the input at 9/10.
+  const bool started = wait_for([&] {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir_, ec))
+      if (e.path().filename().string().rfind("fixed.rsrec.partial-", 0) == 0 &&
+          fs::file_size(e.path(), ec) > 0)
+        return true;
+    return finished.load();
+  });
+  fs::resize_file(path("long.rsrec"), size * 9 / 10);
+  repair.join();
+  ASSERT_TRUE(started);
+  if (run.code == 0 && has(run.out, std::to_string(kFrames) + " frames"))
+    GTEST_SKIP() << "the repair ended before the cut (" << run.out << ")";
+  EXPECT_EQ(run.code, 1) << run.out << run.err;
+  EXPECT_EQ(lines(run.err), 1) << run.err;
+  EXPECT_TRUE(has(run.err, "restyle-replay: " + path("long.rsrec") + ": changed while it was read"))
+      << run.err;
+  EXPECT_TRUE(has(run.err, "nothing was written")) << run.err;
+  EXPECT_EQ(files_in(dir_).size(), 2u) << "ok.bvh and long.rsrec, nothing else";
+  // What is left repairs: the frames before the cut.
+  const CliRun again = cli({"repair", path("long.rsrec"), "-o", path("fixed.rsrec")});
+  EXPECT_EQ(again.code, 0) << again.err;
+  const io::Recording fixed = io::read_recording(path("fixed.rsrec"));
+  EXPECT_GT(fixed.frame_count(), static_cast<std::size_t>(kFrames) / 2);
+  EXPECT_LT(fixed.frame_count(), static_cast<std::size_t>(kFrames));
 }
 
 // What is not a file is refused by name before a byte is read: a device

@@ -51,8 +51,16 @@ std::string read_file(const std::string& path);
 // a file larger than memory would hold twice (restyle-replay repair of a
 // take of hours). FileError as read_file's, and "is not a regular file" for
 // a pipe. Where the file system cannot map it, the file is read onto the
-// heap instead. A read error of the disk under a mapping is a SIGBUS, not
-// an error: the price of not copying.
+// heap instead.
+//
+// A file truncated under the mapping, or a read error of the disk, would be
+// a SIGBUS on the next read of a page it took away. A MappedFile catches
+// that signal for its own bytes: from the page that failed to the end, its
+// bytes read as zeros, and lost_from() says where. A reader checks it (or
+// readable()) before it trusts what it read, and reports lost_error().
+// A SIGBUS anywhere else goes where it went before (the handler installed
+// before, or the default, which ends the process). At most 256 files are
+// guarded at once; one more is read onto the heap.
 class MappedFile {
  public:
   explicit MappedFile(const std::string& path);
@@ -61,6 +69,17 @@ class MappedFile {
   MappedFile& operator=(const MappedFile&) = delete;
 
   std::string_view bytes() const { return {data_, size_}; }
+  // The offset (a page's start) from which the bytes are not trusted, or
+  // npos while every byte read came from the file. Set by a fault: from the
+  // page before the one that faulted, which a truncation inside it left with
+  // zeros at its end.
+  std::size_t lost_from() const noexcept;
+  // Reads `part` (a view into bytes()), the page after it too, and says
+  // whether all of it came from the file: false for a part the file lost, or
+  // a part a truncation cut. True for a view that is not into bytes().
+  bool readable(std::string_view part) const noexcept;
+  // "PATH: changed while it was read: ...", naming lost_from().
+  FileError lost_error() const;
   // Gives the pages before `offset` back to the kernel: a reader that goes
   // through the file keeps its memory flat. Bytes there stay readable (read
   // from the file again when touched); an offset before what was given back
@@ -68,10 +87,12 @@ class MappedFile {
   void release_before(std::size_t offset) noexcept;
 
  private:
+  std::string path_;
   const char* data_ = nullptr;
   std::size_t size_ = 0;
   std::size_t released_ = 0;
-  bool mapped_ = false;
+  int guard_ = -1;  // the slot of the SIGBUS guard, or -1 (not mapped)
+  int fd_ = -1;     // the mapped file's
   std::string copy_;  // where the file could not be mapped
 };
 

@@ -68,6 +68,9 @@ struct PlaySubjectSummary {
   std::uint64_t frames_sent = 0;
   std::uint64_t passes = 0;  // times the file was started (loops + 1)
   bool eos_sent = false;
+  // Why it ended before its file did, when its file was truncated (or the
+  // disk failed a read) while it played: the FileError's text; else empty.
+  std::string lost;
 };
 
 struct PlaySummary {
@@ -121,6 +124,10 @@ class Player {
   // end-of-stream messages and returns what happened. Returns early, after
   // sending end-of-stream for every subject, when `stop` becomes non-zero
   // (checked at least every 100 ms). `progress` is called after every frame.
+  // A recording truncated (or unreadable) under it while it plays ends that
+  // subject alone, with its end of stream, and PlaySubjectSummary::lost says
+  // why; nothing read as zeros from the lost part is sent (but for the one
+  // frame a truncation in the moment of its copy can catch).
   PlaySummary run(const volatile std::sig_atomic_t& stop,
                   const std::function<void(const PlayProgress&)>& progress = {});
 
