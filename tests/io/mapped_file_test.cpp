@@ -148,13 +148,16 @@ TEST(MappedFile, GuardsAreReusedAndOneTooManyIsReadOntoTheHeap) {
 
 // How a SIGBUS that is not about a MappedFile's bytes ends the process: by
 // the signal; under AddressSanitizer, whose handler was there before the
-// guard, by its report and exit status.
-bool ended_by_sigbus(int status) {
+// guard, by its report of the SIGBUS (and its abort).
 #if defined(__SANITIZE_ADDRESS__)
-  if (WIFEXITED(status) && WEXITSTATUS(status) != 0) return true;
-#endif
-  return WIFSIGNALED(status) && WTERMSIG(status) == SIGBUS;
+constexpr const char* kSigbusReport = "AddressSanitizer: BUS";
+bool ended_by_sigbus(int status) {
+  return WIFSIGNALED(status) || (WIFEXITED(status) && WEXITSTATUS(status) != 0);
 }
+#else
+constexpr const char* kSigbusReport = "";
+bool ended_by_sigbus(int status) { return WIFSIGNALED(status) && WTERMSIG(status) == SIGBUS; }
+#endif
 
 TEST(MappedFileDeathTest, ASigbusElsewhereStillEndsTheProcess) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
@@ -172,7 +175,7 @@ TEST(MappedFileDeathTest, ASigbusElsewhereStillEndsTheProcess) {
         (void)c;
         std::_Exit(0);
       },
-      ended_by_sigbus, "");
+      ended_by_sigbus, kSigbusReport);
   // A SIGBUS a process sent.
   EXPECT_EXIT(
       {
@@ -180,7 +183,7 @@ TEST(MappedFileDeathTest, ASigbusElsewhereStillEndsTheProcess) {
         std::raise(SIGBUS);
         std::_Exit(0);
       },
-      ended_by_sigbus, "");
+      ended_by_sigbus, kSigbusReport);
 }
 
 }  // namespace

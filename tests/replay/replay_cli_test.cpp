@@ -346,18 +346,19 @@ std::vector<std::string> write_take(const std::string& file, const std::string& 
   f.set_subject(subject);
   for (int c = 0; c < bandai_like_skeleton().channel_count(); ++c) f.add_channels(0.25f * c);
   std::vector<std::string> payloads;
+  constexpr std::int64_t kStepUs = 50000;
   for (int i = 0; i < frames; ++i) {
     f.set_frame_number(static_cast<std::uint64_t>(i));
-    f.set_capture_time_us(i * 50000);
+    f.set_capture_time_us(i * kStepUs);
     f.set_channels(0, static_cast<float>(i));
     payloads.push_back(f.SerializeAsString());
-    w.append(io::RecordKind::kFrame, i * 50000, payloads.back());
+    w.append(io::RecordKind::kFrame, i * kStepUs, payloads.back());
   }
   v1::EndOfStream e;
   e.set_subject(subject);
   e.set_last_frame_number(static_cast<std::uint64_t>(frames - 1));
-  w.append(io::RecordKind::kEndOfStream, frames * 50000, e.SerializeAsString());
-  (void)w.finish(frames * 50000);
+  w.append(io::RecordKind::kEndOfStream, frames * kStepUs, e.SerializeAsString());
+  (void)w.finish(frames * kStepUs);
   return payloads;
 }
 
