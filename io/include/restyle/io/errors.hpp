@@ -56,8 +56,9 @@ std::string read_file(const std::string& path);
 // A file truncated under the mapping, or a read error of the disk, would be
 // a SIGBUS on the next read of a page it took away. A MappedFile catches
 // that signal for its own bytes: from the page that failed to the end, its
-// bytes read as zeros, and lost_from() says where. A reader checks it (or
-// readable()) before it trusts what it read, and reports lost_error().
+// bytes read as zeros, and lost_from() says from where they are not
+// trusted. A reader checks readable() (or lost_from()) before it trusts
+// what it read, and reports lost_error().
 // A SIGBUS anywhere else goes where it went before (the handler installed
 // before, or the default, which ends the process). At most 256 files are
 // guarded at once; one more is read onto the heap.
