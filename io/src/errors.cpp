@@ -10,8 +10,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
-#include <cstdio>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -213,7 +213,7 @@ namespace {
 constexpr std::size_t kLostNone = static_cast<std::size_t>(-1);
 constexpr int kGuardSlots = 256;
 struct GuardSlot {
-  std::atomic<bool> taken{false};       // owned by a MappedFile
+  std::atomic<bool> taken{false};        // owned by a MappedFile
   std::atomic<std::uintptr_t> begin{0};  // 0 while the slot is not armed
   std::atomic<std::uintptr_t> end{0};
   std::atomic<std::size_t> lost_from{kLostNone};
@@ -248,27 +248,31 @@ void on_sigbus(int sig, siginfo_t* info, void* context) {
       return;
     }
   }
-  // Not one of ours: where it went before the guard.
-  if ((g_before_guard.sa_flags & SA_SIGINFO) != 0 && g_before_guard.sa_sigaction != nullptr) {
-    g_before_guard.sa_sigaction(sig, info, context);
-  } else if ((g_before_guard.sa_flags & SA_SIGINFO) == 0 &&
-             g_before_guard.sa_handler != SIG_DFL && g_before_guard.sa_handler != SIG_IGN) {
-    g_before_guard.sa_handler(sig);
-  } else if (info != nullptr && info->si_code > 0) {
-    // A fault: the default again, and the read that faulted faults again
-    // on return, ending the process with SIGBUS (an ignored fault would
-    // repeat forever, so SIG_IGN ends it too).
-    struct sigaction dfl {};
-    dfl.sa_handler = SIG_DFL;
-    ::sigemptyset(&dfl.sa_mask);
-    ::sigaction(SIGBUS, &dfl, nullptr);
-  } else if (g_before_guard.sa_handler == SIG_DFL) {
-    // Sent by a process: to the default, once this handler returns.
-    struct sigaction dfl {};
-    dfl.sa_handler = SIG_DFL;
-    ::sigemptyset(&dfl.sa_mask);
-    ::sigaction(SIGBUS, &dfl, nullptr);
-    ::raise(SIGBUS);
+  // Not one of ours: where it went before the guard. (sa_handler and
+  // sa_sigaction share their storage: SIG_DFL and SIG_IGN are told apart
+  // first, whatever the flags.)
+  const bool was_default = g_before_guard.sa_handler == SIG_DFL;
+  const bool was_ignored = g_before_guard.sa_handler == SIG_IGN;
+  if (!was_default && !was_ignored) {
+    if ((g_before_guard.sa_flags & SA_SIGINFO) != 0)
+      g_before_guard.sa_sigaction(sig, info, context);
+    else
+      g_before_guard.sa_handler(sig);
+  } else {
+    // A fault that repeats on return: ignored, it would repeat forever, and
+    // the kernel ends the process for it whatever the disposition. Sent by a
+    // process, or a machine check that is not consumed here: ignored stays
+    // ignored.
+    const bool repeats = info != nullptr && info->si_code > 0 && info->si_code != BUS_MCEERR_AO;
+    if (was_default || repeats) {
+      // The default, once this handler returns (the signal is blocked until
+      // then): the process ends by SIGBUS, with its core, as without us.
+      struct sigaction dfl {};
+      dfl.sa_handler = SIG_DFL;
+      ::sigemptyset(&dfl.sa_mask);
+      ::sigaction(SIGBUS, &dfl, nullptr);
+      ::raise(SIGBUS);
+    }
   }
   errno = saved_errno;
 }
@@ -281,7 +285,10 @@ int arm_guard(const void* begin, std::size_t size) {
     sa.sa_sigaction = on_sigbus;
     sa.sa_flags = SA_SIGINFO | SA_RESTART | SA_ONSTACK;
     ::sigemptyset(&sa.sa_mask);
-    return ::sigaction(SIGBUS, &sa, &g_before_guard) == 0;
+    // The action before is read first: from the moment the guard is in, a
+    // SIGBUS not of ours goes to it.
+    return ::sigaction(SIGBUS, nullptr, &g_before_guard) == 0 &&
+           ::sigaction(SIGBUS, &sa, nullptr) == 0;
   }();
   if (!installed) return -1;
   for (int i = 0; i < kGuardSlots; ++i) {
@@ -341,8 +348,19 @@ MappedFile::~MappedFile() {
   ::close(fd_);
 }
 
+namespace {
+// Lowers slot's lost offset to `offset` (the lowest one stays).
+void lower_lost(GuardSlot& slot, std::size_t offset) {
+  std::size_t lost = slot.lost_from.load(std::memory_order_relaxed);
+  while (offset < lost && !slot.lost_from.compare_exchange_weak(lost, offset)) {
+  }
+}
+}  // namespace
+
 std::size_t MappedFile::lost_from() const noexcept {
   if (guard_ < 0) return std::string_view::npos;
+  // The handler ran on this thread, between the reads before and this load.
+  std::atomic_signal_fence(std::memory_order_seq_cst);
   const std::size_t lost = g_guard[guard_].lost_from.load(std::memory_order_acquire);
   return lost == kLostNone ? std::string_view::npos : lost;
 }
@@ -366,15 +384,18 @@ bool MappedFile::readable(std::string_view part) const noexcept {
   } else {
     // The mapping's last page has no page after it: the file's size says.
     struct stat st {};
-    if (::fstat(fd_, &st) == 0 && static_cast<std::size_t>(st.st_size) <= last) {
-      GuardSlot& slot = g_guard[guard_];
-      const std::size_t offset = static_cast<std::size_t>(st.st_size) / g_page_size * g_page_size;
-      std::size_t lost = slot.lost_from.load(std::memory_order_relaxed);
-      while (offset < lost && !slot.lost_from.compare_exchange_weak(lost, offset)) {
-      }
-    }
+    if (::fstat(fd_, &st) == 0 && static_cast<std::size_t>(st.st_size) <= last)
+      lower_lost(g_guard[guard_], static_cast<std::size_t>(st.st_size) / g_page_size * g_page_size);
   }
   return lost_from() > last;
+}
+
+bool MappedFile::lost() const noexcept {
+  if (guard_ < 0) return false;
+  struct stat st {};
+  if (::fstat(fd_, &st) == 0 && static_cast<std::size_t>(st.st_size) < size_)
+    lower_lost(g_guard[guard_], static_cast<std::size_t>(st.st_size) / g_page_size * g_page_size);
+  return lost_from() != std::string_view::npos;
 }
 
 FileError MappedFile::lost_error() const {

@@ -379,7 +379,8 @@ SalvagedRecording salvage_recording(std::string_view bytes, const std::string& p
 }
 
 SalvagedRecording salvage_records(std::string_view bytes, const std::string& path,
-                                  const std::function<void(const RecordView&)>& keep) {
+                                  const std::function<void(const RecordView&)>& keep,
+                                  const std::function<bool()>& stop) {
   SalvagedRecording out;
   Recording& r = out.recording;
   std::size_t records = 0;
@@ -396,6 +397,7 @@ SalvagedRecording salvage_records(std::string_view bytes, const std::string& pat
            read_record(bytes, at_, seed, true, 0, nullptr).status != Record::Status::kBad;
   };
   while (true) {
+    if (stop && stop()) return out;
     std::string why;
     const Record rec = read_record(bytes, at, crc, checked, frames, &why, !out.damage.empty());
     if (rec.status == Record::Status::kMessage ||
@@ -436,6 +438,7 @@ SalvagedRecording salvage_records(std::string_view bytes, const std::string& pat
     if (checked && at + head <= bytes.size()) {
       const std::uint32_t damaged_crc = stored_crc(bytes, at);
       for (std::size_t q = at; q + head <= bytes.size() && resume == bytes.size(); ++q) {
+        if (stop && (q - at) % 4096 == 4095 && stop()) return out;
         std::uint32_t seed = 0;
         std::size_t from = q;
         if (q > at && verifies(q, crc)) {

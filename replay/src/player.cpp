@@ -136,7 +136,7 @@ struct NotPlayable : io::FileError {
 // The file went away under its mapping (truncated, or a read error) while it
 // was loaded: what was read is not the file, whatever else it looked like.
 void throw_if_lost(const Source& s) {
-  if (s.map && s.map->lost_from() != std::string_view::npos) throw s.map->lost_error();
+  if (s.map && s.map->lost()) throw s.map->lost_error();
 }
 
 // Loads a native recording, the file's `bytes` (which `s` holds), into `s`,
@@ -200,9 +200,11 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
     // good frames can be kept, say how.
     std::size_t frames = 0;
     try {
-      frames = repairable_frames(bytes, s.file);
+      frames = repairable_frames(
+          bytes, s.file, [&] { return s.map && s.map->lost_from() != std::string_view::npos; });
     } catch (const io::FileError&) {
     }
+    throw_if_lost(s);
     if (frames == 0) throw;
     throw io::FileError(s.file, 0,
                         e.reason() + "; `restyle-replay repair " + s.file +
@@ -428,14 +430,9 @@ bool Player::Impl::send(const std::string& topic, std::string_view payload,
 }
 
 void Player::Impl::announce_all(const volatile std::sig_atomic_t& stop) {
-  for (auto& s : sources) {
-    if (s->eos_sent) continue;
-    if (!s->intact(s->skeleton_payload)) {
-      lose(*s);
-      continue;
-    }
-    send(s->skeleton_topic, s->skeleton_payload, stop);
-  }
+  // (skeleton_payload is a copy, taken once its record was checked.)
+  for (auto& s : sources)
+    if (!s->eos_sent) send(s->skeleton_topic, s->skeleton_payload, stop);
   last_announce = Clock::now();
 }
 
@@ -466,12 +463,14 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     const NativeItem& item = s.items[s.next_item];
     if (!s.intact(item.payload)) return lose(s);
     if (item.kind == io::RecordKind::kSkeleton) {
-      s.skeleton_payload = item.payload;
       if (!send(s.skeleton_topic, item.payload, stop)) return false;
+      if (!s.intact(item.payload)) return lose(s);  // as for a frame, below
+      s.skeleton_payload = item.payload;
     } else if (!options.loop) {
       // A recorded end of stream in the middle (a take ended there) is passed
       // on; the last one is sent by send_eos.
       if (s.next_item + 1 < s.items.size() && !send(s.eos_topic, item.payload, stop)) return false;
+      if (!s.intact(item.payload)) return lose(s);
     }
     ++s.next_item;
   }
@@ -506,10 +505,12 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
       const NativeItem& t = s.items[s.next_item];
       if (!s.intact(t.payload)) return lose(s);
       if (t.kind == io::RecordKind::kSkeleton) {
-        s.skeleton_payload = t.payload;
         (void)send(s.skeleton_topic, t.payload, stop);
+        if (!s.intact(t.payload)) return lose(s);
+        s.skeleton_payload = t.payload;
       } else if (!options.loop && s.next_item + 1 < s.items.size()) {
         (void)send(s.eos_topic, t.payload, stop);
+        if (!s.intact(t.payload)) return lose(s);
       }
       ++s.next_item;
     }
@@ -720,8 +721,8 @@ std::string format_summary(const PlaySummary& sum) {
   line += sum.interrupted ? "; stopped early, end of stream sent" : "; end of stream sent";
   for (const PlaySubjectSummary& s : sum.subjects)
     if (!s.lost.empty())
-      line += "; " + s.subject + " ended after " + std::to_string(s.frames_sent) +
-              " frames: " + s.lost;
+      line +=
+          "; " + s.subject + " ended after " + std::to_string(s.frames_sent) + " frames: " + s.lost;
   return line + refused;
 }
 

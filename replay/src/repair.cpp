@@ -83,12 +83,14 @@ constexpr std::uint64_t kFlushEvery = 4096;
 
 }  // namespace
 
-std::uint64_t repairable_frames(std::string_view bytes, const std::string& path) {
+std::uint64_t repairable_frames(std::string_view bytes, const std::string& path,
+                                const std::function<bool()>& stop) {
   const io::Recording header = io::read_recording_header(bytes, path);
   Take take(header.subject, RecordFormat::kNative, 0);
   RepairSummary sum;
   Keeper keep(take, false, sum);
-  io::salvage_records(bytes, path, [&](const io::RecordView& m) { keep(m); });
+  io::salvage_records(
+      bytes, path, [&](const io::RecordView& m) { keep(m); }, stop);
   keep.count();
   return sum.frames;
 }
@@ -144,30 +146,34 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   // not what the file holds now, so nothing is written; what is left of the
   // file can be repaired again.
   const auto lost = [&] {
-    return io::FileError(input, 0,
-                         file.lost_error().reason() +
-                             "; nothing was written (repair what is left of it again)");
+    return io::FileError(
+        input, 0,
+        file.lost_error().reason() + "; nothing was written (repair what is left of it again)");
   };
   io::SalvagedRecording s;
   try {
-    s = io::salvage_records(bytes, input, [&](const io::RecordView& m) {
-      // A record that read as zeros where the file went away under the
-      // mapping is not written out; nor is anything after it.
-      if (!file.readable(m.payload)) throw lost();
-      if (keep(m) && out) {
-        out->append(m.kind, m.received_us, m.payload);
-        last_kept_us = m.received_us;
-        if (++written % kFlushEvery == 0) out->flush();
-      }
-      file.release_before(static_cast<std::size_t>(m.payload.data() - bytes.data()));
-    });
+    s = io::salvage_records(
+        bytes, input,
+        [&](const io::RecordView& m) {
+          // A record that read as zeros where the file went away under the
+          // mapping is not written out; nor is anything after it.
+          if (!file.readable(m.payload)) throw lost();
+          if (keep(m) && out) {
+            out->append(m.kind, m.received_us, m.payload);
+            last_kept_us = m.received_us;
+            if (++written % kFlushEvery == 0) out->flush();
+          }
+          file.release_before(static_cast<std::size_t>(m.payload.data() - bytes.data()));
+        },
+        [&] { return file.lost_from() != std::string_view::npos; });
   } catch (const io::FileError& e) {
     if (out && e.path() == output) throw failed_write();
     if (file.lost_from() != std::string_view::npos) throw lost();
     throw;
   }
-  // The rest of the file read as zeros (damage, to salvage) once it went away.
-  if (file.lost_from() != std::string_view::npos) throw lost();
+  // The rest of the file read as zeros (damage, to salvage) once it went
+  // away; a cut inside its last page faults nowhere, and the size says.
+  if (file.lost()) throw lost();
   keep.count();
   sum.input_version = s.format_version;
   sum.ended = s.ended;

@@ -3,11 +3,11 @@
 // went away read as zeros and say where, instead of a SIGBUS that ends the
 // process; a SIGBUS that is not about its bytes still ends it.
 #include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/mman.h>
 #include <sys/wait.h>
 #include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include <csignal>
 #include <cstdint>
@@ -39,9 +39,7 @@ void truncate_to(const std::string& path, std::size_t size) {
 }
 
 // Every byte read, the way a parser would go through them.
-std::vector<unsigned char> read_all(std::string_view bytes) {
-  return {bytes.begin(), bytes.end()};
-}
+std::vector<unsigned char> read_all(std::string_view bytes) { return {bytes.begin(), bytes.end()}; }
 
 TEST(MappedFile, BytesTruncatedUnderItReadAsZerosAndSayWhere) {
   const std::string dir = test::temp_dir("mapped-truncated");
@@ -170,7 +168,7 @@ TEST(MappedFileDeathTest, ASigbusElsewhereStillEndsTheProcess) {
         MappedFile file(guarded);
         const int fd = ::open(bare.c_str(), O_RDONLY);
         void* p = ::mmap(nullptr, 2 * kPage, PROT_READ, MAP_PRIVATE, fd, 0);
-        if (p == MAP_FAILED || ::ftruncate(::open(bare.c_str(), O_WRONLY), 0) != 0) std::_Exit(3);
+        if (p == MAP_FAILED || ::truncate(bare.c_str(), 0) != 0) std::_Exit(3);
         const volatile char c = static_cast<const char*>(p)[kPage];
         (void)c;
         std::_Exit(0);
@@ -184,6 +182,34 @@ TEST(MappedFileDeathTest, ASigbusElsewhereStillEndsTheProcess) {
         std::_Exit(0);
       },
       ended_by_sigbus, kSigbusReport);
+}
+
+extern "C" void exit_42(int, siginfo_t*, void*) { std::_Exit(42); }
+
+TEST(MappedFileDeathTest, ASigbusElsewhereGoesToTheHandlerThatWasThereBefore) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");  // a fresh process: no guard yet
+  const std::string dir = test::temp_dir("mapped-chained");
+  const std::string guarded = patterned(dir, "guarded.rsrec", 2 * kPage);
+  const std::string bare = patterned(dir, "bare.bin", 2 * kPage);
+  EXPECT_EXIT(
+      {
+        struct sigaction sa {};
+        sa.sa_sigaction = exit_42;
+        sa.sa_flags = SA_SIGINFO;
+        ::sigemptyset(&sa.sa_mask);
+        if (::sigaction(SIGBUS, &sa, nullptr) != 0) std::_Exit(3);
+        MappedFile file(guarded);
+        truncate_to(guarded, 0);
+        // Its own fault is the guard's: the process goes on.
+        if (file.readable(file.bytes())) std::_Exit(4);
+        const int fd = ::open(bare.c_str(), O_RDONLY);
+        void* p = ::mmap(nullptr, 2 * kPage, PROT_READ, MAP_PRIVATE, fd, 0);
+        if (p == MAP_FAILED || ::truncate(bare.c_str(), 0) != 0) std::_Exit(5);
+        const volatile char c = static_cast<const char*>(p)[kPage];
+        (void)c;
+        std::_Exit(0);
+      },
+      ::testing::ExitedWithCode(42), "");
 }
 
 }  // namespace

@@ -521,6 +521,34 @@ TEST(Salvage, InsertedBytesLoseNothing) {
   EXPECT_TRUE(contains(t.damage[0].why, "3 stray bytes")) << t.damage[0].why;
 }
 
+// A stop (repair's, once its input went away under the mapping) ends the
+// salvage as if the file ended there: asked before each record, and while
+// it searches past damage, so 64 KiB of zeros (what a lost file reads as)
+// are not searched to their end.
+TEST(Salvage, AStopEndsItAsIfTheFileEndedThere) {
+  const Recording r = sample_recording(10);
+  const std::string good = encode_recording(r, "x");
+  std::size_t kept = 0, asked = 0;
+  const auto keep = [&](const RecordView&) { ++kept; };
+  (void)salvage_records(good, "x", keep, [&] { return ++asked > 4; });
+  EXPECT_EQ(kept, 4u);
+  EXPECT_EQ(asked, 5u);
+
+  const std::vector<std::size_t> at = record_offsets(r);
+  const std::string zeros =
+      good.substr(0, at[3]) + std::string(64 << 10, '\0') + good.substr(at[3]);
+  kept = 0;
+  EXPECT_EQ(salvage_records(zeros, "x", keep).recording.subject, "alice");
+  EXPECT_EQ(kept, r.messages.size()) << "without a stop, the search finds every record";
+  kept = 0;
+  std::size_t asked_after_three = 0;
+  const SalvagedRecording s =
+      salvage_records(zeros, "x", keep, [&] { return kept == 3 && ++asked_after_three > 3; });
+  EXPECT_EQ(kept, 3u);
+  EXPECT_EQ(asked_after_three, 4u) << "once before record 4, then every 4 KiB of the search";
+  EXPECT_FALSE(s.ended);
+}
+
 // Two damaged places far apart: each loses its own record.
 TEST(Salvage, EachDamageLosesItsOwnRecord) {
   const Recording r = sample_recording(40);

@@ -376,46 +376,65 @@ bool wait_for(const std::function<bool()>& ready) {
 // an error; nothing read from the part that went away is sent, and the other
 // subject plays to its end.
 TEST_F(ReplayCli, ARecordingTruncatedWhileItPlaysEndsItsSubjectAlone) {
-  const std::vector<std::string> ann = write_take(path("ann.rsrec"), "ann", 3000);
+  constexpr int kFrames = 20000;
+  const std::vector<std::string> ann = write_take(path("ann.rsrec"), "ann", kFrames);
   const std::vector<std::string> bob = write_take(path("bob.rsrec"), "bob", 200);
+  const std::size_t size = fs::file_size(path("ann.rsrec"));
+  const std::size_t cut = size * 2 / 3;
   const std::string socket = path("play.sock");
   CliRun run{};
   std::thread player([&] {
     run = cli({"play", path("ann.rsrec"), path("bob.rsrec"), "--pub", "ipc://" + socket,
                "--wait-subscribers", "1", "--speed", "max"});
   });
-  // Bound, so both files are loaded and mapped: cut the first to a third.
   const bool bound = wait_for([&] { return fs::exists(socket); });
-  const std::size_t size = fs::file_size(path("ann.rsrec"));
-  if (bound) fs::resize_file(path("ann.rsrec"), size / 3);
   std::map<std::string, std::vector<std::string>> got;
-  {
+  bool cut_done = false;
+  if (bound) {
     zmq::context_t context(1);
     zmq::socket_t sub(context, zmq::socket_type::sub);
     sub.set(zmq::sockopt::linger, 0);
-    sub.set(zmq::sockopt::rcvhwm, 0);
+    // A short queue: the player, held by it (it never drops), is a few
+    // thousand frames ahead at most when the cut comes.
+    sub.set(zmq::sockopt::rcvhwm, 100);
     sub.set(zmq::sockopt::subscribe, "");
     sub.connect("ipc://" + socket);
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
     while ((got["eos/ann"].empty() || got["eos/bob"].empty()) &&
            std::chrono::steady_clock::now() < deadline) {
       zmq::pollitem_t item{sub.handle(), 0, ZMQ_POLLIN, 0};
       if (zmq::poll(&item, 1, std::chrono::milliseconds(100)) <= 0) continue;
       zmq::message_t t, m;
-      while (io::recv_envelope(sub, t, m) == 2) got[t.to_string()].push_back(m.to_string());
+      while (io::recv_envelope(sub, t, m) == 2) {
+        got[t.to_string()].push_back(m.to_string());
+        // Playing, 100 frames in: cut the file to two thirds.
+        if (!cut_done && got["frame/ann"].size() == 100) {
+          fs::resize_file(path("ann.rsrec"), cut);
+          cut_done = true;
+        }
+      }
     }
   }
   player.join();
   ASSERT_TRUE(bound) << "the player never bound " << socket;
+  ASSERT_TRUE(cut_done);
   EXPECT_EQ(run.code, 1) << run.err;
   EXPECT_EQ(lines(run.err), 1) << run.err;
   EXPECT_TRUE(has(run.err, "restyle-replay: " + path("ann.rsrec") + ": changed while it was read"))
       << run.err;
   EXPECT_TRUE(has(run.out, "; ann ended after ")) << run.out;
-  // ann: the frames from before the cut, each the recorded bytes.
+  // ann: the frames before the cut, each the recorded bytes: all of them
+  // but those in the two pages before it (not trusted) and its record.
   const std::vector<std::string>& a = got["frame/ann"];
-  EXPECT_GT(a.size(), 0u);
-  EXPECT_LT(a.size() * ann.front().size(), size / 3);
+  std::size_t shortest = ann.front().size(), longest = 0;
+  for (const std::string& f : ann) {
+    shortest = std::min(shortest, f.size());
+    longest = std::max(longest, f.size());
+  }
+  const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+  EXPECT_LT(a.size() * (shortest + io::kRecordHeaderBytes), cut);
+  // (8 pages: the file's header and skeleton, the two pages not trusted.)
+  EXPECT_GE(a.size(), (cut - 8 * page) / (longest + io::kRecordHeaderBytes));
   for (std::size_t i = 0; i < a.size() && i < ann.size(); ++i)
     ASSERT_EQ(a[i], ann[i]) << "frame " << i << " of ann is not what was recorded";
   ASSERT_EQ(got["eos/ann"].size(), 1u);

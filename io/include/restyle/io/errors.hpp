@@ -79,6 +79,10 @@ class MappedFile {
   // whether all of it came from the file: false for a part the file lost, or
   // a part a truncation cut. True for a view that is not into bytes().
   bool readable(std::string_view part) const noexcept;
+  // Whether anything read may not be the file's: lost_from() is set, or the
+  // file is now shorter than it was mapped (one fstat; a cut inside the last
+  // page faults nowhere). For a reader at its end, before it trusts the whole.
+  bool lost() const noexcept;
   // "PATH: changed while it was read: ...", naming lost_from().
   FileError lost_error() const;
   // Gives the pages before `offset` back to the kernel: a reader that goes
@@ -92,8 +96,8 @@ class MappedFile {
   const char* data_ = nullptr;
   std::size_t size_ = 0;
   std::size_t released_ = 0;
-  int guard_ = -1;  // the slot of the SIGBUS guard, or -1 (not mapped)
-  int fd_ = -1;     // the mapped file's
+  int guard_ = -1;    // the slot of the SIGBUS guard, or -1 (not mapped)
+  int fd_ = -1;       // the mapped file's
   std::string copy_;  // where the file could not be mapped
 };
 

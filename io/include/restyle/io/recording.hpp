@@ -192,9 +192,14 @@ Recording read_recording_header(std::string_view bytes, const std::string& path_
 // `keep` as it is found, in file order, and the result's recording has the
 // header's fields and closed_us but no messages. For a file larger than
 // memory would hold twice (a take of hours): `keep` may write each record
-// out and forget it.
+// out and forget it. When `stop` is given and says so, it returns what it
+// found so far, as if the file ended there: asked before each record, and
+// every 4 KiB of a search for the records past damage (a file that went
+// away under its mapping reads as zeros, which are searched a byte at a
+// time).
 SalvagedRecording salvage_records(std::string_view bytes, const std::string& path_for_errors,
-                                  const std::function<void(const RecordView&)>& keep);
+                                  const std::function<void(const RecordView&)>& keep,
+                                  const std::function<bool()>& stop = {});
 
 // read_file(path) then decode_recording; throws FileError.
 Recording read_recording(const std::string& path);

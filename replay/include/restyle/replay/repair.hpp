@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -48,8 +49,10 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
 
 // The frames repair_recording() writes into a native file of the recording
 // `bytes` (read from `path`), holding none of them: for play's error, which
-// says how many a repair keeps. FileError for a header that is bad.
-std::uint64_t repairable_frames(std::string_view bytes, const std::string& path);
+// says how many a repair keeps. FileError for a header that is bad. `stop`
+// as io::salvage_records's.
+std::uint64_t repairable_frames(std::string_view bytes, const std::string& path,
+                                const std::function<bool()>& stop = {});
 
 // The report: one line of what was written, then one line a damage (the first
 // eight; more are counted).
