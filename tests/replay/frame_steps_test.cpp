@@ -61,5 +61,41 @@ TEST(FrameSteps, HoursOfStepsKeepTheMedianInTheMemoryOfTheirValues) {
   EXPECT_GE(steps.distinct(), 301u);
 }
 
+// A source whose capture times are garbage (a new step value nearly every
+// frame) does not grow the memory with the take; the steady steps among
+// them still give the median.
+TEST(FrameSteps, GarbageTimesAreHeldInBoundedMemory) {
+  std::mt19937 random(11);
+  std::uniform_real_distribution<double> garbage(1e-6, 1e3);
+  std::uniform_int_distribution<int> which(0, 2);
+  FrameSteps steps;
+  std::vector<double> every;
+  for (int i = 0; i < 300000; ++i) {
+    // A third garbage; two thirds 8333 or 8334 us.
+    const int w = which(random);
+    const double s = w == 0 ? garbage(random) : (w == 1 ? 8333e-6 : 8334e-6);
+    steps.add(s);
+    every.push_back(s);
+  }
+  EXPECT_EQ(steps.count(), 300000u);
+  EXPECT_EQ(steps.distinct(), FrameSteps::kMaxDistinct);
+  // The true median is one of the steady values, and so is this one.
+  EXPECT_EQ(steps.median(), middle_of(every));
+  // Values past the bound are counted with the nearest one held: the first
+  // and the last held take those below and above them.
+  FrameSteps edges;
+  for (std::size_t i = 0; i < FrameSteps::kMaxDistinct; ++i)
+    edges.add(1.0 + static_cast<double>(i));
+  for (int i = 0; i < 10000; ++i) edges.add(1e9);  // above every value held
+  EXPECT_EQ(edges.distinct(), FrameSteps::kMaxDistinct);
+  EXPECT_EQ(edges.median(), static_cast<double>(FrameSteps::kMaxDistinct));
+  for (int i = 0; i < 30000; ++i) edges.add(-5.0);  // below every value held
+  EXPECT_EQ(edges.median(), 1.0);
+  FrameSteps between;
+  for (std::size_t i = 0; i < FrameSteps::kMaxDistinct; ++i) between.add(static_cast<double>(i));
+  for (int i = 0; i < 10000; ++i) between.add(2.75);  // nearer 3 than 2
+  EXPECT_EQ(between.median(), 3.0);
+}
+
 }  // namespace
 }  // namespace restyle::replay

@@ -17,12 +17,34 @@ namespace restyle::replay {
 // and 8334 us at 120 Hz) and a jittery one a few hundred. Counting them by
 // value keeps the median exact in memory that does not grow with the take;
 // a vector of every step was 8 bytes a frame (35 MB for 10 hours at 120 Hz).
+//
+// A source whose capture times are garbage gives a new value nearly every
+// frame, and the map would grow with the take again (about 60 bytes a
+// frame). So at most kMaxDistinct values are held: past that, a value not
+// seen before is counted with the nearest one held. The median stays exact
+// for every stream of fewer values, and is the nearest value held for one
+// of more (whose times say nothing steady anyway).
 class FrameSteps {
  public:
-  // One step; allocates only for a value not seen before.
+  static constexpr std::size_t kMaxDistinct = 4096;  // about 250 KB of map
+
+  // One step; allocates only for a value not seen before, and never past
+  // kMaxDistinct values.
   void add(double step_s) {
-    ++counts_[step_s];
     ++count_;
+    const auto at = counts_.lower_bound(step_s);
+    if (at != counts_.end() && at->first == step_s) {
+      ++at->second;
+    } else if (counts_.size() < kMaxDistinct) {
+      counts_.emplace_hint(at, step_s, 1);
+    } else if (at == counts_.end()) {
+      ++std::prev(at)->second;
+    } else if (at == counts_.begin()) {
+      ++at->second;
+    } else {
+      const auto below = std::prev(at);
+      ++(step_s - below->first <= at->first - step_s ? below : at)->second;
+    }
   }
 
   std::uint64_t count() const { return count_; }
