@@ -86,6 +86,15 @@ struct Source {
   // Whether `payload`, when it is a view into the mapped file, still reads
   // from it (false once the file was truncated under it, or the disk failed).
   bool intact(std::string_view payload) const { return !map || map->readable(payload); }
+  // After a send of `payload`, checked by intact() before it: whether the
+  // copy libzmq made of it faulted (the pages were read already, so only
+  // the guard's offset is asked).
+  bool still_intact(std::string_view payload) const {
+    if (!map) return true;
+    const std::size_t lost = map->lost_from();
+    return lost == std::string_view::npos ||
+           payload.data() + payload.size() <= map->bytes().data() + lost;
+  }
 
   std::uint64_t frames_in_file() const {
     return native ? frames_per_pass : static_cast<std::uint64_t>(clip.frame_count());
@@ -464,13 +473,13 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     if (!s.intact(item.payload)) return lose(s);
     if (item.kind == io::RecordKind::kSkeleton) {
       if (!send(s.skeleton_topic, item.payload, stop)) return false;
-      if (!s.intact(item.payload)) return lose(s);  // as for a frame, below
+      if (!s.still_intact(item.payload)) return lose(s);  // as for a frame, below
       s.skeleton_payload = item.payload;
     } else if (!options.loop) {
       // A recorded end of stream in the middle (a take ended there) is passed
       // on; the last one is sent by send_eos.
       if (s.next_item + 1 < s.items.size() && !send(s.eos_topic, item.payload, stop)) return false;
-      if (!s.intact(item.payload)) return lose(s);
+      if (!s.still_intact(item.payload)) return lose(s);
     }
     ++s.next_item;
   }
@@ -494,7 +503,7 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
   // Truncated in the moment between the check and the copy into the message:
   // the frame went out as zeros in part (malformed, which a daemon counts and
   // drops). Nothing more of it does.
-  if (!s.intact(item.payload)) return lose(s);
+  if (!s.still_intact(item.payload)) return lose(s);
   s.played(item.payload);
   // Skip to the next frame, or to the end of the pass.
   std::size_t i = s.next_item;
@@ -506,11 +515,11 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
       if (!s.intact(t.payload)) return lose(s);
       if (t.kind == io::RecordKind::kSkeleton) {
         (void)send(s.skeleton_topic, t.payload, stop);
-        if (!s.intact(t.payload)) return lose(s);
+        if (!s.still_intact(t.payload)) return lose(s);
         s.skeleton_payload = t.payload;
       } else if (!options.loop && s.next_item + 1 < s.items.size()) {
         (void)send(s.eos_topic, t.payload, stop);
-        if (!s.intact(t.payload)) return lose(s);
+        if (!s.still_intact(t.payload)) return lose(s);
       }
       ++s.next_item;
     }
