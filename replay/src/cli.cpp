@@ -91,6 +91,7 @@ struct PlayArgs {
   std::string pub, rate = "20", speed = "1";
   bool loop = false, no_wait = false;
   int wait = 1;
+  double drain = 1;
 };
 
 int do_play(const PlayArgs& a) {
@@ -108,6 +109,7 @@ int do_play(const PlayArgs& a) {
       a.speed == "max" ? 0.0 : parse_number(a.speed, "--speed", "'max' or a clock scale (0 = max)");
   o.loop = a.loop;
   o.wait_subscribers = a.no_wait ? 0 : a.wait;
+  o.drain_s = a.drain;
   Player player(o);
   const bool tty = isatty(STDERR_FILENO) == 1;
   if (tty)
@@ -302,6 +304,12 @@ int run_replay_cli(int argc, char** argv) {
           ->capture_default_str()
           ->check(io::kNonNegative);
   play->add_flag("--no-wait", pa.no_wait, "start at once, subscribed or not")->excludes(wait);
+  play->add_option("--drain", pa.drain,
+                   "after the end of stream, keep the stream open up to SECONDS while subscribers "
+                   "are connected, for them to take what was sent (one still behind its queue "
+                   "loses the rest when the player closes); 0 = close at once")
+      ->capture_default_str()
+      ->check(io::kNonNegative);
   CLI::Option* secret = play->add_option(
       "--curve-secret", pa.curve_secret,
       "CURVE server: this player's key pair file (mode 0600, from `restyled --curve-keygen`); "

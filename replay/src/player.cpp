@@ -282,6 +282,9 @@ struct Player::Impl {
   // Ends `s`, whose file went away under its mapping: its end of stream goes
   // out, the other subjects play on. True, for send_frame to return.
   bool lose(Source& s);
+  // Keeps the stream open up to options.drain_s while a subscription is
+  // left, or until `stop`.
+  void drain(const volatile std::sig_atomic_t& stop);
 
   PlayOptions options;
   std::vector<std::unique_ptr<Source>> sources;
@@ -530,6 +533,28 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
   return true;
 }
 
+void Player::Impl::drain(const volatile std::sig_atomic_t& stop) {
+  if (!(options.drain_s > 0)) return;
+  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                           std::chrono::duration<double>(options.drain_s));
+  while (!stop) {
+    drain_subscriptions();
+    bool left = false;
+    for (const auto& [prefix, count] : subscriptions) left = left || count > 0;
+    const auto now = Clock::now();
+    if (!left || now >= deadline) return;
+    zmq::pollitem_t item{pub.handle(), 0, ZMQ_POLLIN, 0};
+    const auto wait = std::min<Clock::duration>(deadline - now, kMaxWait);
+    try {
+      zmq::poll(&item, 1,
+                std::chrono::duration_cast<std::chrono::milliseconds>(wait) +
+                    std::chrono::milliseconds(1));
+    } catch (const zmq::error_t& e) {
+      if (e.num() != EINTR) throw;
+    }
+  }
+}
+
 bool Player::Impl::lose(Source& s) {
   s.lost = s.map->lost_error().what();
   s.done = true;
@@ -669,6 +694,7 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
     if (!s->done) sum.interrupted = true;
     p.send_eos(*s);
   }
+  if (!stop) p.drain(stop);
   sum.elapsed_s = std::chrono::duration<double>(last_send - sum.start_clock).count();
   if (p.zap) sum.subscribers_refused = p.zap->refused();
   for (auto& s : p.sources) {

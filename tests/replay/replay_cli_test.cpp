@@ -19,6 +19,7 @@
 #include <new>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "restyle/core/synth.hpp"
@@ -437,7 +438,9 @@ TEST_F(ReplayCli, ARecordingTruncatedWhileItPlaysEndsItsSubjectAlone) {
   EXPECT_GE(a.size(), (cut - 8 * page) / (longest + io::kRecordHeaderBytes));
   for (std::size_t i = 0; i < a.size() && i < ann.size(); ++i)
     ASSERT_EQ(a[i], ann[i]) << "frame " << i << " of ann is not what was recorded";
-  ASSERT_EQ(got["eos/ann"].size(), 1u);
+  ASSERT_EQ(got["eos/ann"].size(), 1u)
+      << run.out << " bob frames " << got["frame/bob"].size() << " eos/bob "
+      << got["eos/bob"].size() << " ann frames " << got["frame/ann"].size();
   v1::EndOfStream eos;
   ASSERT_TRUE(eos.ParseFromString(got["eos/ann"].front()));
   EXPECT_EQ(eos.last_frame_number(), a.size() - 1) << "the last frame sent, not the recorded end";
@@ -445,6 +448,66 @@ TEST_F(ReplayCli, ARecordingTruncatedWhileItPlaysEndsItsSubjectAlone) {
   // bob: every frame.
   EXPECT_EQ(got["frame/bob"], bob);
   EXPECT_EQ(got["eos/bob"].size(), 1u);
+}
+
+// Plays `file` flat out on an ipc endpoint in `dir` with `extra` options,
+// into a subscriber whose queue holds `queue` messages and that sleeps
+// `pause` after each; what it received, by topic, and the run.
+std::pair<std::map<std::string, std::vector<std::string>>, CliRun> play_into_slow_subscriber(
+    const std::string& dir, const std::string& file, std::vector<std::string> extra, int queue,
+    std::chrono::microseconds pause) {
+  const std::string socket = dir + "/slow.sock";
+  std::error_code ec;
+  fs::remove(socket, ec);
+  CliRun run{};
+  std::atomic<bool> finished{false};
+  std::vector<std::string> args = {"play", file, "--pub", "ipc://" + socket, "--speed", "max"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  std::thread player([&] {
+    run = cli(args);
+    finished = true;
+  });
+  std::map<std::string, std::vector<std::string>> got;
+  if (wait_for([&] { return fs::exists(socket); })) {
+    zmq::context_t context(1);
+    zmq::socket_t sub(context, zmq::socket_type::sub);
+    sub.set(zmq::sockopt::linger, 0);
+    sub.set(zmq::sockopt::rcvhwm, queue);
+    sub.set(zmq::sockopt::subscribe, "");
+    sub.connect("ipc://" + socket);
+    // Until the end of stream, or a second of nothing once the player is done.
+    auto quiet_since = std::chrono::steady_clock::now();
+    while (got["eos/jo"].empty()) {
+      zmq::message_t t, m;
+      if (io::recv_envelope(sub, t, m) == 2) {
+        got[t.to_string()].push_back(m.to_string());
+        quiet_since = std::chrono::steady_clock::now();
+        std::this_thread::sleep_for(pause);
+        continue;
+      }
+      if (finished && std::chrono::steady_clock::now() - quiet_since > std::chrono::seconds(1))
+        break;
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+  }
+  player.join();
+  return {got, run};
+}
+
+// A subscriber behind its queue when the player ends still gets every frame
+// and the end of stream: the player keeps the stream open while it is
+// connected (--drain, 1 s by default). libzmq drops what such a subscriber
+// has not read from the connection when the publisher closes on it.
+TEST_F(ReplayCli, APlayEndingOnASlowSubscriberLosesNothing) {
+  const std::vector<std::string> frames = write_take(path("jo.rsrec"), "jo", 3000);
+  const auto [got, run] =
+      play_into_slow_subscriber(dir_, path("jo.rsrec"), {}, 10, std::chrono::microseconds(50));
+  EXPECT_EQ(run.code, 0) << run.err;
+  ASSERT_TRUE(got.count("frame/jo"));
+  EXPECT_EQ(got.at("frame/jo").size(), frames.size());
+  EXPECT_TRUE(got.at("frame/jo") == frames) << "the frames, in order, byte for byte";
+  ASSERT_TRUE(got.count("eos/jo")) << "no end of stream";
+  EXPECT_EQ(got.at("eos/jo").size(), 1u);
 }
 
 // A recording truncated while it is repaired is not half repaired: the

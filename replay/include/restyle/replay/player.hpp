@@ -41,6 +41,13 @@ struct PlayOptions {
   int wait_subscribers = 1;
   double announce_every_s = 1.0;  // skeletons are re-sent this often
   int send_hwm = 1000;            // messages queued per subscriber before send blocks
+  // After the last end of stream, how long the stream stays open for the
+  // subscribers still connected to take what was sent; it closes as soon
+  // as none is left. libzmq drops what a subscriber has not yet read from
+  // the connection when the publisher closes while that subscriber's queue
+  // is full (zeromq/libzmq#4660): the last frames and the end of stream.
+  // 0 = close at once.
+  double drain_s = 0;
   // CURVE on the stream, for a restyled started with --input-curve-*: this
   // player's key pair file (mode 0600; its public key is the daemon's
   // --input-curve-server FILE) and a folder of the client public keys let in
