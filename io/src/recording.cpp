@@ -397,7 +397,10 @@ SalvagedRecording salvage_records(std::string_view bytes, const std::string& pat
            read_record(bytes, at_, seed, true, 0, nullptr).status != Record::Status::kBad;
   };
   while (true) {
-    if (stop && stop()) return out;
+    if (stop && stop()) {
+      out.stopped = true;
+      return out;
+    }
     std::string why;
     const Record rec = read_record(bytes, at, crc, checked, frames, &why, !out.damage.empty());
     if (rec.status == Record::Status::kMessage ||
@@ -438,7 +441,10 @@ SalvagedRecording salvage_records(std::string_view bytes, const std::string& pat
     if (checked && at + head <= bytes.size()) {
       const std::uint32_t damaged_crc = stored_crc(bytes, at);
       for (std::size_t q = at; q + head <= bytes.size() && resume == bytes.size(); ++q) {
-        if (stop && (q - at) % 4096 == 4095 && stop()) return out;
+        if (stop && (q - at) % 4096 == 4095 && stop()) {
+          out.stopped = true;
+          return out;
+        }
         std::uint32_t seed = 0;
         std::size_t from = q;
         if (q > at && verifies(q, crc)) {

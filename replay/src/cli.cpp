@@ -307,9 +307,10 @@ int run_replay_cli(int argc, char** argv) {
   play->add_option("--drain", pa.drain,
                    "after the end of stream, keep the stream open up to SECONDS while subscribers "
                    "are connected, for them to take what was sent (one still behind its queue "
-                   "loses the rest when the player closes); 0 = close at once")
+                   "loses the rest when the player closes); 0 = close at once; after a stop, "
+                   "1 s at most")
       ->capture_default_str()
-      ->check(io::kNonNegative);
+      ->check(io::finite_range(0, kMaxDrainS));
   CLI::Option* secret = play->add_option(
       "--curve-secret", pa.curve_secret,
       "CURVE server: this player's key pair file (mode 0600, from `restyled --curve-keygen`); "

@@ -86,14 +86,12 @@ struct Source {
   // Whether `payload`, when it is a view into the mapped file, still reads
   // from it (false once the file was truncated under it, or the disk failed).
   bool intact(std::string_view payload) const { return !map || map->readable(payload); }
-  // After a send of `payload`, checked by intact() before it: whether the
-  // copy libzmq made of it faulted (the pages were read already, so only
-  // the guard's offset is asked).
-  bool still_intact(std::string_view payload) const {
-    if (!map) return true;
-    const std::size_t lost = map->lost_from();
-    return lost == std::string_view::npos ||
-           payload.data() + payload.size() <= map->bytes().data() + lost;
+  // `payload` copied into `msg`, and whether every byte copied came from the
+  // file: checked after the copy, so a cut at any moment before it (a send
+  // may wait long on a full queue) sends nothing read as zeros.
+  bool copy_intact(std::string_view payload, zmq::message_t& msg) const {
+    msg.rebuild(payload.data(), payload.size());
+    return intact(payload);
   }
 
   std::uint64_t frames_in_file() const {
@@ -151,7 +149,14 @@ void throw_if_lost(const Source& s) {
 // Loads a native recording, the file's `bytes` (which `s` holds), into `s`,
 // renaming it to `subject` when that differs from the recorded one.
 void load_native(Source& s, std::string_view bytes, const std::string& rename) {
-  const io::Recording header = io::read_recording_header(bytes, s.file);
+  const io::Recording header = [&] {
+    try {
+      return io::read_recording_header(bytes, s.file);
+    } catch (const io::FileError&) {
+      throw_if_lost(s);  // zeros where the header was
+      throw;
+    }
+  }();
   s.name = rename.empty() ? header.subject : rename;
   const bool renamed = s.name != header.subject;
   bool have_skeleton = false;
@@ -245,6 +250,9 @@ void check_options(const PlayOptions& o) {
     throw UsageError("--speed must be 0 or 'max' (flat out) or a clock scale > 0 and <= 1000");
   if (o.wait_subscribers < 0) throw UsageError("--wait-subscribers must be >= 0");
   if (!(o.announce_every_s > 0)) throw UsageError("the skeleton repeat must be > 0 s");
+  if (!(o.drain_s >= 0 && o.drain_s <= kMaxDrainS))
+    throw UsageError("--drain must be from 0 to " + std::to_string(static_cast<int>(kMaxDrainS)) +
+                     " seconds");
   if (o.send_hwm < 1) throw UsageError("the send HWM must be at least 1");
   if (o.pub_endpoint.empty()) throw UsageError("no endpoint to publish on (--pub)");
   if (o.curve_secret.empty() != o.curve_clients.empty())
@@ -276,15 +284,19 @@ struct Player::Impl {
   bool send(const std::string& topic, std::string_view payload,
             const volatile std::sig_atomic_t& stop,
             Clock::time_point deadline = Clock::time_point::max());
+  // The same, for a payload already in a message (taken by a send that works).
+  bool send(const std::string& topic, zmq::message_t& payload,
+            const volatile std::sig_atomic_t& stop,
+            Clock::time_point deadline = Clock::time_point::max());
   void announce_all(const volatile std::sig_atomic_t& stop);
   bool send_frame(Source& s, std::int64_t start_us, const volatile std::sig_atomic_t& stop);
   void send_eos(Source& s);
   // Ends `s`, whose file went away under its mapping: its end of stream goes
   // out, the other subjects play on. True, for send_frame to return.
   bool lose(Source& s);
-  // Keeps the stream open up to options.drain_s while a subscription is
-  // left, or until `stop`.
-  void drain(const volatile std::sig_atomic_t& stop);
+  // Keeps the stream open up to `seconds` while a subscription is left; a
+  // second at most once `stop` is set (it may be already).
+  void drain(double seconds, const volatile std::sig_atomic_t& stop);
 
   PlayOptions options;
   std::vector<std::unique_ptr<Source>> sources;
@@ -419,6 +431,12 @@ bool Player::Impl::subscribers_ready() const {
 
 bool Player::Impl::send(const std::string& topic, std::string_view payload,
                         const volatile std::sig_atomic_t& stop, Clock::time_point deadline) {
+  zmq::message_t msg(payload.data(), payload.size());
+  return send(topic, msg, stop, deadline);
+}
+
+bool Player::Impl::send(const std::string& topic, zmq::message_t& payload,
+                        const volatile std::sig_atomic_t& stop, Clock::time_point deadline) {
   while (true) {
     try {
       // Blocks up to sndtimeo while a subscriber's queue is full (xpub_nodrop).
@@ -426,7 +444,7 @@ bool Player::Impl::send(const std::string& topic, std::string_view payload,
         // The first part was accepted, so is the second: a queue holds whole messages.
         while (true) {
           try {
-            (void)pub.send(zmq::buffer(payload), zmq::send_flags::none);
+            (void)pub.send(payload, zmq::send_flags::none);
             return true;
           } catch (const zmq::error_t& e) {
             if (e.num() != EINTR) throw;
@@ -473,40 +491,37 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
   // A recording: what precedes the next frame goes first, in order.
   while (s.next_item < s.items.size() && s.items[s.next_item].kind != io::RecordKind::kFrame) {
     const NativeItem& item = s.items[s.next_item];
-    if (!s.intact(item.payload)) return lose(s);
+    zmq::message_t msg;
+    if (!s.copy_intact(item.payload, msg)) return lose(s);
     if (item.kind == io::RecordKind::kSkeleton) {
-      if (!send(s.skeleton_topic, item.payload, stop)) return false;
-      if (!s.still_intact(item.payload)) return lose(s);  // as for a frame, below
-      s.skeleton_payload = item.payload;
+      s.skeleton_payload.assign(msg.data<char>(), msg.size());
+      if (!send(s.skeleton_topic, msg, stop)) return false;
     } else if (!options.loop) {
       // A recorded end of stream in the middle (a take ended there) is passed
       // on; the last one is sent by send_eos.
-      if (s.next_item + 1 < s.items.size() && !send(s.eos_topic, item.payload, stop)) return false;
-      if (!s.still_intact(item.payload)) return lose(s);
+      if (s.next_item + 1 < s.items.size() && !send(s.eos_topic, msg, stop)) return false;
     }
     ++s.next_item;
   }
   const NativeItem& item = s.items[s.next_item];
-  std::string_view payload = item.payload;
-  if (!s.intact(payload)) return lose(s);
+  zmq::message_t msg;
   if (s.pass > 0) {
     // Later passes move on in time and frame number, so the stream keeps
     // increasing; the first pass is the recording byte for byte.
     v1::Frame f;
     f.ParseFromArray(item.payload.data(), static_cast<int>(item.payload.size()));
+    if (!s.intact(item.payload)) return lose(s);  // what was parsed came from the file
     f.set_capture_time_us(item.capture_us + static_cast<std::int64_t>(s.pass) * s.pass_period_us);
     f.set_frame_number(item.frame_number + s.pass * s.pass_frames);
     if (!io::serialize_into(f, buffer)) throw std::runtime_error("cannot encode a frame");
-    payload = buffer;
+    msg.rebuild(buffer.data(), buffer.size());
+  } else if (!s.copy_intact(item.payload, msg)) {
+    return lose(s);
   }
-  if (!send(s.frame_topic, payload, stop)) return false;
+  if (!send(s.frame_topic, msg, stop)) return false;
   s.last_frame_number = item.frame_number + s.pass * s.pass_frames;
   ++s.sent;
   ++s.next_item;
-  // Truncated in the moment between the check and the copy into the message:
-  // the frame went out as zeros in part (malformed, which a daemon counts and
-  // drops). Nothing more of it does.
-  if (!s.still_intact(item.payload)) return lose(s);
   s.played(item.payload);
   // Skip to the next frame, or to the end of the pass.
   std::size_t i = s.next_item;
@@ -515,14 +530,13 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     // Send the trailing skeleton records (not the final end of stream) now.
     while (s.next_item < s.items.size()) {
       const NativeItem& t = s.items[s.next_item];
-      if (!s.intact(t.payload)) return lose(s);
+      zmq::message_t tail;
+      if (!s.copy_intact(t.payload, tail)) return lose(s);
       if (t.kind == io::RecordKind::kSkeleton) {
-        (void)send(s.skeleton_topic, t.payload, stop);
-        if (!s.still_intact(t.payload)) return lose(s);
-        s.skeleton_payload = t.payload;
+        s.skeleton_payload.assign(tail.data<char>(), tail.size());
+        (void)send(s.skeleton_topic, tail, stop);
       } else if (!options.loop && s.next_item + 1 < s.items.size()) {
-        (void)send(s.eos_topic, t.payload, stop);
-        if (!s.still_intact(t.payload)) return lose(s);
+        (void)send(s.eos_topic, tail, stop);
       }
       ++s.next_item;
     }
@@ -533,11 +547,16 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
   return true;
 }
 
-void Player::Impl::drain(const volatile std::sig_atomic_t& stop) {
-  if (!(options.drain_s > 0)) return;
-  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                           std::chrono::duration<double>(options.drain_s));
-  while (!stop) {
+void Player::Impl::drain(double seconds, const volatile std::sig_atomic_t& stop) {
+  if (!(seconds > 0)) return;
+  auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                     std::chrono::duration<double>(seconds));
+  bool stopped = false;
+  while (true) {
+    if (stop && !stopped) {
+      stopped = true;
+      deadline = std::min(deadline, Clock::now() + std::chrono::seconds(1));
+    }
     drain_subscriptions();
     bool left = false;
     for (const auto& [prefix, count] : subscriptions) left = left || count > 0;
@@ -694,7 +713,9 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
     if (!s->done) sum.interrupted = true;
     p.send_eos(*s);
   }
-  if (!stop) p.drain(stop);
+  // After a stop (Ctrl-C; a --loop ends no other way) the end of stream is
+  // as much awaited downstream: drained too, for at most a second.
+  p.drain(p.options.drain_s, stop);
   sum.elapsed_s = std::chrono::duration<double>(last_send - sum.start_clock).count();
   if (p.zap) sum.subscribers_refused = p.zap->refused();
   for (auto& s : p.sources) {

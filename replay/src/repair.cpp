@@ -110,7 +110,22 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   // it is found, so memory does not grow with the file.
   io::MappedFile file(input);
   const std::string_view bytes = file.bytes();
-  const io::Recording header = io::read_recording_header(bytes, input);
+  // The input truncated (or unreadable) under the repair: what it read is
+  // not what the file holds now, so nothing is written; what is left of the
+  // file can be repaired again.
+  const auto lost = [&] {
+    return io::FileError(
+        input, 0,
+        file.lost_error().reason() + "; nothing was written (repair what is left of it again)");
+  };
+  const io::Recording header = [&] {
+    try {
+      return io::read_recording_header(bytes, input);
+    } catch (const io::FileError&) {
+      if (file.lost()) throw lost();  // zeros where the header was
+      throw;
+    }
+  }();
   RepairSummary sum;
   sum.input = input;
   sum.output = output;
@@ -142,14 +157,6 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
                          std::string("cannot write: ") + std::strerror(err != 0 ? err : EIO) +
                              "; nothing was written");
   };
-  // The input truncated (or unreadable) under the repair: what it read is
-  // not what the file holds now, so nothing is written; what is left of the
-  // file can be repaired again.
-  const auto lost = [&] {
-    return io::FileError(
-        input, 0,
-        file.lost_error().reason() + "; nothing was written (repair what is left of it again)");
-  };
   io::SalvagedRecording s;
   try {
     s = io::salvage_records(
@@ -173,7 +180,7 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   }
   // The rest of the file read as zeros (damage, to salvage) once it went
   // away; a cut inside its last page faults nowhere, and the size says.
-  if (file.lost()) throw lost();
+  if (file.lost() || s.stopped) throw lost();
   keep.count();
   sum.input_version = s.format_version;
   sum.ended = s.ended;

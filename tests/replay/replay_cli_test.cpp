@@ -19,6 +19,7 @@
 #include <new>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -386,7 +387,7 @@ TEST_F(ReplayCli, ARecordingTruncatedWhileItPlaysEndsItsSubjectAlone) {
   CliRun run{};
   std::thread player([&] {
     run = cli({"play", path("ann.rsrec"), path("bob.rsrec"), "--pub", "ipc://" + socket,
-               "--wait-subscribers", "1", "--speed", "max"});
+               "--wait-subscribers", "1", "--speed", "max", "--drain", "60"});
   });
   const bool bound = wait_for([&] { return fs::exists(socket); });
   std::map<std::string, std::vector<std::string>> got;
@@ -452,10 +453,12 @@ TEST_F(ReplayCli, ARecordingTruncatedWhileItPlaysEndsItsSubjectAlone) {
 
 // Plays `file` flat out on an ipc endpoint in `dir` with `extra` options,
 // into a subscriber whose queue holds `queue` messages and that sleeps
-// `pause` after each; what it received, by topic, and the run.
-std::pair<std::map<std::string, std::vector<std::string>>, CliRun> play_into_slow_subscriber(
-    const std::string& dir, const std::string& file, std::vector<std::string> extra, int queue,
-    std::chrono::microseconds pause) {
+// `pause` after each; what it received, by topic, the run, and how long the
+// player took to end once the subscriber had left.
+std::tuple<std::map<std::string, std::vector<std::string>>, CliRun, std::chrono::nanoseconds>
+play_into_slow_subscriber(const std::string& dir, const std::string& file,
+                          std::vector<std::string> extra, int queue,
+                          std::chrono::microseconds pause) {
   const std::string socket = dir + "/slow.sock";
   std::error_code ec;
   fs::remove(socket, ec);
@@ -490,8 +493,9 @@ std::pair<std::map<std::string, std::vector<std::string>>, CliRun> play_into_slo
       std::this_thread::sleep_for(std::chrono::microseconds(200));
     }
   }
+  const auto left = std::chrono::steady_clock::now();
   player.join();
-  return {got, run};
+  return {got, run, std::chrono::steady_clock::now() - left};
 }
 
 // A subscriber behind its queue when the player ends still gets every frame
@@ -500,9 +504,12 @@ std::pair<std::map<std::string, std::vector<std::string>>, CliRun> play_into_slo
 // has not read from the connection when the publisher closes on it.
 TEST_F(ReplayCli, APlayEndingOnASlowSubscriberLosesNothing) {
   const std::vector<std::string> frames = write_take(path("jo.rsrec"), "jo", 3000);
-  const auto [got, run] =
-      play_into_slow_subscriber(dir_, path("jo.rsrec"), {}, 10, std::chrono::microseconds(50));
+  // (A long drain: under the sanitizers a slow subscriber is slower still.
+  // It ends when the subscriber leaves.)
+  const auto [got, run, after_leaving] = play_into_slow_subscriber(
+      dir_, path("jo.rsrec"), {"--drain", "60"}, 10, std::chrono::microseconds(50));
   EXPECT_EQ(run.code, 0) << run.err;
+  EXPECT_LT(after_leaving, std::chrono::seconds(30)) << "the drain ends when no one is left";
   ASSERT_TRUE(got.count("frame/jo"));
   EXPECT_EQ(got.at("frame/jo").size(), frames.size());
   EXPECT_TRUE(got.at("frame/jo") == frames) << "the frames, in order, byte for byte";
@@ -744,6 +751,14 @@ TEST_F(ReplayCli, PlayBadOptionsAreUsageErrors) {
   usage({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--subject", "a/b"},
         "'a/b' is not a subject name");
   usage({"play", path("ok.bvh")}, "--pub");
+  // "Forever" is not a drain: the deadline would overflow the clock.
+  usage({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--drain", "1e10"}, "--drain");
+  usage({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:*", "--drain", "-1"}, "--drain");
+  PlayOptions forever;
+  forever.files = {path("ok.bvh")};
+  forever.pub_endpoint = "tcp://127.0.0.1:*";
+  forever.drain_s = 1e10;
+  EXPECT_THROW(Player{forever}, UsageError);
   const CliRun bind = cli({"play", path("ok.bvh"), "--pub", "nonsense://x", "--no-wait"});
   EXPECT_EQ(bind.code, 1);
   EXPECT_TRUE(has(bind.err, "cannot bind nonsense://x")) << bind.err;

@@ -164,6 +164,7 @@ struct SalvagedRecording {
   Recording recording;                  // every record that checked, in order
   std::vector<RecordingDamage> damage;  // in file order; empty = the file is whole
   bool ended = false;                   // the end record was found (closed_us is its time)
+  bool stopped = false;                 // salvage_records' `stop` ended it early
   std::uint32_t format_version = 0;     // the file's (1 has no checksums)
 };
 

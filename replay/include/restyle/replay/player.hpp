@@ -19,6 +19,8 @@ class UsageError : public std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
+inline constexpr double kMaxDrainS = 3600;  // PlayOptions::drain_s's bound
+
 struct PlayOptions {
   // BVH files and native recordings (.rsrec, told apart by their magic), one
   // subject each; they play at once, each on its own timeline from one start.
@@ -46,7 +48,7 @@ struct PlayOptions {
   // as none is left. libzmq drops what a subscriber has not yet read from
   // the connection when the publisher closes while that subscriber's queue
   // is full (zeromq/libzmq#4660): the last frames and the end of stream.
-  // 0 = close at once.
+  // 0 = close at once; at most kMaxDrainS; after a stop, a second at most.
   double drain_s = 0;
   // CURVE on the stream, for a restyled started with --input-curve-*: this
   // player's key pair file (mode 0600; its public key is the daemon's
