@@ -135,8 +135,8 @@ class Player {
   // (checked at least every 100 ms). `progress` is called after every frame.
   // A recording truncated (or unreadable) under it while it plays ends that
   // subject alone, with its end of stream, and PlaySubjectSummary::lost says
-  // why; nothing read as zeros from the lost part is sent (but for the one
-  // frame a truncation in the moment of its copy can catch).
+  // why; nothing read as zeros from the lost part is sent (each record is
+  // checked after its copy into the message, before its send).
   PlaySummary run(const volatile std::sig_atomic_t& stop,
                   const std::function<void(const PlayProgress&)>& progress = {});
 
