@@ -47,7 +47,8 @@ struct PlayOptions {
   // subscribers still connected to take what was sent; it closes as soon
   // as none is left. libzmq drops what a subscriber has not yet read from
   // the connection when the publisher closes while that subscriber's queue
-  // is full (zeromq/libzmq#4660): the last frames and the end of stream.
+  // is full (its stream engine; the mechanism of zeromq/libzmq#4660): the
+  // last frames and the end of stream.
   // 0 = close at once; at most kMaxDrainS; after a stop, a second at most.
   double drain_s = 0;
   // CURVE on the stream, for a restyled started with --input-curve-*: this
