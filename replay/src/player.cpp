@@ -224,10 +224,11 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
                         e.reason() + "; `restyle-replay repair " + s.file +
                             " -o NEW.rsrec` keeps its " + std::to_string(frames) + " good frames");
   }
+  // Copied before the check below, which then covers it too.
+  if (!s.items.empty() && s.items.back().kind == io::RecordKind::kEndOfStream)
+    s.last_eos = std::string(s.items.back().payload);
   throw_if_lost(s);
   if (s.frames_per_pass == 0) throw io::FileError(s.file, 0, "the recording holds no frames");
-  if (s.items.back().kind == io::RecordKind::kEndOfStream)
-    s.last_eos = std::string(s.items.back().payload);
   // A loop pass starts one mean frame period after the last frame, so the
   // timeline and the frame numbers keep increasing.
   const std::int64_t span = last_capture - s.first_capture_us;
@@ -290,10 +291,13 @@ struct Player::Impl {
             Clock::time_point deadline = Clock::time_point::max());
   void announce_all(const volatile std::sig_atomic_t& stop);
   bool send_frame(Source& s, std::int64_t start_us, const volatile std::sig_atomic_t& stop);
-  void send_eos(Source& s);
+  // A subject's end of stream: sent up to the drain's time (a full queue
+  // makes room only as its reader takes half of it), a second at most once
+  // `stop` is set, and even then: downstream recorders wait for it.
+  void send_eos(Source& s, const volatile std::sig_atomic_t& stop);
   // Ends `s`, whose file went away under its mapping: its end of stream goes
   // out, the other subjects play on. True, for send_frame to return.
-  bool lose(Source& s);
+  bool lose(Source& s, const volatile std::sig_atomic_t& stop);
   // Keeps the stream open up to `seconds` while a subscription is left; a
   // second at most once `stop` is set (it may be already).
   void drain(double seconds, const volatile std::sig_atomic_t& stop);
@@ -492,7 +496,7 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
   while (s.next_item < s.items.size() && s.items[s.next_item].kind != io::RecordKind::kFrame) {
     const NativeItem& item = s.items[s.next_item];
     zmq::message_t msg;
-    if (!s.copy_intact(item.payload, msg)) return lose(s);
+    if (!s.copy_intact(item.payload, msg)) return lose(s, stop);
     if (item.kind == io::RecordKind::kSkeleton) {
       s.skeleton_payload.assign(msg.data<char>(), msg.size());
       if (!send(s.skeleton_topic, msg, stop)) return false;
@@ -510,13 +514,13 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     // increasing; the first pass is the recording byte for byte.
     v1::Frame f;
     f.ParseFromArray(item.payload.data(), static_cast<int>(item.payload.size()));
-    if (!s.intact(item.payload)) return lose(s);  // what was parsed came from the file
+    if (!s.intact(item.payload)) return lose(s, stop);  // what was parsed came from the file
     f.set_capture_time_us(item.capture_us + static_cast<std::int64_t>(s.pass) * s.pass_period_us);
     f.set_frame_number(item.frame_number + s.pass * s.pass_frames);
     if (!io::serialize_into(f, buffer)) throw std::runtime_error("cannot encode a frame");
     msg.rebuild(buffer.data(), buffer.size());
   } else if (!s.copy_intact(item.payload, msg)) {
-    return lose(s);
+    return lose(s, stop);
   }
   if (!send(s.frame_topic, msg, stop)) return false;
   s.last_frame_number = item.frame_number + s.pass * s.pass_frames;
@@ -531,7 +535,10 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
     while (s.next_item < s.items.size()) {
       const NativeItem& t = s.items[s.next_item];
       zmq::message_t tail;
-      if (!s.copy_intact(t.payload, tail)) return lose(s);
+      if (!s.copy_intact(t.payload, tail)) {
+        ++s.pass;  // its frames were all sent
+        return lose(s, stop);
+      }
       if (t.kind == io::RecordKind::kSkeleton) {
         s.skeleton_payload.assign(tail.data<char>(), tail.size());
         (void)send(s.skeleton_topic, tail, stop);
@@ -574,29 +581,35 @@ void Player::Impl::drain(double seconds, const volatile std::sig_atomic_t& stop)
   }
 }
 
-bool Player::Impl::lose(Source& s) {
+bool Player::Impl::lose(Source& s, const volatile std::sig_atomic_t& stop) {
   s.lost = s.map->lost_error().what();
   s.done = true;
-  send_eos(s);
+  send_eos(s, stop);
   return true;
 }
 
-void Player::Impl::send_eos(Source& s) {
+void Player::Impl::send_eos(Source& s, const volatile std::sig_atomic_t& stop) {
   if (s.eos_sent) return;
   s.eos_sent = true;
-  // Bounded even after a stop: downstream recorders wait for this message.
-  const volatile std::sig_atomic_t never = 0;
-  const auto deadline = Clock::now() + std::chrono::seconds(1);
+  std::string payload;
   if (s.native && s.done && s.lost.empty() && !s.last_eos.empty() &&
       s.sent % s.frames_per_pass == 0) {
-    (void)send(s.eos_topic, s.last_eos, never, deadline);
-    return;
+    payload = s.last_eos;
+  } else {
+    v1::EndOfStream e;
+    e.set_version(io::kStreamProtocolVersion);
+    e.set_subject(s.name);
+    e.set_last_frame_number(s.last_frame_number);
+    payload = e.SerializeAsString();
   }
-  v1::EndOfStream e;
-  e.set_version(io::kStreamProtocolVersion);
-  e.set_subject(s.name);
-  e.set_last_frame_number(s.last_frame_number);
-  (void)send(s.eos_topic, e.SerializeAsString(), never, deadline);
+  const auto until =
+      Clock::now() + std::max<Clock::duration>(std::chrono::seconds(1),
+                                               std::chrono::duration_cast<Clock::duration>(
+                                                   std::chrono::duration<double>(options.drain_s)));
+  zmq::message_t msg(payload.data(), payload.size());
+  if (send(s.eos_topic, msg, stop, until) || !stop) return;
+  const volatile std::sig_atomic_t never = 0;
+  (void)send(s.eos_topic, msg, never, std::min(until, Clock::now() + std::chrono::seconds(1)));
 }
 
 Player::Player(PlayOptions options) : impl_(std::make_unique<Impl>(std::move(options))) {}
@@ -699,7 +712,7 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
       if (static_cast<double>(late) > 0.1e6 * next->frame_period_s() / p.options.speed)
         ++sum.late_frames;
     }
-    if (next->done) p.send_eos(*next);
+    if (next->done) p.send_eos(*next, stop);
     if (progress) {
       PlayProgress pr;
       pr.elapsed_s = std::chrono::duration<double>(last_send - sum.start_clock).count();
@@ -711,7 +724,7 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
   }
   for (auto& s : p.sources) {
     if (!s->done) sum.interrupted = true;
-    p.send_eos(*s);
+    p.send_eos(*s, stop);
   }
   // After a stop (Ctrl-C; a --loop ends no other way) the end of stream is
   // as much awaited downstream: drained too, for at most a second.

@@ -480,7 +480,7 @@ play_into_slow_subscriber(const std::string& dir, const std::string& file,
     sub.connect("ipc://" + socket);
     // Until the end of stream, or a second of nothing once the player is done.
     auto quiet_since = std::chrono::steady_clock::now();
-    while (got["eos/jo"].empty()) {
+    while (got.count("eos/jo") == 0) {
       zmq::message_t t, m;
       if (io::recv_envelope(sub, t, m) == 2) {
         got[t.to_string()].push_back(m.to_string());
