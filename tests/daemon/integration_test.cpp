@@ -149,7 +149,10 @@ class Child {
       }
     }
   }
-  // Waits for the exit, up to `timeout`; the wait status, or nullopt.
+  // Waits for the exit, up to `timeout`; the wait status, or nullopt. Once
+  // it exited, its output is read to the end before this returns (the
+  // reader thread may not have taken the last of it yet: a log() that
+  // missed restyled's usage line failed a test under load).
   std::optional<int> wait_exit(std::chrono::milliseconds timeout) {
     const auto deadline = Clock::now() + timeout;
     for (;;) {
@@ -157,6 +160,8 @@ class Child {
       const pid_t r = waitpid(pid_, &status, WNOHANG);
       if (r == pid_) {
         reaped_ = true;
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait_until(lock, std::max(deadline, Clock::now() + 5s), [this] { return eof_; });
         return status;
       }
       if (Clock::now() >= deadline) return std::nullopt;
