@@ -11,6 +11,7 @@
 
 #include <csignal>
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -144,6 +145,18 @@ TEST(MappedFile, GuardsAreReusedAndOneTooManyIsReadOntoTheHeap) {
   }
 }
 
+// The folder for a death test. Its "threadsafe" child runs the test again
+// from the start in a new process, and dies there: it takes the folder its
+// parent made (named in the environment it inherits) rather than making one
+// that nothing would remove.
+std::string death_test_dir(const std::string& tag) {
+  const std::string name = "RESTYLE_DEATH_TEST_DIR_" + tag;
+  if (const char* made = std::getenv(name.c_str())) return made;
+  const std::string dir = test::temp_dir(tag);
+  ::setenv(name.c_str(), dir.c_str(), 1);
+  return dir;
+}
+
 // How a SIGBUS that is not about a MappedFile's bytes ends the process: by
 // the signal; under AddressSanitizer, whose handler was there before the
 // guard, by its report of the SIGBUS (and its abort).
@@ -159,7 +172,7 @@ bool ended_by_sigbus(int status) { return WIFSIGNALED(status) && WTERMSIG(status
 
 TEST(MappedFileDeathTest, ASigbusElsewhereStillEndsTheProcess) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
-  const std::string dir = test::temp_dir("mapped-elsewhere");
+  const std::string dir = death_test_dir("mapped-elsewhere");
   const std::string guarded = patterned(dir, "guarded.rsrec", 2 * kPage);
   const std::string bare = patterned(dir, "bare.bin", 2 * kPage);
   // A fault in a mapping of someone else's.
@@ -188,7 +201,7 @@ extern "C" void exit_42(int, siginfo_t*, void*) { std::_Exit(42); }
 
 TEST(MappedFileDeathTest, ASigbusElsewhereGoesToTheHandlerThatWasThereBefore) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");  // a fresh process: no guard yet
-  const std::string dir = test::temp_dir("mapped-chained");
+  const std::string dir = death_test_dir("mapped-chained");
   const std::string guarded = patterned(dir, "guarded.rsrec", 2 * kPage);
   const std::string bare = patterned(dir, "bare.bin", 2 * kPage);
   EXPECT_EXIT(
