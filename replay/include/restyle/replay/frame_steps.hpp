@@ -19,14 +19,14 @@ namespace restyle::replay {
 // a vector of every step was 8 bytes a frame (35 MB for 10 hours at 120 Hz).
 //
 // A source whose capture times are garbage gives a new value nearly every
-// frame, and the map would grow with the take again (about 60 bytes a
-// frame). So at most kMaxDistinct values are held: past that, a value not
+// frame, and the map would grow with the take again (64 bytes a frame,
+// docs/RELIABILITY.md entry 15). So at most kMaxDistinct values are held: past that, a value not
 // seen before is counted with the nearest one held. The median stays exact
 // for every stream of fewer values, and is the nearest value held for one
 // of more (whose times say nothing steady anyway).
 class FrameSteps {
  public:
-  static constexpr std::size_t kMaxDistinct = 4096;  // about 250 KB of map
+  static constexpr std::size_t kMaxDistinct = 4096;  // 256 KiB of map, full
 
   // One step; allocates only for a value not seen before, and never past
   // kMaxDistinct values.
