@@ -355,6 +355,14 @@ void lower_lost(GuardSlot& slot, std::size_t offset) {
   while (offset < lost && !slot.lost_from.compare_exchange_weak(lost, offset)) {
   }
 }
+
+// When the file `fd` is now shorter than `end` bytes, marks slot's bytes lost
+// from the page its new end falls in.
+void lose_past_size(int fd, GuardSlot& slot, std::size_t end) {
+  struct stat st {};
+  if (::fstat(fd, &st) == 0 && static_cast<std::size_t>(st.st_size) < end)
+    lower_lost(slot, static_cast<std::size_t>(st.st_size) / g_page_size * g_page_size);
+}
 }  // namespace
 
 std::size_t MappedFile::lost_from() const noexcept {
@@ -383,18 +391,14 @@ bool MappedFile::readable(std::string_view part) const noexcept {
     touch(next_page);
   } else {
     // The mapping's last page has no page after it: the file's size says.
-    struct stat st {};
-    if (::fstat(fd_, &st) == 0 && static_cast<std::size_t>(st.st_size) <= last)
-      lower_lost(g_guard[guard_], static_cast<std::size_t>(st.st_size) / g_page_size * g_page_size);
+    lose_past_size(fd_, g_guard[guard_], last + 1);
   }
   return lost_from() > last;
 }
 
 bool MappedFile::lost() const noexcept {
   if (guard_ < 0) return false;
-  struct stat st {};
-  if (::fstat(fd_, &st) == 0 && static_cast<std::size_t>(st.st_size) < size_)
-    lower_lost(g_guard[guard_], static_cast<std::size_t>(st.st_size) / g_page_size * g_page_size);
+  lose_past_size(fd_, g_guard[guard_], size_);
   return lost_from() != std::string_view::npos;
 }
 

@@ -239,6 +239,11 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
   s.rate_hz = period > 0 ? 1e6 / static_cast<double>(period) : 0;
 }
 
+// `s` seconds on the steady clock (a bounded option: drain_s <= kMaxDrainS).
+Clock::duration seconds_of(double s) {
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
+}
+
 void check_options(const PlayOptions& o) {
   if (o.files.empty()) throw UsageError("no file to play");
   if (!o.subjects.empty() && o.subjects.size() != o.files.size())
@@ -556,8 +561,7 @@ bool Player::Impl::send_frame(Source& s, std::int64_t start_us,
 
 void Player::Impl::drain(double seconds, const volatile std::sig_atomic_t& stop) {
   if (!(seconds > 0)) return;
-  auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                     std::chrono::duration<double>(seconds));
+  auto deadline = Clock::now() + seconds_of(seconds);
   bool stopped = false;
   while (true) {
     if (stop && !stopped) {
@@ -602,10 +606,8 @@ void Player::Impl::send_eos(Source& s, const volatile std::sig_atomic_t& stop) {
     e.set_last_frame_number(s.last_frame_number);
     payload = e.SerializeAsString();
   }
-  const auto until =
-      Clock::now() + std::max<Clock::duration>(std::chrono::seconds(1),
-                                               std::chrono::duration_cast<Clock::duration>(
-                                                   std::chrono::duration<double>(options.drain_s)));
+  const auto until = Clock::now() + std::max<Clock::duration>(std::chrono::seconds(1),
+                                                              seconds_of(options.drain_s));
   zmq::message_t msg(payload.data(), payload.size());
   if (send(s.eos_topic, msg, stop, until) || !stop) return;
   const volatile std::sig_atomic_t never = 0;
