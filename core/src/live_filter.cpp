@@ -949,14 +949,19 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   }
   const double fade_rate = dt / std::max(1e-3f, o.fade_s);
   const float conf_target = cycling ? 1.0f : 0.0f;
+  // Either way it stops at its target: at full confidence the offset is
+  // applied whole on every frame.
   if (conf_target > s.confidence)
     s.confidence =
         std::min(1.0f, s.confidence + static_cast<float>(dt / std::max(1e-3f, o.fade_in_s)));
   else
-    s.confidence = std::max(0.0f, s.confidence - static_cast<float>(fade_rate));
+    s.confidence = std::max(conf_target, s.confidence - static_cast<float>(fade_rate));
   // The very first frame of a subject starts a third of the way in, so short
   // clips are styled from their first step; after a reset (a gap) the
-  // offset fades in from zero like every other change.
+  // offset fades in from zero like every other change. Either way the style
+  // itself crossfades in from none over fade_s (set_style, reset_motion):
+  // starting it whole was tried and let the first, wrong phase guesses of
+  // a run through (docs/QUALITY.md).
   if (first && cycling && s.frames == 1) s.confidence = 1.0f / 3;
 
   // Ramps of the user weight and the style crossfade.

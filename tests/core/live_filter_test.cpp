@@ -593,12 +593,34 @@ TEST_F(LiveFilter, RestylesNormalWalkTowardsElderly) {
   base = std::sqrt(base / n);
   std::printf("[ restyle ] rms to elderly truth over masked channels: %.3f deg (input: %.3f deg)\n",
               err, base);
-  // Measured (offset_cutoff_hz 6): 0.43 deg (0.44 with 8 Hz); the untouched
-  // input is 4.12 deg away.
+  // Measured (stop 26, offset_cutoff_hz 6): 0.37 deg; the untouched input is
+  // 4.12 deg away.
   EXPECT_LT(err, 3.0);
   EXPECT_LT(err, 0.5 * base);
   EXPECT_EQ(restyled, s.frames() - first_step);
   EXPECT_EQ(walk_frames, s.frames() - first_step);
+}
+
+// Once the filter is sure of the walk, the offset goes on at the weight asked
+// for on every frame. Before stop 26 the confidence, once at 1, fell back by
+// a fade step on the next frame and climbed again on the one after (1, then
+// 0.889 at 30 Hz): the offset shook at half the frame rate and, through the
+// 6 Hz low-pass, came out 5.6 % short on every live restyle (the mean of 1
+// and 0.889).
+TEST_F(LiveFilter, ASettledWalkTakesTheWholeWeightOnEveryFrame) {
+  const Stream s = stream_of(synth("walk", "normal", 0, 0, 10));
+  SubjectState state = fresh("elderly");
+  ASSERT_TRUE(set_style(model(), state, "elderly", 0.7f, 0));
+  const Filtered r = run_stream(model(), state, s);
+  const int settled = 30;  // past the style's 0.3 s crossfade from nothing
+  int whole = 0;
+  for (int i = settled; i < s.frames(); ++i) {
+    EXPECT_EQ(r.result[i].status, FrameStatus::kRestyled) << i;
+    EXPECT_EQ(r.result[i].weight, 0.7f) << i;
+    whole += r.result[i].weight == 0.7f ? 1 : 0;
+  }
+  std::printf("[ weight ] %d of %d frames after the first second at the weight asked for\n", whole,
+              s.frames() - settled);
 }
 
 // The low-pass table: every interval from about 1 ms to 1 s finds the cell
@@ -963,8 +985,8 @@ TEST_F(LiveFilter, StyleChangeCrossfades) {
   const float typical =
       std::max(typical_step(r, 30, change), typical_step(r, change + 45, s.frames()));
   const float during = max_offset_step(r, change, change + 30);
-  // Measured (offset_cutoff_hz 6): typical 1.98 deg per frame, 2.61 deg at
-  // most during the change.
+  // Measured (stop 26, offset_cutoff_hz 6): typical 2.10 deg per frame, 2.10
+  // deg at most during the change.
   std::printf("[ style   ] typical per-frame offset change %.3f deg, during the change %.3f deg\n",
               typical, during);
   EXPECT_LT(during, 3 * typical);
@@ -1035,9 +1057,9 @@ TEST_F(LiveFilter, BypassFades) {
   int decay = 0;
   while (on + decay < off && peak_offset(r, on + decay) > 0.05f * before) ++decay;
   const int pass = first_with_status(r, on, off, FrameStatus::kPassThrough);
-  // Measured (offset_cutoff_hz 6): typical step 1.98 deg; bypass on: max step
-  // 7.10 deg, below 5 % after 2 frames; bypass off: max step 7.77 deg;
-  // kPassThrough first reported 131 frames (4.4 s) into the bypass.
+  // Measured (stop 26, offset_cutoff_hz 6): typical step 2.10 deg; bypass on:
+  // max step 2.30 deg, below 5 % after 9 frames; bypass off: max step 2.37
+  // deg; kPassThrough first reported 15 frames into the bypass.
   std::printf(
       "[ bypass  ] typical step %.3f deg; bypass on: max step %.3f deg, offset below 5 %% after "
       "%d frames; bypass off: max step %.3f deg; pass-through reported %d frames after bypass\n",
@@ -1085,9 +1107,9 @@ TEST_F(LiveFilter, WeightZeroGivesInputAfterTheFade) {
   for (int i = change; i < s.frames() && exact < 0; ++i)
     if (std::memcmp(r.out.frame(i), s.frame(i), sizeof(float) * s.channels) == 0) exact = i;
   const int pass = first_with_status(r, change, s.frames(), FrameStatus::kPassThrough);
-  // Measured (offset_cutoff_hz 6): max step 2.05 deg (typical 1.98); output ==
-  // input 31 frames after the change; kPassThrough first reported after 140
-  // frames (4.7 s).
+  // Measured (stop 26, offset_cutoff_hz 6): max step 2.17 deg (typical 2.10);
+  // output == input 20 frames after the change; kPassThrough first reported
+  // after 20 frames.
   std::printf(
       "[ weight0 ] max step %.3f deg (typical %.3f); output == input %d frames after the change; "
       "pass-through reported after %d frames\n",
@@ -1136,8 +1158,8 @@ TEST_F(LiveFilter, GapRestartsTrackingAndFadesBackIn) {
   for (int k = 45; k < after.frames(); ++k)
     for (int c = 0; c < s.channels; ++c)
       diff_later = std::max(diff_later, std::fabs(r.off(before + k, c) - f0.off(k, c)));
-  // Measured (offset_cutoff_hz 6): 6.26 deg on the first frame after the gap
-  // (fresh start 0, steady peak 18.57); max step in 1 s 6.26 (fresh 2.49);
+  // Measured (stop 26, offset_cutoff_hz 6): 0 deg on the first frame after the
+  // gap (fresh start 0, steady peak 19.66); max step in 1 s 2.82 (fresh 2.62);
   // identical to a fresh start (< 1e-4 deg) from 1.5 s after the gap on.
   std::printf(
       "[ gap     ] first offset after the gap %.3f deg (fresh start %.3f, steady peak %.3f); "
