@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 
 #include "restyle/core/angles.hpp"
 #include "restyle/core/prefetch.hpp"
@@ -293,6 +294,14 @@ void reset_motion(SubjectState& s) noexcept {
   s.last_parity = -1;
   s.boundaries = 0;
   s.since_match_s = 0;
+  // The speed's low-pass and its last values start again as a new
+  // subject's: carried over the gap, the reset frame's speed of 0 read as
+  // a step boundary on the frame after it.
+  s.tracked = 0;
+  s.match_count = 0;
+  std::fill(std::begin(s.phi_x), std::end(s.phi_x), 0.0f);
+  std::fill(std::begin(s.phi_y), std::end(s.phi_y), 0.0f);
+  std::fill(std::begin(s.phi_hist), std::end(s.phi_hist), 0.0f);
   // The offset comes back the way it does for a new subject: crossfaded in
   // from nothing (no style to fade out of).
   for (ActionTrack& t : s.tracks) {
@@ -774,6 +783,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     dt = 0;
   }
   ++s.frames;
+  ++s.tracked;
   s.last_time_us = capture_time_us;
 
   // Online unwrap and the net velocity Φ (eq. 4-7, magnitudes, per second),
@@ -890,7 +900,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   // boundary the phase of the current action is pulled towards the step
   // start its parity says.
   s.since_boundary_s += dt;
-  if (dt > 0 && s.frames > 3 && s.action >= 0) {
+  if (dt > 0 && s.tracked > 3 && s.action >= 0) {
     const LiveAction& a = m.actions[static_cast<size_t>(s.action)];
     ActionTrack& t = s.tracks[static_cast<size_t>(s.action)];
     const bool minimum = s.phi_hist[0] <= s.phi_hist[1] && s.phi_hist[0] < phi_s;

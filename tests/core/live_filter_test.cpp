@@ -1172,6 +1172,43 @@ TEST_F(LiveFilter, GapRestartsTrackingAndFadesBackIn) {
   EXPECT_LE(jump_after, jump_fresh * 1.1f + 0.05f);
 }
 
+// After a gap the tracker starts again as a new subject's does: the same
+// phase, rate, queued correction and boundaries on every frame after it.
+// Before stop 26 the speed's low-pass and its last two values carried over
+// the gap, and the frame after it always found a step boundary there (the
+// reset frame's speed of 0 read as a minimum), pulling the phase towards a
+// step start wherever the walk was.
+TEST_F(LiveFilter, AfterAGapTheTrackerStartsAsANewSubjectsDoes) {
+  const Motion m = synth("walk", "normal", 0, 0, 12);
+  const int before = 5 * 30, hole = 2 * 30;
+  const LiveModel& lm = model();
+  SubjectState gapped = fresh("elderly"), fresh_state = fresh("elderly");
+  std::vector<float> in(static_cast<size_t>(m.channel_count())), out(in.size());
+  int compared = 0, boundaries = 0;
+  for (int i = 0; i < m.frame_count(); ++i) {
+    if (i >= before && i < before + hole) continue;
+    for (int c = 0; c < m.channel_count(); ++c)
+      in[static_cast<size_t>(c)] = static_cast<float>(m.values(i, c));
+    process(lm, gapped, i * kFrameUs, in.data(), out.data());
+    if (i < before) continue;
+    process(lm, fresh_state, i * kFrameUs, in.data(), out.data());
+    ASSERT_EQ(gapped.boundaries, fresh_state.boundaries) << "frame " << i;
+    ASSERT_EQ(gapped.action, fresh_state.action) << "frame " << i;
+    for (size_t a = 0; a < gapped.tracks.size(); ++a) {
+      ASSERT_EQ(gapped.tracks[a].phase, fresh_state.tracks[a].phase) << "frame " << i;
+      ASSERT_EQ(gapped.tracks[a].rate, fresh_state.tracks[a].rate) << "frame " << i;
+      ASSERT_EQ(gapped.tracks[a].pending, fresh_state.tracks[a].pending) << "frame " << i;
+    }
+    ++compared;
+    boundaries = gapped.boundaries;
+  }
+  std::printf(
+      "[ gap     ] tracking the same as a new subject's on %d of %d frames after the gap "
+      "(%d boundaries)\n",
+      compared, m.frame_count() - before - hole, boundaries);
+  EXPECT_GE(boundaries, 5);  // the steps of the 5 s after the gap are found (9 measured)
+}
+
 TEST_F(LiveFilter, StopsCyclingConvergesToInput) {
   const Motion w = synth("walk", "normal", 0, 0, 6);
   Stream s = stream_of(w);

@@ -178,6 +178,7 @@ struct SubjectState {
   float bypass_gain = 1;       // 1 -> 0 while a bypass fades in
   std::int64_t last_time_us = 0;
   std::int64_t frames = 0;
+  std::int64_t tracked = 0;  // frames since the last reset (a gap), this one counted
   bool has_prev = false;
   int action = -1;             // recognised action, -1 none
   float weight = 0;            // current ramped user weight
