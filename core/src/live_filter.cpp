@@ -310,8 +310,45 @@ void reset_motion(SubjectState& s) noexcept {
     t.style = style;
   }
   s.style_blend = 0;
+  s.style_ramp_s = 0;  // over fade_s, as for a new subject
   clear_lowpass(s);
 }
+
+namespace {
+
+// The mix on screen, (1 - blend) x the mix crossfaded out + blend x the
+// current style, becomes the mix to crossfade out; its largest
+// kFromStyles shares are kept (a fourth style in a row of quick changes
+// loses its share, the smallest, at once).
+void start_crossfade(ActionTrack& t, float blend) noexcept {
+  constexpr int kMax = ActionTrack::kFromStyles;
+  int style[kMax + 1];
+  float share[kMax + 1];
+  int n = 0;
+  const auto add = [&](int st, float sh) {
+    if (st < 0 || !(sh > 0)) return;
+    for (int k = 0; k < n; ++k)
+      if (style[k] == st) {
+        share[k] += sh;
+        return;
+      }
+    style[n] = st;
+    share[n] = sh;
+    ++n;
+  };
+  add(t.style, blend);
+  for (int k = 0; k < kMax; ++k) add(t.from_style[k], (1 - blend) * t.from_share[k]);
+  for (int k = 0; k < kMax; ++k) {
+    int big = -1;
+    for (int j = 0; j < n; ++j)
+      if (style[j] >= 0 && (big < 0 || share[j] > share[big])) big = j;
+    t.from_style[k] = big < 0 ? -1 : style[big];
+    t.from_share[k] = big < 0 ? 0.0f : share[big];
+    if (big >= 0) style[big] = -1;
+  }
+}
+
+}  // namespace
 
 bool set_style(const LiveModel& model, SubjectState& s, const std::string& style, float weight,
                float ramp_s) {
@@ -320,16 +357,19 @@ bool set_style(const LiveModel& model, SubjectState& s, const std::string& style
     known = known || std::find(a.styles.begin(), a.styles.end(), style) != a.styles.end();
   if (!known || !std::isfinite(weight) || !std::isfinite(ramp_s)) return false;
   if (style != s.style) {
-    // Crossfade from the current style to the new one.
-    s.style_blend = 0;
-    s.style.assign(style);
+    // Crossfade from the mix applied now to the new style: the old style
+    // alone, or in the middle of another crossfade both of its styles at
+    // their shares of the moment, so that nothing jumps.
     for (size_t i = 0; i < model.actions.size(); ++i) {
       const auto& st = model.actions[i].styles;
       const auto it = std::find(st.begin(), st.end(), style);
       ActionTrack& t = s.tracks[i];
-      t.prev_style = t.style;
+      start_crossfade(t, s.style_blend);
       t.style = it == st.end() ? -1 : static_cast<int>(it - st.begin());
     }
+    s.style_blend = 0;
+    s.style_ramp_s = std::max(0.0f, ramp_s);
+    s.style.assign(style);
   }
   s.weight_from = s.weight;
   s.target_weight = weight;
@@ -735,6 +775,17 @@ __attribute__((target_clones("avx2", "default"))) bool offset_lowpass(
   return any == 0;
 }
 
+// Γ of the styles a crossfade takes out, at their shares of `gain`. Out of
+// line: process() runs it only while a style change crossfades.
+__attribute__((noinline)) void add_crossfaded_out(const LiveAction& a, const ActionTrack& t,
+                                                  int rows, int G, double phase, float gain,
+                                                  float* target) noexcept {
+  for (int k = 0; k < ActionTrack::kFromStyles; ++k)
+    if (const int style = t.from_style[k]; style >= 0)
+      add_cycle(a.gamma[static_cast<size_t>(style)].data(), rows, G, phase, gain * t.from_share[k],
+                target);
+}
+
 }  // namespace
 
 bool all_finite(const float* values, int count) noexcept { return finite8(values, count); }
@@ -985,7 +1036,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   }
   // A style change crossfades over the requested ramp (over the fade time
   // when no ramp was asked for: a change is never a step); bypass fades too.
-  const double style_rate = s.ramp_s > 0 ? dt / s.ramp_s : fade_rate;
+  const double style_rate = s.style_ramp_s > 0 ? dt / s.style_ramp_s : fade_rate;
   s.style_blend = std::min(1.0f, s.style_blend + static_cast<float>(style_rate));
   const float bypass_goal = s.bypass ? 0.0f : 1.0f;
   s.bypass_gain += std::clamp(bypass_goal - s.bypass_gain, static_cast<float>(-fade_rate),
@@ -1012,12 +1063,10 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
     const int rows = a.steps_per_cycle * a.samples_per_step;
     const double ph = t.phase + t.rate * lp_delay;
     const float g = t.blend * s.confidence * s.weight * bypass_gain;
-    const int now = t.style, before = t.prev_style;
+    const int now = t.style;
     if (now >= 0)
       add_cycle(a.gamma[static_cast<size_t>(now)].data(), rows, G, ph, g * s.style_blend, target);
-    if (before >= 0 && s.style_blend < 1)
-      add_cycle(a.gamma[static_cast<size_t>(before)].data(), rows, G, ph, g * (1 - s.style_blend),
-                target);
+    if (s.style_blend < 1) add_crossfaded_out(a, t, rows, G, ph, g * (1 - s.style_blend), target);
     if (static_cast<int>(ai) == s.action) {
       applied = g;
       r.phase = static_cast<float>(t.phase / rows);

@@ -1010,6 +1010,46 @@ double crossfade_share(const Filtered& r, const Filtered& from, const Filtered& 
   return den > 0 ? num / den : 1.0;
 }
 
+// A second change while the first still crossfades goes on from the mix
+// on screen: elderly -> active over 0.5 s, then back to elderly 0.25 s in.
+// Before stop 26 the second change started from the whole of the style it
+// interrupted (active), and the offset jumped by about half the difference
+// between the two styles.
+TEST_F(LiveFilter, AStyleChangeMidCrossfadeGoesOnFromTheMixOnScreen) {
+  const Stream s = stream_of(synth("walk", "normal", 0, 0, 12));
+  const int change = 5 * 30, again = change + 8;
+  SubjectState state = fresh("elderly");
+  const Filtered r = run_stream(model(), state, s, [&](int i, SubjectState& st) {
+    if (i == change) ASSERT_TRUE(set_style(model(), st, "active", 1.0f, 0.5f));
+    if (i == again) ASSERT_TRUE(set_style(model(), st, "elderly", 1.0f, 0.5f));
+  });
+  SubjectState elderly_state = fresh("elderly"), active_state = fresh("active");
+  const Filtered e = run_stream(model(), elderly_state, s);
+  const Filtered a = run_stream(model(), active_state, s);
+  const float typical =
+      std::max(typical_step(r, 30, change), typical_step(r, change + 60, s.frames()));
+  const float during = max_offset_step(r, change, change + 45);
+  // The share of active: up from 0, then back down to 0, never a jump.
+  double largest_share_step = 0, peak_share = 0;
+  for (int i = change; i < change + 45; ++i) {
+    const double share = crossfade_share(r, e, a, i);
+    largest_share_step =
+        std::max(largest_share_step, std::fabs(share - crossfade_share(r, e, a, i - 1)));
+    peak_share = std::max(peak_share, share);
+  }
+  std::printf(
+      "[ style   ] changed back mid-crossfade: active's share at most %.2f, its largest step "
+      "%.3f a frame; offset step %.3f deg at most (typical %.3f)\n",
+      peak_share, largest_share_step, during, typical);
+  EXPECT_LT(largest_share_step, 0.1);  // a 0.5 s ramp moves it 0.067 a frame at most
+  EXPECT_LT(during, 1.5f * typical);
+  EXPECT_GT(peak_share, 0.15);
+  EXPECT_LT(peak_share, 0.6);
+  // Back on elderly alone once the second ramp is over.
+  for (int i = again + 30; i < s.frames(); ++i)
+    ASSERT_NEAR(crossfade_share(r, e, a, i), 0.0, 1e-3) << i;
+}
+
 TEST_F(LiveFilter, StyleChangeTakesTheRampTime) {
   const Stream s = stream_of(synth("walk", "normal", 0, 0, 10));
   const int change = 5 * 30;
@@ -1207,6 +1247,38 @@ TEST_F(LiveFilter, AfterAGapTheTrackerStartsAsANewSubjectsDoes) {
       "(%d boundaries)\n",
       compared, m.frame_count() - before - hole, boundaries);
   EXPECT_GE(boundaries, 5);  // the steps of the 5 s after the gap are found (9 measured)
+}
+
+// After a gap the style comes back over the fade time, as for a new subject,
+// whatever ramp the last change of style asked for (before stop 26 it came
+// back over that ramp: 2 s here).
+TEST_F(LiveFilter, AfterAGapTheStyleComesBackAsForANewSubject) {
+  const Motion m = synth("walk", "normal", 0, 0, 10);
+  const int before = 5 * 30, hole = 30;
+  Stream s;
+  s.channels = m.channel_count();
+  std::vector<float> f(static_cast<size_t>(s.channels));
+  for (int i = 0; i < m.frame_count(); ++i) {
+    if (i >= before && i < before + hole) continue;
+    for (int c = 0; c < s.channels; ++c)
+      f[static_cast<size_t>(c)] = static_cast<float>(m.values(i, c));
+    s.push(f.data(), i * kFrameUs);
+  }
+  const auto run = [&](float ramp_s) {
+    SubjectState st = fresh("elderly");
+    return run_stream(model(), st, s, [&](int i, SubjectState& state) {
+      if (i == 30) ASSERT_TRUE(set_style(model(), state, "active", 1.0f, ramp_s));
+    });
+  };
+  const Filtered slow = run(2.0f), quick = run(0.0f);
+  int differ_before = 0;
+  for (int i = 30; i < before; ++i)
+    differ_before +=
+        std::memcmp(slow.out.frame(i), quick.out.frame(i), sizeof(float) * s.channels) != 0;
+  EXPECT_GT(differ_before, 30);  // the 2 s ramp did run before the gap
+  for (int i = before; i < s.frames(); ++i)
+    ASSERT_EQ(0, std::memcmp(slow.out.frame(i), quick.out.frame(i), sizeof(float) * s.channels))
+        << "frame " << i - before << " after the gap";
 }
 
 TEST_F(LiveFilter, StopsCyclingConvergesToInput) {

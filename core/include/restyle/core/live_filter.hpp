@@ -147,8 +147,14 @@ struct ActionTrack {
   double pending = 0;  // phase correction still to be spread over frames
   float blend = 0;     // share of this action in the applied offset, 0..1
   bool locked = false;
-  int style = -1;       // the selected style's index in the action, -1 none (a setting)
-  int prev_style = -1;  // the style being crossfaded out, -1 none
+  int style = -1;  // the selected style's index in the action, -1 none (a setting)
+  // The mix a style change crossfades out: up to kFromStyles styles (index,
+  // share of the mix; -1 or a share of 0: an empty slot, and what the
+  // shares leave of 1 is no style). One style after a single change; a
+  // change in the middle of another's crossfade starts from both.
+  static constexpr int kFromStyles = 3;
+  int from_style[kFromStyles] = {-1, -1, -1};
+  float from_share[kFromStyles] = {0, 0, 0};
 };
 
 // Per-subject state, preallocated by make_subject_state().
@@ -175,6 +181,7 @@ struct SubjectState {
   // More filter internals.
   std::vector<float> scratch;  // above 512 channels only: the frame's scratch
   float style_blend = 1;       // 0 -> 1 while a style change crossfades
+  float style_ramp_s = 0;      // how long it takes (0: LiveOptions::fade_s)
   float bypass_gain = 1;       // 1 -> 0 while a bypass fades in
   std::int64_t last_time_us = 0;
   std::int64_t frames = 0;
