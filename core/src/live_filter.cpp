@@ -318,7 +318,7 @@ namespace {
 
 // The mix on screen, (1 - blend) x the mix crossfaded out + blend x the
 // current style, becomes the mix to crossfade out; its largest
-// kFromStyles shares are kept (a fourth style in a row of quick changes
+// kFromStyles shares are kept (a third style in a row of quick changes
 // loses its share, the smallest, at once).
 void start_crossfade(ActionTrack& t, float blend) noexcept {
   constexpr int kMax = ActionTrack::kFromStyles;

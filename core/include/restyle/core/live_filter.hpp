@@ -146,16 +146,18 @@ struct ActionTrack {
   double match = 1e9;  // smoothed rms z-distance of the pose to the reference
   double pending = 0;  // phase correction still to be spread over frames
   float blend = 0;     // share of this action in the applied offset, 0..1
+  int style = -1;      // the selected style's index in the action, -1 none (a setting)
+  // The mix a style change crossfades out: up to kFromStyles styles (share
+  // of the mix, index; -1: an empty slot, and what the shares leave of 1 is
+  // no style). One style after a single change; a change in the middle of
+  // another's crossfade starts from both. Two, to keep a track within 64
+  // bytes (three made it 72: 1-3 % more time a frame, measured).
+  static constexpr int kFromStyles = 2;
+  float from_share[kFromStyles] = {0, 0};
+  int from_style[kFromStyles] = {-1, -1};
   bool locked = false;
-  int style = -1;  // the selected style's index in the action, -1 none (a setting)
-  // The mix a style change crossfades out: up to kFromStyles styles (index,
-  // share of the mix; -1 or a share of 0: an empty slot, and what the
-  // shares leave of 1 is no style). One style after a single change; a
-  // change in the middle of another's crossfade starts from both.
-  static constexpr int kFromStyles = 3;
-  int from_style[kFromStyles] = {-1, -1, -1};
-  float from_share[kFromStyles] = {0, 0, 0};
 };
+static_assert(sizeof(ActionTrack) <= 64, "a track is read on every frame: one cache line");
 
 // Per-subject state, preallocated by make_subject_state().
 struct SubjectState {
