@@ -28,6 +28,9 @@ std::string encode(const FrameOut& f) {
   unsigned char* dst = reinterpret_cast<unsigned char*>(s.data());
   if (restyle::io::encode_frame(f, dst) != dst + s.size())
     restyle::fuzz::fail("encode_frame wrote other than encoded_frame_size bytes");
+  const std::size_t bound = restyle::io::encoded_frame_bound(f);
+  if (bound < s.size() || bound - s.size() > restyle::io::kFrameBoundSlack)
+    restyle::fuzz::fail("encoded_frame_bound is not within its slack above the size");
   return s;
 }
 

@@ -855,13 +855,23 @@ void Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
       o.channels = f.channels;
       o.channel_count = f.channel_count;
       o.timecode_rate = view.timecode_rate;
-      const std::size_t bytes = io::encoded_frame_size(o);
+      // Into a buffer, sized by a bound where the bound fits one: the exact
+      // size is counted only otherwise (166 instructions a frame, measured;
+      // docs/BENCHMARKS.md, stop 26).
       zmq::message_t payload_part;
-      if (!send_buffers.take(payload_part, bytes)) {
-        zmq::message_t own(bytes);
-        payload_part.swap(own);
+      const std::size_t bound = io::encoded_frame_bound(o);
+      const bool fits = bound <= SendBuffers::kBufferBytes;
+      const auto write = [&o](unsigned char* dst) noexcept {
+        return static_cast<std::size_t>(io::encode_frame(o, dst) - dst);
+      };
+      if (!fits || !send_buffers.take_written(payload_part, bound, write)) {
+        const std::size_t bytes = io::encoded_frame_size(o);
+        if (fits || !send_buffers.take(payload_part, bytes)) {
+          zmq::message_t own(bytes);
+          payload_part.swap(own);
+        }
+        io::encode_frame(o, static_cast<unsigned char*>(payload_part.data()));
       }
-      io::encode_frame(o, static_cast<unsigned char*>(payload_part.data()));
       queue_frame(m.topic_bytes, payload_part, f.capture_time_us);
     } else {
       // `out` is `in`, decoded in place and restyled in place (its unknown

@@ -14,10 +14,10 @@ void SendBuffers::give_back(void* /*data*/, void* hint) noexcept {
   static_cast<std::atomic<std::uint8_t>*>(hint)->store(0, std::memory_order_release);
 }
 
-bool SendBuffers::take(zmq::message_t& msg, std::size_t bytes) noexcept {
+int SendBuffers::claim(std::size_t bytes) noexcept {
   if (bytes > kBufferBytes) {
     ++declined_;
-    return false;
+    return -1;
   }
   for (int probe = 0; probe < kProbes; ++probe) {
     const std::size_t i = next_;
@@ -25,21 +25,32 @@ bool SendBuffers::take(zmq::message_t& msg, std::size_t bytes) noexcept {
     std::atomic<std::uint8_t>& busy = busy_[i];
     if (busy.load(std::memory_order_acquire) != 0) continue;
     busy.store(1, std::memory_order_relaxed);
-    try {
-      zmq::message_t m(storage_[i].bytes, bytes, &SendBuffers::give_back, &busy);
-      msg.swap(m);
-    } catch (const zmq::error_t&) {
-      // libzmq's malloc of the reference count failed; it calls no free
-      // function then, so the buffer is given back here.
-      busy.store(0, std::memory_order_relaxed);
-      ++declined_;
-      return false;
-    }
-    ++taken_;
-    return true;
+    return static_cast<int>(i);
   }
   ++declined_;
-  return false;
+  return -1;
+}
+
+bool SendBuffers::wrap(zmq::message_t& msg, int i, std::size_t bytes) noexcept {
+  std::atomic<std::uint8_t>& busy = busy_[static_cast<std::size_t>(i)];
+  try {
+    zmq::message_t m(storage_[static_cast<std::size_t>(i)].bytes, bytes, &SendBuffers::give_back,
+                     &busy);
+    msg.swap(m);
+  } catch (const zmq::error_t&) {
+    // libzmq's malloc of the reference count failed; it calls no free
+    // function then, so the buffer is given back here.
+    busy.store(0, std::memory_order_relaxed);
+    ++declined_;
+    return false;
+  }
+  ++taken_;
+  return true;
+}
+
+bool SendBuffers::take(zmq::message_t& msg, std::size_t bytes) noexcept {
+  const int i = claim(bytes);
+  return i >= 0 && wrap(msg, i, bytes);
 }
 
 std::size_t SendBuffers::held() const noexcept {

@@ -233,6 +233,16 @@ std::size_t encoded_frame_size(const FrameOut& f) noexcept {
   return n;
 }
 
+std::size_t encoded_frame_bound(const FrameOut& f) noexcept {
+  // The fields other than the strings' and the channels' bytes take 143 at
+  // most: a tag (1 byte below field 16, 2 from it) and a 10-byte varint or
+  // the fixed width for each, 5 for the 32-bit ones, 10 for an enum (a
+  // negative one is sign-extended), 10 for each length.
+  static_assert(kFrameBoundSlack >= 143);
+  return kFrameBoundSlack + f.subject.size() + f.timecode.size() + f.style.size() +
+         f.action.size() + channel_bytes(f);
+}
+
 unsigned char* encode_frame(const FrameOut& f, unsigned char* dst) noexcept {
   Byte* p = dst;
   const auto str = [&p](unsigned tag, std::string_view s) {

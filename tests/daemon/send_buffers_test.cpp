@@ -48,6 +48,33 @@ TEST(SendBuffers, DeclinesAFrameLargerThanABufferAndLeavesTheMessageAlone) {
   EXPECT_EQ(msg.size(), SendBuffers::kBufferBytes);
 }
 
+// A message written first and sized after: as long as what was written, in a
+// buffer held until it closes; a bound larger than a buffer is declined
+// before anything is written.
+TEST(SendBuffers, AWrittenMessageIsAsLongAsWhatWasWritten) {
+  SendBuffers buffers;
+  int writes = 0;
+  const auto write = [&](unsigned char* dst) noexcept {
+    ++writes;
+    std::memcpy(dst, "restyled", 8);
+    return std::size_t{8};
+  };
+  {
+    zmq::message_t msg;
+    ASSERT_TRUE(buffers.take_written(msg, 600, write));
+    EXPECT_EQ(msg.to_string(), "restyled");
+    EXPECT_EQ(buffers.held(), 1u);
+  }
+  EXPECT_EQ(buffers.held(), 0u);
+  zmq::message_t kept("kept", 4);
+  EXPECT_FALSE(buffers.take_written(kept, SendBuffers::kBufferBytes + 1, write));
+  EXPECT_EQ(kept.to_string(), "kept");
+  EXPECT_EQ(writes, 1);
+  EXPECT_EQ(buffers.taken(), 1u);
+  EXPECT_EQ(buffers.declined(), 1u);
+  EXPECT_EQ(buffers.held(), 0u);
+}
+
 TEST(SendBuffers, StepsOverHeldBuffersAndDeclinesWhenTheNextAreAllHeld) {
   SendBuffers buffers;
   std::vector<zmq::message_t> held(SendBuffers::kBuffers);

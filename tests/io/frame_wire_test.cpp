@@ -259,6 +259,49 @@ TEST(FrameWireEncode, MatchesProtobufOnRandomFrames) {
   }
 }
 
+// The bound the daemon sizes its buffer by: never under the size, never more
+// than its slack over it, on random frames and on every field at its longest
+// (the largest varints, negative enums, long strings).
+TEST(FrameWireEncode, TheBoundIsAtLeastTheSizeAndAtMostItsSlackMore) {
+  std::mt19937 g(20261222);
+  std::size_t tightest = kFrameBoundSlack;
+  for (int i = 0; i < 6000; ++i) {
+    const OutCase c = random_out(g, i);
+    const FrameOut f = c.frame();
+    const std::size_t size = encoded_frame_size(f), bound = encoded_frame_bound(f);
+    ASSERT_GE(bound, size) << "case " << i;
+    ASSERT_LE(bound - size, kFrameBoundSlack) << "case " << i;
+    tightest = std::min(tightest, bound - size);
+  }
+  const std::string text(300, 'x');
+  const std::vector<float> channels(70, -0.0f);
+  FrameOut f;
+  f.version = UINT32_MAX;
+  f.subject = text;
+  f.skeleton_id = UINT64_MAX;
+  f.frame_number = UINT64_MAX;
+  f.capture_time_us = INT64_MIN;
+  f.timecode = text;
+  f.channels = channels.data();
+  f.channel_count = static_cast<int>(channels.size());
+  f.timecode_rate = UINT32_MAX;
+  f.style = text;
+  f.weight = -0.0f;
+  f.action = text;
+  f.phase = -1.0f;
+  f.processing_latency_us = UINT32_MAX;
+  f.status = -1;
+  f.pass_reason = INT32_MIN;
+  const std::size_t size = encoded_frame_size(f), bound = encoded_frame_bound(f);
+  EXPECT_EQ(size, to_message(f).SerializeAsString().size());
+  EXPECT_GE(bound, size);
+  EXPECT_LE(bound - size, kFrameBoundSlack);
+  std::printf(
+      "[ bound ] every field at its longest: %zu bytes, bound %zu; random frames: the "
+      "bound at least %zu over\n",
+      size, bound, tightest);
+}
+
 TEST(FrameWireEncode, WritesOnlyNonZeroFieldsLikeProtobuf) {
   FrameOut f;
   EXPECT_EQ(encoded_frame_size(f), 0u);

@@ -46,6 +46,17 @@ class SendBuffers {
   // buffers are all held, or libzmq could not allocate its reference count.
   bool take(zmq::message_t& msg, std::size_t bytes) noexcept;
 
+  // As take(), for a message whose size is known only once it is written:
+  // `write(unsigned char* dst)` fills a free buffer with at most `bound`
+  // bytes and returns how many; `msg` is then a message of that many. When
+  // it returns false, `write` was not called or what it wrote is dropped.
+  template <class Write>
+  bool take_written(zmq::message_t& msg, std::size_t bound, Write&& write) noexcept {
+    const int i = claim(bound);
+    if (i < 0) return false;
+    return wrap(msg, i, write(storage_[static_cast<std::size_t>(i)].bytes));
+  }
+
   // Buffers handed out and not yet given back; counts taken, declined.
   std::size_t held() const noexcept;
   std::uint64_t taken() const noexcept { return taken_; }
@@ -53,6 +64,11 @@ class SendBuffers {
 
  private:
   static void give_back(void* data, void* hint) noexcept;
+  // A free buffer for `bytes` bytes, marked held, or -1 (counted declined).
+  int claim(std::size_t bytes) noexcept;
+  // Makes `msg` the message of buffer i's first `bytes` bytes; false (the
+  // buffer given back, counted declined) when libzmq cannot.
+  bool wrap(zmq::message_t& msg, int i, std::size_t bytes) noexcept;
 
   struct alignas(64) Buffer {
     unsigned char bytes[kBufferBytes];

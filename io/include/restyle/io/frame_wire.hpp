@@ -69,6 +69,13 @@ struct FrameOut {
 // when their bit pattern is 0, so -0.0f is written).
 std::size_t encoded_frame_size(const FrameOut& f) noexcept;
 
+// At least encoded_frame_size(f), and at most kFrameBoundSlack more: the
+// strings, the channels and every other field at its longest. A few
+// instructions where the exact count takes a varint's length for each
+// field: for writing into a buffer known to be large enough.
+inline constexpr std::size_t kFrameBoundSlack = 160;
+std::size_t encoded_frame_bound(const FrameOut& f) noexcept;
+
 // Writes exactly those bytes (fields in number order) at `dst`, which must
 // have room for encoded_frame_size(f); returns the end of what it wrote.
 unsigned char* encode_frame(const FrameOut& f, unsigned char* dst) noexcept;
