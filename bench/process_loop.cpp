@@ -77,11 +77,15 @@ int main(int argc, char** argv) {
   CALLGRIND_STOP_INSTRUMENTATION;
   const auto t1 = std::chrono::steady_clock::now();
   const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count() / frames;
+  // Without "hash" no output was hashed: print "none", not the FNV basis, which would read as
+  // a hash of the output and match every other run's.
+  char hash_text[17] = "none";
+  if (check)
+    std::snprintf(hash_text, sizeof hash_text, "%016llx", static_cast<unsigned long long>(hash));
   std::printf(
       "skeleton=%s channels=%d frames=%ld ns_per_frame=%.1f allocations=%llu restyled=%ld "
-      "output_hash=%016llx\n",
+      "output_hash=%s\n",
       which.c_str(), channels, frames, ns,
-      static_cast<unsigned long long>(bench::allocations() - a0), restyled,
-      static_cast<unsigned long long>(hash));
+      static_cast<unsigned long long>(bench::allocations() - a0), restyled, hash_text);
   return 0;
 }

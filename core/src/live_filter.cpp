@@ -1020,7 +1020,7 @@ FrameResult process(const LiveModel& m, SubjectState& s, std::int64_t capture_ti
   // The very first frame of a subject starts a third of the way in, so short
   // clips are styled from their first step; after a reset (a gap) the
   // offset fades in from zero like every other change. Either way the style
-  // itself crossfades in from none over fade_s (set_style, reset_motion):
+  // itself crossfades in from none, over fade_s or set_style's ramp_s:
   // starting it whole was tried and let the first, wrong phase guesses of
   // a run through (docs/QUALITY.md).
   if (first && cycling && s.frames == 1) s.confidence = 1.0f / 3;

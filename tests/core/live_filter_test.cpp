@@ -1011,7 +1011,7 @@ double crossfade_share(const Filtered& r, const Filtered& from, const Filtered& 
 }
 
 // A second change while the first still crossfades goes on from the mix
-// on screen: elderly -> active over 0.5 s, then back to elderly 0.25 s in.
+// on screen: elderly -> active over 0.5 s, then back to elderly 8 frames (0.27 s) in.
 // Before stop 26 the second change started from the whole of the style it
 // interrupted (active), and the offset jumped by about half the difference
 // between the two styles.

@@ -14,8 +14,8 @@
 // was handed out kBuffers frames ago and is nearly always back. One still
 // held (a subscriber that stopped reading keeps up to its high-water mark of
 // them) is stepped over; after kProbes held ones in a row, or for a frame
-// larger than kBufferBytes, take() says no and the caller makes a message
-// of its own, as before. Only the daemon's thread takes; libzmq's threads
+// larger than kBufferBytes, take() (or take_written()) says no and the
+// caller makes a message of its own, as before. Only the daemon's thread takes; libzmq's threads
 // give back. Buffers must outlive every message made from them: the
 // context that sends them is destroyed first.
 #pragma once
