@@ -201,7 +201,6 @@ struct SubjectState {
   float phi_hist[2] = {0, 0};  // smoothed Φ at t-2, t-1
   double still_s = 0;          // how long Φ has stayed low
   double since_boundary_s = 1e9;
-  double last_boundary_phi = 0;
   int last_parity = -1;
   int boundaries = 0;  // boundaries confirmed since the last reset
   // The two low-passes' coefficients (b0 b1 b2 a1 a2) for an interval
