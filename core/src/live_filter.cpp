@@ -90,7 +90,11 @@ LiveModel LiveModel::compile(const StyleLibrary& lib, const LiveOptions& options
   if (!(opt.fade_in_s > 0)) opt.fade_in_s = defaults.fade_in_s;
   if (!(opt.max_gap_s > 0)) opt.max_gap_s = defaults.max_gap_s;
   if (!(opt.match_hz >= 0) || !std::isfinite(opt.match_hz)) opt.match_hz = defaults.match_hz;
-  m.match_interval_s = opt.match_hz > 0 ? 1.0 / opt.match_hz : 0.0;
+  // A hair (1e-4) under the interval: a stream at exactly 1.5 x match_hz
+  // (67.5 Hz at 45) stamped in whole microseconds has steps rounded down
+  // (14,814 of 14,814.8 us), which would miss the due time by 0.8 us on
+  // every other frame and leave those frames unmatched.
+  m.match_interval_s = opt.match_hz > 0 ? (1.0 - 1e-4) / opt.match_hz : 0.0;
   m.channels = lib.skeleton.channel_count();
   m.angle_channels.assign(static_cast<size_t>(m.channels), 0);
   for (int c : rotation_columns(lib.skeleton)) m.angle_channels[static_cast<size_t>(c)] = 1;

@@ -760,8 +760,10 @@ TEST_F(LiveFilter, ClockJitterAndARateChangeRestyleAsTheSteadyClockWould) {
 // Pose matching is due at about LiveOptions::match_hz (45): on the frame
 // nearest 1/45 s after the last match. A 30 fps stream is matched on every
 // frame, its output the same to the bit as with matching never skipped
-// (match_hz 0); a 72, 100, 120, 180 or 240 fps one on every 2nd, 2nd, 3rd,
-// 4th or 5th frame (the frame counts nearest 22.2 ms), and it restyles
+// (match_hz 0), and so is one at 67.5 fps, the fastest that is, stamped in
+// whole microseconds (steps of 14,814 and 14,815 us); a 72, 100, 120, 180
+// or 240 fps one on every 2nd, 2nd, 3rd, 4th or 5th frame (the frame
+// counts nearest 22.2 ms), and it restyles
 // towards the truth as well as matching on every frame does.
 TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
   ASSERT_EQ(model().options.match_hz, 45.0f);  // the cadences below are for 45 Hz
@@ -784,7 +786,8 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
     double fps;
     int every;  // frames from one match to the next
   };
-  for (const Rate rate : {Rate{72, 2}, Rate{100, 2}, Rate{120, 3}, Rate{180, 4}, Rate{240, 5}}) {
+  for (const Rate rate :
+       {Rate{67.5, 1}, Rate{72, 2}, Rate{100, 2}, Rate{120, 3}, Rate{180, 4}, Rate{240, 5}}) {
     const double fps = rate.fps;
     // The same walk and its elderly truth at `fps`, blended linearly from the
     // 30 fps clips (an angle the short way round).
@@ -820,6 +823,7 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
     const int measured_uncapped = measured_frames(every_frame, fb, uncapped);
     EXPECT_NEAR(static_cast<double>(fa.match_count), static_cast<double>(frames) / rate.every, 2.0)
         << fps;
+    if (rate.every == 1) EXPECT_EQ(fa.match_count, frames) << fps;
     EXPECT_EQ(fb.match_count, frames);
     // The recognised action is measured on every due frame and only then.
     EXPECT_NEAR(measured_capped, static_cast<double>(frames) / rate.every, 0.02 * frames) << fps;
@@ -842,7 +846,7 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
     for (double& e : err) e = std::sqrt(e / n);
     base = std::sqrt(base / n);
     std::printf(
-        "[ match   ] %3.0f fps: %lld matches in %d frames (walk measured on %d); rms to the "
+        "[ match   ] %5.1f fps: %lld matches in %d frames (walk measured on %d); rms to the "
         "elderly truth %.3f deg (every frame: %.3f, input %.3f)\n",
         fps, static_cast<long long>(fa.match_count), frames, measured_capped, err[0], err[1], base);
     EXPECT_LT(err[0], 0.5 * base) << fps;
