@@ -60,6 +60,21 @@ Stream stream_of(const Motion& m) {
   return s;
 }
 
+// m at 30 fps with `hole` frames from `from` on left out: a gap in the
+// timestamps while the performer moves on.
+Stream stream_with_hole(const Motion& m, int from, int hole) {
+  Stream s;
+  s.channels = m.channel_count();
+  std::vector<float> f(static_cast<size_t>(s.channels));
+  for (int i = 0; i < m.frame_count(); ++i) {
+    if (i >= from && i < from + hole) continue;
+    for (int c = 0; c < s.channels; ++c)
+      f[static_cast<size_t>(c)] = static_cast<float>(m.values(i, c));
+    s.push(f.data(), i * kFrameUs);
+  }
+  return s;
+}
+
 struct Filtered {
   Stream out;
   std::vector<FrameResult> result;
@@ -823,7 +838,9 @@ TEST_F(LiveFilter, AFastStreamIsMatchedAtMatchHzAndRestylesAsWell) {
     const int measured_uncapped = measured_frames(every_frame, fb, uncapped);
     EXPECT_NEAR(static_cast<double>(fa.match_count), static_cast<double>(frames) / rate.every, 2.0)
         << fps;
-    if (rate.every == 1) EXPECT_EQ(fa.match_count, frames) << fps;
+    if (rate.every == 1) {
+      EXPECT_EQ(fa.match_count, frames) << fps;
+    }
     EXPECT_EQ(fb.match_count, frames);
     // The recognised action is measured on every due frame and only then.
     EXPECT_NEAR(measured_capped, static_cast<double>(frames) / rate.every, 0.02 * frames) << fps;
@@ -1024,8 +1041,12 @@ TEST_F(LiveFilter, AStyleChangeMidCrossfadeGoesOnFromTheMixOnScreen) {
   const int change = 5 * 30, again = change + 8;
   SubjectState state = fresh("elderly");
   const Filtered r = run_stream(model(), state, s, [&](int i, SubjectState& st) {
-    if (i == change) ASSERT_TRUE(set_style(model(), st, "active", 1.0f, 0.5f));
-    if (i == again) ASSERT_TRUE(set_style(model(), st, "elderly", 1.0f, 0.5f));
+    if (i == change) {
+      ASSERT_TRUE(set_style(model(), st, "active", 1.0f, 0.5f));
+    }
+    if (i == again) {
+      ASSERT_TRUE(set_style(model(), st, "elderly", 1.0f, 0.5f));
+    }
   });
   SubjectState elderly_state = fresh("elderly"), active_state = fresh("active");
   const Filtered e = run_stream(model(), elderly_state, s);
@@ -1169,15 +1190,7 @@ TEST_F(LiveFilter, GapRestartsTrackingAndFadesBackIn) {
   // walks on, then 5 s more.
   const Motion m = synth("walk", "normal", 0, 0, 12);
   const int before = 5 * 30, hole = 2 * 30;
-  Stream s;
-  s.channels = m.channel_count();
-  std::vector<float> f(static_cast<size_t>(s.channels));
-  for (int i = 0; i < m.frame_count(); ++i) {
-    if (i >= before && i < before + hole) continue;
-    for (int c = 0; c < s.channels; ++c)
-      f[static_cast<size_t>(c)] = static_cast<float>(m.values(i, c));
-    s.push(f.data(), i * kFrameUs);
-  }
+  const Stream s = stream_with_hole(m, before, hole);
   SubjectState state = fresh("elderly");
   const Filtered r = run_stream(model(), state, s);
   // A fresh subject that starts on the first frame after the gap.
@@ -1259,19 +1272,13 @@ TEST_F(LiveFilter, AfterAGapTheTrackerStartsAsANewSubjectsDoes) {
 TEST_F(LiveFilter, AfterAGapTheStyleComesBackAsForANewSubject) {
   const Motion m = synth("walk", "normal", 0, 0, 10);
   const int before = 5 * 30, hole = 30;
-  Stream s;
-  s.channels = m.channel_count();
-  std::vector<float> f(static_cast<size_t>(s.channels));
-  for (int i = 0; i < m.frame_count(); ++i) {
-    if (i >= before && i < before + hole) continue;
-    for (int c = 0; c < s.channels; ++c)
-      f[static_cast<size_t>(c)] = static_cast<float>(m.values(i, c));
-    s.push(f.data(), i * kFrameUs);
-  }
+  const Stream s = stream_with_hole(m, before, hole);
   const auto run = [&](float ramp_s) {
     SubjectState st = fresh("elderly");
     return run_stream(model(), st, s, [&](int i, SubjectState& state) {
-      if (i == 30) ASSERT_TRUE(set_style(model(), state, "active", 1.0f, ramp_s));
+      if (i == 30) {
+        ASSERT_TRUE(set_style(model(), state, "active", 1.0f, ramp_s));
+      }
     });
   };
   const Filtered slow = run(2.0f), quick = run(0.0f);
