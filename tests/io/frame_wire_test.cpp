@@ -275,25 +275,20 @@ TEST(FrameWireEncode, TheBoundIsAtLeastTheSizeAndAtMostItsSlackMore) {
   }
   // Strings and channels long enough for 2-, 3- and 4-byte length varints.
   for (const std::size_t length : {std::size_t{300}, std::size_t{1} << 14, std::size_t{1} << 21}) {
-    const std::string text(length, 'x');
-    const std::vector<float> channels(length / 4 + 70, -0.0f);
-    FrameOut f;
-    f.version = UINT32_MAX;
-    f.subject = text;
-    f.skeleton_id = UINT64_MAX;
-    f.frame_number = UINT64_MAX;
-    f.capture_time_us = INT64_MIN;
-    f.timecode = text;
-    f.channels = channels.data();
-    f.channel_count = static_cast<int>(channels.size());
-    f.timecode_rate = UINT32_MAX;
-    f.style = text;
-    f.weight = -0.0f;
-    f.action = text;
-    f.phase = -1.0f;
-    f.processing_latency_us = UINT32_MAX;
-    f.status = -1;
-    f.pass_reason = INT32_MIN;
+    OutCase c;
+    c.subject = c.timecode = c.style = c.action = std::string(length, 'x');
+    c.channels.assign(length / 4 + 70, -0.0f);
+    c.f.version = UINT32_MAX;
+    c.f.skeleton_id = UINT64_MAX;
+    c.f.frame_number = UINT64_MAX;
+    c.f.capture_time_us = INT64_MIN;
+    c.f.timecode_rate = UINT32_MAX;
+    c.f.weight = -0.0f;
+    c.f.phase = -1.0f;
+    c.f.processing_latency_us = UINT32_MAX;
+    c.f.status = -1;
+    c.f.pass_reason = INT32_MIN;
+    const FrameOut f = c.frame();
     const std::size_t size = encoded_frame_size(f), bound = encoded_frame_bound(f);
     EXPECT_EQ(size, to_message(f).SerializeAsString().size()) << length;
     EXPECT_GE(bound, size) << length;
