@@ -15,9 +15,9 @@
 // held (a subscriber that stopped reading keeps up to its high-water mark of
 // them) is stepped over; after kProbes held ones in a row, or for a frame
 // larger than kBufferBytes, take() (or take_written()) says no and the
-// caller makes a message of its own, as before. Only the daemon's thread takes; libzmq's threads
-// give back. Buffers must outlive every message made from them: the
-// context that sends them is destroyed first.
+// caller makes a message of its own, as before. Only the daemon's thread
+// takes; libzmq's threads give back. Buffers must outlive every message
+// made from them: the context that sends them is destroyed first.
 #pragma once
 
 #include <atomic>
