@@ -63,15 +63,11 @@ Stream stream_of(const Motion& m) {
 // m at 30 fps with `hole` frames from `from` on left out: a gap in the
 // timestamps while the performer moves on.
 Stream stream_with_hole(const Motion& m, int from, int hole) {
+  const Stream all = stream_of(m);
   Stream s;
-  s.channels = m.channel_count();
-  std::vector<float> f(static_cast<size_t>(s.channels));
-  for (int i = 0; i < m.frame_count(); ++i) {
-    if (i >= from && i < from + hole) continue;
-    for (int c = 0; c < s.channels; ++c)
-      f[static_cast<size_t>(c)] = static_cast<float>(m.values(i, c));
-    s.push(f.data(), i * kFrameUs);
-  }
+  s.channels = all.channels;
+  for (int i = 0; i < all.frames(); ++i)
+    if (i < from || i >= from + hole) s.push(all.frame(i), all.time_us[static_cast<size_t>(i)]);
   return s;
 }
 
