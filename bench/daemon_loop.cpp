@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// restyle_daemon_loop [FRAMES] [SUBJECTS] [WARM]: restyled's frame path without sockets
+// restyle_daemon_loop [FRAMES] [SUBJECTS] [WARM] [FRAME_US]: restyled's frame path without sockets
 // on the input side. A Daemon (model trained on synthetic Bandai-like takes,
 // style elderly) is fed skeletons and then frames through
 // Daemon::handle_input(topic, payload) -- decode, lookup, checks, process(),
@@ -10,6 +10,9 @@
 // totals / FRAMES = instructions per frame of the whole daemon frame path.
 // Without valgrind it prints wall ns per frame. The payloads are built before
 // the loop; handle_input's own copy of topic and payload is counted.
+// FRAME_US (default 33333, 30 Hz) spaces each subject's capture times: the
+// flat-out load phase gives each of 1000 subjects about 600 Hz (1667 us),
+// where pose matching runs on about one frame in 13 (match_hz).
 #include <unistd.h>
 
 #include <chrono>
@@ -36,9 +39,11 @@ int main(int argc, char** argv) {
   using namespace restyle;
   const long frames = argc > 1 ? std::atol(argv[1]) : 10000;
   const int subjects = argc > 2 ? std::atoi(argv[2]) : 100;
-  if (frames <= 0 || subjects <= 0) {
+  const long frame_us = argc > 4 ? std::atol(argv[4]) : 33333;
+  if (frames <= 0 || subjects <= 0 || frame_us <= 0) {
     std::fprintf(stderr,
-                 "usage: restyle_daemon_loop [FRAMES] [SUBJECTS] [WARM_FRAMES_PER_SUBJECT]\n");
+                 "usage: restyle_daemon_loop [FRAMES] [SUBJECTS] [WARM_FRAMES_PER_SUBJECT] "
+                 "[FRAME_US]\n");
     return 2;
   }
   char tmpl[] = "/tmp/restyle-daemon-loop-XXXXXX";
@@ -89,7 +94,7 @@ int main(int argc, char** argv) {
     const long step = n / subjects;
     f.set_subject(names[static_cast<std::size_t>(k)]);
     f.set_frame_number(static_cast<std::uint64_t>(step + 1));
-    f.set_capture_time_us(t_origin + step * 33333);
+    f.set_capture_time_us(t_origin + step * frame_us);
     const int i = static_cast<int>((step + 7 * k) % count);
     std::copy(clip.begin() + static_cast<long>(i) * channels,
               clip.begin() + static_cast<long>(i + 1) * channels,
@@ -122,8 +127,9 @@ int main(int argc, char** argv) {
   const auto t1 = std::chrono::steady_clock::now();
   const double c1 = cpu_ns();
   (void)total;
-  std::printf("frames=%ld subjects=%d wall_ns_per_frame=%.1f cpu_ns_per_frame=%.1f\n", frames,
-              subjects, std::chrono::duration<double, std::nano>(t1 - t0).count() / frames,
+  std::printf("frames=%ld subjects=%d frame_us=%ld wall_ns_per_frame=%.1f cpu_ns_per_frame=%.1f\n",
+              frames, subjects, frame_us,
+              std::chrono::duration<double, std::nano>(t1 - t0).count() / frames,
               (c1 - c0) / frames);
   std::remove(model_path.c_str());
   ::rmdir(tmpl);
