@@ -292,8 +292,17 @@ struct Daemon::Impl {
   };
   void on_input();
   void on_message(Input& m);
-  // `subject` is the name in m's topic, a frame's.
-  void on_frame(std::string_view subject, const Input& m, Clock::time_point t0);
+  // `subject` is the name in m's topic, a frame's. True when it read the
+  // clock after the filter and left that reading in `turn_clock`.
+  bool on_frame(std::string_view subject, const Input& m, Clock::time_point t0);
+  // One clock reading a frame: a message's time starts at `turn_clock`, the
+  // reading the frame before it took once filtered (or the turn's start, or
+  // the end of whatever else came before it). A frame's processing time is
+  // so its decode, lookup and filter plus the previous frame's encode and
+  // queueing, a few hundred nanoseconds on the microsecond scale it is
+  // written in. A second reading a frame cost about 25 ns, 1 % of the bare
+  // forwarder's whole frame (docs/BENCHMARKS.md, stop 27).
+  Clock::time_point turn_clock{};
   // A decoded input frame: the fields the daemon reads, its channels in an
   // aligned buffer that process() restyles in place.
   struct FrameIn {
@@ -655,6 +664,7 @@ void Daemon::Impl::on_input() {
   // one handled before takes the one after next.
   std::size_t at = 0;
   read_ahead(inputs[1]);
+  turn_clock = Clock::now();  // the first message's start
   for (;;) {
     Input& next = inputs[(at + 1) % 3];
     if (next.parts != 0) read_ahead(inputs[(at + 2) % 3]);
@@ -665,6 +675,7 @@ void Daemon::Impl::on_input() {
       // Out of memory for this message only; the ones read ahead are still
       // handled (run() would have dropped them with this one).
       spdlog::error("out of memory handling an input message; it is lost");
+      turn_clock = Clock::now();
     }
     if (next.parts == 0) break;
     at = (at + 1) % 3;
@@ -707,25 +718,21 @@ void Daemon::Impl::prefetch_state_of(const Input& a) noexcept {
 }
 
 void Daemon::Impl::on_message(Input& m) {
-  const Clock::time_point t0 = Clock::now();
+  const Clock::time_point t0 = turn_clock;
   const io::Topic topic = m.parsed ? m.parsed_topic : io::parse_topic(m.topic_bytes);
+  bool timed = false;
   if (m.parts != 2 || topic.kind == io::TopicKind::kUnknown) {
     drop(Drop::kBadEnvelope, topic.subject);
-    return;
+  } else if (topic.kind == io::TopicKind::kFrame) {
+    timed = on_frame(topic.subject, m, t0);
+  } else if (topic.kind == io::TopicKind::kSkeleton) {
+    on_skeleton(topic.subject, m.payload);
+  } else {
+    on_eos(topic.subject, m.payload);
   }
-  switch (topic.kind) {
-    case io::TopicKind::kFrame:
-      on_frame(topic.subject, m, t0);
-      break;
-    case io::TopicKind::kSkeleton:
-      on_skeleton(topic.subject, m.payload);
-      break;
-    case io::TopicKind::kEos:
-      on_eos(topic.subject, m.payload);
-      break;
-    case io::TopicKind::kUnknown:
-      break;
-  }
+  // Anything but a filtered frame (a drop's log line, a skeleton's matching)
+  // is not counted into the next frame's time.
+  if (!timed) turn_clock = Clock::now();
 }
 
 // Decides whether the filter may see this frame; runs the filter when it may,
@@ -793,12 +800,12 @@ bool Daemon::Impl::decode_frame(std::string_view bytes, FrameIn& f) {
   return true;
 }
 
-void Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_point t0) {
+bool Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_point t0) {
   ++frames_in;
   FrameIn f;
   if (!decode_frame(m.payload_bytes, f)) {
     drop(Drop::kUndecodableFrame, name);
-    return;
+    return false;
   }
   Subject* known = m.parsed ? by_name.find(name, m.hash) : find(name);
   Subject& s = known ? *known : subject(name, t0);
@@ -825,8 +832,9 @@ void Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
         spdlog::warn("subject '{}' frame {} passed through unchanged: {} ({} more since)", name,
                      f.frame_number, pass_name(reason), suppressed);
   }
+  turn_clock = Clock::now();  // the next message's start (see turn_clock)
   const auto processing_us = static_cast<std::uint32_t>(
-      std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0).count());
+      std::chrono::duration_cast<std::chrono::microseconds>(turn_clock - t0).count());
 
   // What the daemon writes over the input, for both encoders.
   io::FrameOut o;
@@ -888,7 +896,7 @@ void Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
       if (!io::serialize_into(out, out_buffer)) {
         // Cannot happen for a message that parsed; counted rather than assumed.
         drop(Drop::kUndecodableFrame, name);
-        return;
+        return false;
       }
       zmq::message_t payload_part;
       if (send_buffers.take(payload_part, out_buffer.size())) {
@@ -901,12 +909,13 @@ void Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
     }
   } catch (const zmq::error_t&) {
     drop(Drop::kUndecodableFrame, name);
-    return;
+    return false;
   } catch (const std::bad_alloc&) {
     drop(Drop::kUndecodableFrame, name);
-    return;
+    return false;
   }
   processing.record(processing_us);  // the same reading the frame carries
+  return true;
 }
 
 void Daemon::Impl::queue_frame(std::string_view topic, zmq::message_t& payload,
@@ -919,7 +928,10 @@ void Daemon::Impl::queue_frame(std::string_view topic, zmq::message_t& payload,
   // instruction (docs/BENCHMARKS.md, stop 17). A topic past 33 bytes would
   // also keep a reference into the connection's receive buffer until sent.
   zmq::message_t topic_part(topic.data(), topic.size());
-  if (queued == kSendBatch) send_queued();
+  if (queued == kSendBatch) {
+    send_queued();
+    turn_clock = Clock::now();  // the sends are no frame's processing time
+  }
   const auto k = static_cast<std::size_t>(queued);
   queued_topic[k].swap(topic_part);
   queued_payload[k].swap(payload);
@@ -1536,6 +1548,7 @@ void Daemon::handle_input(std::string_view topic, std::string_view payload) {
   m.topic.rebuild(topic.data(), topic.size());
   m.payload.rebuild(payload.data(), payload.size());
   m.received(2);
+  impl_->turn_clock = Clock::now();
   impl_->on_message(m);
   impl_->send_queued();  // a call publishes its output, as before
 }

@@ -480,12 +480,26 @@ void RestyledProcess::two_subjects_match_restyle_live(const LibraryFile& lib, co
 
   std::map<std::string, std::vector<v1::Frame>> out;
   const int n = static_cast<int>(std::max(a.frames.size(), b.frames.size()));
+  const auto sent_from = std::chrono::steady_clock::now();
   for (int i = 0; i < n; ++i) {
     if (i < static_cast<int>(a.frames.size())) send_frame(a, i);
     if (i < static_cast<int>(b.frames.size())) send_frame(b, i);
     collect(out, 0ms);
   }
   collect_all(out, a.frames.size() + b.frames.size());
+  // Each frame's processing time is its own stretch of the daemon's time
+  // (daemon.cpp, turn_clock): none is more than this exchange took, nor are
+  // all of them together.
+  const auto exchange_us = std::chrono::duration_cast<std::chrono::microseconds>(
+                               std::chrono::steady_clock::now() - sent_from)
+                               .count();
+  std::int64_t processing_sum_us = 0;
+  for (const auto& [subject, frames] : out)
+    for (const v1::Frame& f : frames) {
+      EXPECT_LE(f.processing_latency_us(), exchange_us) << subject << " frame " << f.frame_number();
+      processing_sum_us += f.processing_latency_us();
+    }
+  EXPECT_LE(processing_sum_us, exchange_us);
 
   const Motion ref_a = tools::restyle_live(lib.library, a.clip, {{style_a, 1.0}}, "");
   const Motion ref_b = tools::restyle_live(lib.library, b.clip, {{style_b, 1.0}}, "");
@@ -574,6 +588,29 @@ TEST_F(RestyledProcess, TwoSubjectsAtOnceEqualRestyleLive) {
   const std::string bob_name = "bob-" + std::string(io::kMaxSubjectBytes - 4, 'b');
   const Take bob = take_of(bob_name, synth("run", "normal", 180, 0.6, 6, 0.95));
   two_subjects_match_restyle_live(*synthetic_, alice, "active", bob, "elderly");
+}
+
+// A frame's processing time starts when restyled turns to it, not at the end
+// of the last thing it did before: the idle wait between two frames, or after
+// a skeleton, is no frame's processing time (daemon.cpp, turn_clock). Two
+// frames a quarter of a second apart each take well under that.
+TEST_F(RestyledProcess, AFramesProcessingTimeLeavesOutTheWaitBeforeIt) {
+  ASSERT_NO_FATAL_FAILURE(start(synthetic_->path));
+  const Take alice = take_of("alice", synth("walk", "normal", 0, 0.2, 2, 1.0));
+  ASSERT_NO_FATAL_FAILURE(announce(alice.subject, alice.clip.skeleton));
+  std::map<std::string, std::vector<v1::Frame>> out;
+  constexpr auto kWait = 250ms;
+  for (int i = 0; i < 2; ++i) {
+    std::this_thread::sleep_for(kWait);
+    send_frame(alice, i);
+    collect(out, 3000ms);
+  }
+  const std::vector<v1::Frame>& frames = out[alice.subject];
+  ASSERT_EQ(frames.size(), 2u);
+  for (const v1::Frame& f : frames)
+    EXPECT_LT(f.processing_latency_us(),
+              std::chrono::duration_cast<std::chrono::microseconds>(kWait).count() / 2)
+        << "frame " << f.frame_number();
 }
 
 // The same through the `restyle` executable: `restyle apply --mode live`
