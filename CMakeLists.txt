@@ -7,6 +7,7 @@ option(RESTYLE_BUILD_BENCH "Build the Google Benchmark programs" OFF)
 option(RESTYLE_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(RESTYLE_WERROR "Treat warnings as errors" OFF)
 option(RESTYLE_BUILD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+option(RESTYLE_TCMALLOC "Link restyled with tcmalloc where it is found (libgoogle-perftools-dev)" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)

@@ -61,12 +61,15 @@ int main(int argc, char** argv) {
       "(a bad file keeps the old model).\n\n"
       "restyled --curve-keygen FILE writes a CURVE key pair: FILE (secret, mode 0600) and\n"
       "FILE.pub (public), for --control-curve-secret and --control-curve-clients.\n\n"
-      "Memory: where the kernel's transparent huge pages are in \"madvise\" mode, restyled\n"
-      "runs itself again at start (same pid) with glibc.malloc.hugetlb=1 added to\n"
-      "GLIBC_TUNABLES, which puts its heap on huge pages: fewer TLB misses on the subjects'\n"
-      "filter state, a few MB more resident. RESTYLE_HEAP_HUGE_PAGES=0, glibc.malloc.hugetlb\n"
-      "already in GLIBC_TUNABLES, or LD_PRELOAD set (valgrind, heaptrack) prevents it; the\n"
-      "startup log says which.",
+      "Memory: restyled is built with tcmalloc where the build finds it (Debian's\n"
+      "libgoogle-perftools-dev): every frame allocates on one thread and frees on another,\n"
+      "which glibc's heap does under a lock. Built with glibc's heap instead, where the\n"
+      "kernel's transparent huge pages are in \"madvise\" mode, restyled runs itself again at\n"
+      "start (same pid) with glibc.malloc.hugetlb=1 added to GLIBC_TUNABLES, which puts its\n"
+      "heap on huge pages: fewer TLB misses on the subjects' filter state, a few MB more\n"
+      "resident. RESTYLE_HEAP_HUGE_PAGES=0, glibc.malloc.hugetlb already in GLIBC_TUNABLES,\n"
+      "or LD_PRELOAD set (valgrind, heaptrack) prevents it. The startup log says which heap\n"
+      "restyled has.",
       "restyled"};
   app.add_option("--model", config.model_path, "Style library file (.rslib) to serve")->required();
   app.add_option("--sub", config.sub_endpoints,

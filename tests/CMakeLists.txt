@@ -60,6 +60,15 @@ target_link_libraries(daemon_integration_test PRIVATE restyle::tools restyle_dae
 target_compile_definitions(daemon_integration_test PRIVATE
   RESTYLED_BIN="$<TARGET_FILE:restyled>" RESTYLE_BIN="$<TARGET_FILE:restyle>")
 add_dependencies(daemon_integration_test restyled restyle)
+# restyled on tcmalloc (daemon/CMakeLists.txt), and its twin on glibc's heap.
+if(RESTYLED_TCMALLOC)
+  target_compile_definitions(daemon_integration_test PRIVATE RESTYLED_TCMALLOC=1
+    RESTYLED_GLIBC_HEAP_BIN="$<TARGET_FILE:restyled_glibc_heap>")
+  add_dependencies(daemon_integration_test restyled_glibc_heap)
+else()
+  target_compile_definitions(daemon_integration_test PRIVATE RESTYLED_TCMALLOC=0
+    RESTYLED_GLIBC_HEAP_BIN="$<TARGET_FILE:restyled>")
+endif()
 # restyle-replay: play -> restyled -> record on loopback, native recordings, resampling, pacing.
 restyle_add_test(replay_test replay/replay_test.cpp replay/replay_cli_test.cpp
   replay/recording_test.cpp replay/resample_test.cpp replay/frame_steps_test.cpp

@@ -32,6 +32,10 @@
 // The start of the main program's image (GNU ld, gold and lld define it).
 extern "C" const char __executable_start[];
 
+// tcmalloc's own entry point: defined where tcmalloc is linked into the
+// program (restyled, daemon/CMakeLists.txt), null elsewhere.
+extern "C" void* tc_malloc(std::size_t) __attribute__((weak));
+
 namespace restyle::daemon {
 namespace {
 
@@ -126,6 +130,13 @@ HeapPagesResult heap_on_huge_pages(char** argv) noexcept {
 #if defined(RESTYLE_OWN_ALLOCATOR)
   (void)argv;
   return {HeapPages::kSanitizer};
+#else
+  if (tcmalloc_is_the_heap()) {
+    (void)argv;
+    return {HeapPages::kTcmalloc};
+  }
+#endif
+#if defined(RESTYLE_OWN_ALLOCATOR)
 #elif !defined(RESTYLE_GLIBC_HUGETLB)
   (void)argv;
   return {HeapPages::kUnsupported};
@@ -186,6 +197,9 @@ std::string describe(const HeapPagesResult& result) {
       return "heap on ordinary pages: LD_PRELOAD is set, so restyled does not run itself again";
     case HeapPages::kSanitizer:
       return "heap pages left to the sanitizer's allocator";
+    case HeapPages::kTcmalloc:
+      return "heap is tcmalloc's, which restyled is linked with (glibc.malloc.hugetlb is for "
+             "glibc's heap)";
     case HeapPages::kSecure:
       return "heap on ordinary pages: glibc ignores GLIBC_TUNABLES in a set-user-ID or "
              "capability program";
@@ -206,6 +220,8 @@ std::string describe(const HeapPagesResult& result) {
   }
   return "heap pages: undecided";
 }
+
+bool tcmalloc_is_the_heap() noexcept { return &tc_malloc != nullptr; }
 
 bool heap_pages_failed(const HeapPagesResult& result) noexcept {
   return result.status == HeapPages::kDropped || result.status == HeapPages::kExecFailed;

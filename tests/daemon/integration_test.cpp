@@ -317,7 +317,7 @@ class RestyledProcess : public ::testing::Test {
     source_.set(zmq::sockopt::linger, 0);
     source_.set(zmq::sockopt::sndhwm, 0);  // unlimited: PUB drops past its HWM
     source_.bind("tcp://127.0.0.1:*");
-    std::vector<std::string> argv = {RESTYLED_BIN,
+    std::vector<std::string> argv = {program_,
                                      "--model",
                                      model,
                                      "--sub",
@@ -446,6 +446,7 @@ class RestyledProcess : public ::testing::Test {
   zmq::socket_t control_{context_, zmq::socket_type::req};
   std::string pub_endpoint_, control_endpoint_;
   std::unique_ptr<Child> daemon_;
+  std::string program_ = RESTYLED_BIN;  // what start() runs
 };
 LibraryFile* RestyledProcess::synthetic_ = nullptr;
 
@@ -942,9 +943,25 @@ std::string kernel_thp_mode() {
   return "absent";
 }
 
+// restyled's heap is tcmalloc's where the build found it (daemon/CMakeLists.txt):
+// the library is mapped into the process, the startup log says so, and the
+// glibc heap's tunable is left out.
+TEST_F(RestyledProcess, RunsOnTcmallocWhereTheBuildFoundIt) {
+  if (!RESTYLED_TCMALLOC) GTEST_SKIP() << "built without tcmalloc (libgoogle-perftools-dev)";
+  ASSERT_NO_FATAL_FAILURE(start(synthetic_->path));
+  const std::string maps = read_file_text("/proc/" + std::to_string(daemon_->pid()) + "/maps");
+  EXPECT_NE(maps.find("libtcmalloc_minimal"), std::string::npos) << "tcmalloc is not mapped";
+  EXPECT_NE(daemon_->log().find("heap is tcmalloc's"), std::string::npos) << daemon_->log();
+  for (const std::string& e : environ_of(daemon_->pid()))
+    EXPECT_EQ(e.find("glibc.malloc.hugetlb"), std::string::npos) << e;
+}
+
+// The two tests below run restyled on glibc's heap: restyled itself where it
+// is built so, else its twin (restyled_glibc_heap, the same main()).
 TEST_F(RestyledProcess, RunsItselfAgainWithItsHeapOnHugePages) {
   if (!test_environment_is_plain())
     GTEST_SKIP() << "GLIBC_TUNABLES, RESTYLE_HEAP_HUGE_PAGES or LD_PRELOAD is set for the tests";
+  program_ = RESTYLED_GLIBC_HEAP_BIN;
   ASSERT_NO_FATAL_FAILURE(start(synthetic_->path));
   const std::vector<std::string> env = environ_of(daemon_->pid());
   ASSERT_FALSE(env.empty()) << "cannot read /proc/PID/environ";
@@ -969,7 +986,7 @@ TEST_F(RestyledProcess, RunsItselfAgainWithItsHeapOnHugePages) {
   EXPECT_TRUE(has(env, std::string(restyle::daemon::kHeapPagesMarker) + "=1"));
   // Run again by its own path: its name is still its file's for ps, pgrep
   // and killall (the kernel keeps 15 characters of it).
-  const std::string bin = RESTYLED_BIN;
+  const std::string bin = RESTYLED_GLIBC_HEAP_BIN;
   const std::string name = bin.substr(bin.rfind('/') + 1);
   EXPECT_EQ(read_file_text("/proc/" + std::to_string(daemon_->pid()) + "/comm"),
             name.substr(0, 15) + "\n");
@@ -984,6 +1001,7 @@ TEST_F(RestyledProcess, RunsItselfAgainWithItsHeapOnHugePages) {
 TEST_F(RestyledProcess, RestyleHeapHugePagesZeroKeepsTheOrdinaryHeap) {
   if (!test_environment_is_plain())
     GTEST_SKIP() << "GLIBC_TUNABLES, RESTYLE_HEAP_HUGE_PAGES or LD_PRELOAD is set for the tests";
+  program_ = RESTYLED_GLIBC_HEAP_BIN;
   ASSERT_NO_FATAL_FAILURE(start(synthetic_->path, {}, {"RESTYLE_HEAP_HUGE_PAGES=0"}));
   const std::vector<std::string> env = environ_of(daemon_->pid());
   ASSERT_FALSE(env.empty()) << "cannot read /proc/PID/environ";

@@ -22,6 +22,7 @@ enum class HeapPages {
   kOptedOut,     // RESTYLE_HEAP_HUGE_PAGES=0
   kPreloaded,    // LD_PRELOAD is set (valgrind, heaptrack, an allocator): left alone
   kSanitizer,    // built with a sanitizer, whose allocator is not glibc's
+  kTcmalloc,     // restyled's heap is tcmalloc's (linked in), not glibc's
   kSecure,       // set-user-ID or with file capabilities: glibc drops the tunables
   kNoThp,        // the kernel's transparent huge pages are off ("never") or absent
   kLoader,       // started through the dynamic loader: /proc/self/exe is not restyled
@@ -64,5 +65,9 @@ std::string describe(const HeapPagesResult& result);
 // Whether `result` is worth a warning: a run again that failed or lost its
 // tunable.
 bool heap_pages_failed(const HeapPagesResult& result) noexcept;
+
+// Whether tcmalloc is linked into this program (restyled is, where the build
+// found it: daemon/CMakeLists.txt), so that malloc is tcmalloc's.
+bool tcmalloc_is_the_heap() noexcept;
 
 }  // namespace restyle::daemon
