@@ -127,16 +127,13 @@ std::string with_hugetlb(std::string_view glibc_tunables) {
 }
 
 HeapPagesResult heap_on_huge_pages(char** argv) noexcept {
-#if defined(RESTYLE_OWN_ALLOCATOR)
-  (void)argv;
-  return {HeapPages::kSanitizer};
-#else
   if (tcmalloc_is_the_heap()) {
     (void)argv;
     return {HeapPages::kTcmalloc};
   }
-#endif
 #if defined(RESTYLE_OWN_ALLOCATOR)
+  (void)argv;
+  return {HeapPages::kSanitizer};
 #elif !defined(RESTYLE_GLIBC_HUGETLB)
   (void)argv;
   return {HeapPages::kUnsupported};
