@@ -69,7 +69,9 @@ int main(int argc, char** argv) {
       "heap on huge pages: fewer TLB misses on the subjects' filter state, a few MB more\n"
       "resident. RESTYLE_HEAP_HUGE_PAGES=0, glibc.malloc.hugetlb already in GLIBC_TUNABLES,\n"
       "or LD_PRELOAD set (valgrind, heaptrack) prevents it. The startup log says which heap\n"
-      "restyled has.",
+      "restyled has. Under valgrind's memcheck, a restyled on tcmalloc needs\n"
+      "--soname-synonyms=somalloc=*tcmalloc*; heaptrack does not see its operator new: for\n"
+      "those, build with -DRESTYLE_TCMALLOC=OFF.",
       "restyled"};
   app.add_option("--model", config.model_path, "Style library file (.rslib) to serve")->required();
   app.add_option("--sub", config.sub_endpoints,

@@ -299,7 +299,8 @@ struct Daemon::Impl {
   // reading the frame before it took once filtered (or the turn's start, or
   // the end of whatever else came before it). A frame's processing time is
   // so its decode, lookup and filter plus the previous frame's encode and
-  // queueing, a few hundred nanoseconds on the microsecond scale it is
+  // queueing and the read-ahead's receive and prefetches of the message two
+  // places on, a few hundred nanoseconds on the microsecond scale it is
   // written in. A second reading a frame cost about 25 ns, 1 % of the bare
   // forwarder's whole frame (docs/BENCHMARKS.md, stop 27).
   Clock::time_point turn_clock{};

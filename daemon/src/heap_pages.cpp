@@ -127,7 +127,10 @@ std::string with_hugetlb(std::string_view glibc_tunables) {
 }
 
 HeapPagesResult heap_on_huge_pages(char** argv) noexcept {
-  if (tcmalloc_is_the_heap()) {
+  // An allocator preloaded over it (heaptrack's hooks, another malloc) is
+  // not tcmalloc: that case is kPreloaded below.
+  const char* const preload = std::getenv("LD_PRELOAD");
+  if (tcmalloc_is_the_heap() && !(preload && *preload)) {
     (void)argv;
     return {HeapPages::kTcmalloc};
   }

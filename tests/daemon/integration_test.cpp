@@ -956,6 +956,17 @@ TEST_F(RestyledProcess, RunsOnTcmallocWhereTheBuildFoundIt) {
     EXPECT_EQ(e.find("glibc.malloc.hugetlb"), std::string::npos) << e;
 }
 
+// A library preloaded over it may replace malloc (heaptrack's hooks, another
+// allocator): restyled does not then say its heap is tcmalloc's.
+TEST_F(RestyledProcess, OnTcmallocWithAPreloadSaysThePreload) {
+  if (!RESTYLED_TCMALLOC) GTEST_SKIP() << "built without tcmalloc (libgoogle-perftools-dev)";
+  if (!test_environment_is_plain())
+    GTEST_SKIP() << "GLIBC_TUNABLES, RESTYLE_HEAP_HUGE_PAGES or LD_PRELOAD is set for the tests";
+  ASSERT_NO_FATAL_FAILURE(start(synthetic_->path, {}, {"LD_PRELOAD=libm.so.6"}));
+  EXPECT_NE(daemon_->log().find("LD_PRELOAD is set"), std::string::npos) << daemon_->log();
+  EXPECT_EQ(daemon_->log().find("heap is tcmalloc's"), std::string::npos) << daemon_->log();
+}
+
 // The two tests below run restyled on glibc's heap: restyled itself where it
 // is built so, else its twin (restyled_glibc_heap, the same main()).
 TEST_F(RestyledProcess, RunsItselfAgainWithItsHeapOnHugePages) {

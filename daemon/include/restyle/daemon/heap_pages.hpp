@@ -22,7 +22,7 @@ enum class HeapPages {
   kOptedOut,     // RESTYLE_HEAP_HUGE_PAGES=0
   kPreloaded,    // LD_PRELOAD is set (valgrind, heaptrack, an allocator): left alone
   kSanitizer,    // built with a sanitizer, whose allocator is not glibc's
-  kTcmalloc,     // restyled's heap is tcmalloc's (linked in), not glibc's
+  kTcmalloc,     // restyled's heap is tcmalloc's (linked in, nothing preloaded), not glibc's
   kSecure,       // set-user-ID or with file capabilities: glibc drops the tunables
   kNoThp,        // the kernel's transparent huge pages are off ("never") or absent
   kLoader,       // started through the dynamic loader: /proc/self/exe is not restyled
