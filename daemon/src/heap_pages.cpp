@@ -59,6 +59,8 @@ bool tunable_value(std::string_view tunables, std::string_view& value) noexcept 
   return found;
 }
 
+// What only the run again needs: not built where it cannot happen.
+#if defined(RESTYLE_GLIBC_HUGETLB) && !defined(RESTYLE_OWN_ALLOCATOR)
 enum class ThpMode { kOff, kMadvise, kAlways };
 
 ThpMode thp_mode() {
@@ -104,17 +106,22 @@ void restore(const char* name, const std::string* value) {
   else
     unsetenv(name);
 }
+#endif
 
 }  // namespace
 
-HeapPages heap_pages_decision(const char* glibc_tunables, const char* marker, const char* opt_out,
-                              const char* ld_preload) noexcept {
+HeapPages heap_pages_decision(bool tcmalloc_linked, const char* glibc_tunables, const char* marker,
+                              const char* opt_out, const char* ld_preload) noexcept {
+  const bool preloaded = ld_preload && *ld_preload;
+  // An allocator preloaded over tcmalloc (heaptrack's hooks, another malloc)
+  // is not tcmalloc: that case is the glibc one below.
+  if (tcmalloc_linked && !preloaded) return HeapPages::kTcmalloc;
   std::string_view value;
   if (glibc_tunables && tunable_value(glibc_tunables, value))
     return value == "1" ? HeapPages::kOn : HeapPages::kUserChoice;
   if (marker) return HeapPages::kDropped;
   if (opt_out && std::string_view(opt_out) == "0") return HeapPages::kOptedOut;
-  if (ld_preload && *ld_preload) return HeapPages::kPreloaded;
+  if (preloaded) return HeapPages::kPreloaded;
   return HeapPages::kReexec;
 }
 
@@ -127,13 +134,11 @@ std::string with_hugetlb(std::string_view glibc_tunables) {
 }
 
 HeapPagesResult heap_on_huge_pages(char** argv) noexcept {
-  // An allocator preloaded over it (heaptrack's hooks, another malloc) is
-  // not tcmalloc: that case is kPreloaded below.
-  const char* const preload = std::getenv("LD_PRELOAD");
-  if (tcmalloc_is_the_heap() && !(preload && *preload)) {
-    (void)argv;
-    return {HeapPages::kTcmalloc};
-  }
+  const char* const tunables = std::getenv("GLIBC_TUNABLES");
+  const HeapPages decision =
+      heap_pages_decision(tcmalloc_is_the_heap(), tunables, std::getenv(kHeapPagesMarker),
+                          std::getenv("RESTYLE_HEAP_HUGE_PAGES"), std::getenv("LD_PRELOAD"));
+  if (decision == HeapPages::kTcmalloc) return {decision};
 #if defined(RESTYLE_OWN_ALLOCATOR)
   (void)argv;
   return {HeapPages::kSanitizer};
@@ -141,10 +146,6 @@ HeapPagesResult heap_on_huge_pages(char** argv) noexcept {
   (void)argv;
   return {HeapPages::kUnsupported};
 #else
-  const char* const tunables = std::getenv("GLIBC_TUNABLES");
-  const HeapPages decision =
-      heap_pages_decision(tunables, std::getenv(kHeapPagesMarker),
-                          std::getenv("RESTYLE_HEAP_HUGE_PAGES"), std::getenv("LD_PRELOAD"));
   if (decision != HeapPages::kReexec) return {decision};
   // glibc ignores the tunables of a secure-mode program, so another run
   // would find nothing new.

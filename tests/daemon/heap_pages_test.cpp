@@ -15,7 +15,7 @@ namespace {
 
 HeapPages decide(const char* tunables, const char* opt_out = nullptr,
                  const char* ld_preload = nullptr, const char* marker = nullptr) {
-  return heap_pages_decision(tunables, marker, opt_out, ld_preload);
+  return heap_pages_decision(false, tunables, marker, opt_out, ld_preload);
 }
 
 TEST(HeapPages, AnUntouchedEnvironmentRunsAgain) {
@@ -62,6 +62,21 @@ TEST(HeapPages, APreloadedLibraryKeepsItsProcess) {
             HeapPages::kPreloaded);
 }
 
+TEST(HeapPages, OnTcmallocGlibcsTunablesAreLeftAloneUnlessAnAllocatorIsPreloaded) {
+  // tcmalloc's heap is not glibc's, whatever GLIBC_TUNABLES says.
+  for (const char* tunables : {static_cast<const char*>(nullptr), "", "glibc.malloc.hugetlb=1",
+                               "glibc.malloc.hugetlb=0"}) {
+    EXPECT_EQ(heap_pages_decision(true, tunables, nullptr, nullptr, nullptr), HeapPages::kTcmalloc)
+        << (tunables ? tunables : "(unset)");
+  }
+  EXPECT_EQ(heap_pages_decision(true, nullptr, nullptr, "0", ""), HeapPages::kTcmalloc);
+  // A preloaded library (heaptrack's hooks, another allocator) may own
+  // malloc: the process is left as it is, and the log says the preload.
+  EXPECT_EQ(heap_pages_decision(true, nullptr, nullptr, nullptr,
+                                "/usr/lib/heaptrack/libheaptrack_preload.so"),
+            HeapPages::kPreloaded);
+}
+
 TEST(HeapPages, ATunableLostOnTheWayIsNotTriedAgain) {
   // The marker without the tunable: something between the two runs (a
   // secure-mode exec, a wrapper) dropped it. A third run would loop.
@@ -75,7 +90,8 @@ TEST(HeapPages, EveryStatusHasItsOwnLogLine) {
   const HeapPages all[] = {HeapPages::kOn,          HeapPages::kThpAlways, HeapPages::kUserChoice,
                            HeapPages::kOptedOut,    HeapPages::kPreloaded, HeapPages::kSanitizer,
                            HeapPages::kSecure,      HeapPages::kNoThp,     HeapPages::kLoader,
-                           HeapPages::kUnsupported, HeapPages::kDropped,   HeapPages::kExecFailed};
+                           HeapPages::kUnsupported, HeapPages::kDropped,   HeapPages::kExecFailed,
+                           HeapPages::kTcmalloc};
   for (HeapPages a : all) {
     for (HeapPages b : all) {
       if (a != b) {

@@ -41,12 +41,13 @@ struct HeapPagesResult {
 // tunable on the second run, it means the tunable was dropped (kDropped).
 inline constexpr const char* kHeapPagesMarker = "RESTYLE_HEAP_PAGES_RAN_AGAIN";
 
-// What the process should do, from its environment alone (kOn, kUserChoice,
-// kDropped, kOptedOut, kPreloaded or kReexec): GLIBC_TUNABLES,
+// What the process should do (kTcmalloc, kOn, kUserChoice, kDropped,
+// kOptedOut, kPreloaded or kReexec), from whether tcmalloc is linked in
+// (tcmalloc_is_the_heap()) and its environment: GLIBC_TUNABLES,
 // kHeapPagesMarker, RESTYLE_HEAP_HUGE_PAGES and LD_PRELOAD; a null pointer
 // is an unset variable.
-HeapPages heap_pages_decision(const char* glibc_tunables, const char* marker, const char* opt_out,
-                              const char* ld_preload) noexcept;
+HeapPages heap_pages_decision(bool tcmalloc_linked, const char* glibc_tunables, const char* marker,
+                              const char* opt_out, const char* ld_preload) noexcept;
 
 // GLIBC_TUNABLES with glibc.malloc.hugetlb=1 added after what it already sets
 // (glibc takes the last setting of a tunable).
