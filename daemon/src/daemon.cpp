@@ -338,7 +338,12 @@ struct Daemon::Impl {
   // Output.
   void on_subscription();
   void publish(const std::string& topic, std::string_view payload);
-  void queue_frame(std::string_view topic, zmq::message_t& payload, std::int64_t capture_time_us);
+  // The queue's next slot for a frame's payload, empty or holding what a
+  // failed frame left (the batch is sent first when it is full); then the
+  // frame queued with its topic. Both are made in their slots (see
+  // SendBuffers::wrap).
+  zmq::message_t& payload_slot();
+  void queue_frame(std::string_view topic, std::int64_t capture_time_us);
   void send_queued() noexcept;
   void announce_due(Clock::time_point now);
   // Control.
@@ -867,7 +872,7 @@ bool Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
       // Into a buffer, sized by a bound where the bound fits one: the exact
       // size is counted only otherwise (166 instructions a frame, measured;
       // docs/BENCHMARKS.md, stop 26).
-      zmq::message_t payload_part;
+      zmq::message_t& payload_part = payload_slot();
       const std::size_t bound = io::encoded_frame_bound(o);
       const bool fits = bound <= SendBuffers::kBufferBytes;
       const auto write = [&o](unsigned char* dst) noexcept {
@@ -881,7 +886,7 @@ bool Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
         }
         io::encode_frame(o, static_cast<unsigned char*>(payload_part.data()));
       }
-      queue_frame(m.topic_bytes, payload_part, f.capture_time_us);
+      queue_frame(m.topic_bytes, f.capture_time_us);
     } else {
       // `out` is `in`, decoded in place and restyled in place (its unknown
       // fields, if any, go out again as protobuf keeps them).
@@ -899,14 +904,14 @@ bool Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
         drop(Drop::kUndecodableFrame, name);
         return false;
       }
-      zmq::message_t payload_part;
+      zmq::message_t& payload_part = payload_slot();
       if (send_buffers.take(payload_part, out_buffer.size())) {
         std::memcpy(payload_part.data(), out_buffer.data(), out_buffer.size());
       } else {
         zmq::message_t own(out_buffer.data(), out_buffer.size());
         payload_part.swap(own);
       }
-      queue_frame(m.topic_bytes, payload_part, f.capture_time_us);
+      queue_frame(m.topic_bytes, f.capture_time_us);
     }
   } catch (const zmq::error_t&) {
     drop(Drop::kUndecodableFrame, name);
@@ -919,8 +924,15 @@ bool Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
   return true;
 }
 
-void Daemon::Impl::queue_frame(std::string_view topic, zmq::message_t& payload,
-                               std::int64_t capture_time_us) {
+zmq::message_t& Daemon::Impl::payload_slot() {
+  if (queued == kSendBatch) {
+    send_queued();
+    turn_clock = Clock::now();  // the sends are no frame's processing time
+  }
+  return queued_payload[static_cast<std::size_t>(queued)];
+}
+
+void Daemon::Impl::queue_frame(std::string_view topic, std::int64_t capture_time_us) {
   // The output's topic is the input's ("frame/" + subject), its bytes copied
   // (inline in the message up to 33 bytes). Not copy(): every message libzmq
   // receives carries its connection's metadata, and copy() takes a
@@ -928,14 +940,16 @@ void Daemon::Impl::queue_frame(std::string_view topic, zmq::message_t& payload,
   // every message it decodes: 2.6 % of this thread in perf, on that one
   // instruction (docs/BENCHMARKS.md, stop 17). A topic past 33 bytes would
   // also keep a reference into the connection's receive buffer until sent.
-  zmq::message_t topic_part(topic.data(), topic.size());
-  if (queued == kSendBatch) {
-    send_queued();
-    turn_clock = Clock::now();  // the sends are no frame's processing time
-  }
   const auto k = static_cast<std::size_t>(queued);
-  queued_topic[k].swap(topic_part);
-  queued_payload[k].swap(payload);
+  zmq_msg_t* const t = queued_topic[k].handle();
+  (void)zmq_msg_close(t);  // sent, so empty
+  if (zmq_msg_init_size(t, topic.size()) != 0) {
+    // A topic past 33 bytes, and no memory for it: the frame is lost (its
+    // payload goes when the slot is next used).
+    (void)zmq_msg_init(t);
+    throw zmq::error_t();
+  }
+  if (!topic.empty()) std::memcpy(zmq_msg_data(t), topic.data(), topic.size());
   queued_capture_us[k] = capture_time_us;
   ++queued;
 }

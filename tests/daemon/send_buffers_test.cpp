@@ -48,6 +48,28 @@ TEST(SendBuffers, DeclinesAFrameLargerThanABufferAndLeavesTheMessageAlone) {
   EXPECT_EQ(msg.size(), SendBuffers::kBufferBytes);
 }
 
+// A message is made in the one passed (the daemon's send queue slot, which a
+// failed frame may have left holding a buffer): what that one held is given
+// back, not kept alongside.
+TEST(SendBuffers, AMessageMadeOverAnotherGivesTheOtherBack) {
+  SendBuffers buffers;
+  zmq::message_t msg;
+  ASSERT_TRUE(buffers.take(msg, 100));
+  const void* const first = msg.data();
+  ASSERT_TRUE(buffers.take(msg, 200));
+  EXPECT_NE(msg.data(), first);
+  EXPECT_EQ(msg.size(), 200u);
+  EXPECT_EQ(buffers.held(), 1u);
+  zmq::message_t own("own", 3);
+  ASSERT_TRUE(buffers.take(own, 50));
+  EXPECT_EQ(own.size(), 50u);
+  EXPECT_EQ(buffers.held(), 2u);
+  msg = zmq::message_t();
+  own = zmq::message_t();
+  EXPECT_EQ(buffers.held(), 0u);
+  EXPECT_EQ(buffers.taken(), 3u);
+}
+
 // A message written first and sized after: as long as what was written, in a
 // buffer held until it closes; a bound larger than a buffer is declined
 // before anything is written.

@@ -42,8 +42,10 @@ class SendBuffers {
 
   // Makes `msg` a message of `bytes` bytes in a free buffer (its contents
   // are the caller's to write) and returns true; returns false, `msg`
-  // untouched, when the frame is larger than a buffer, the next kProbes
-  // buffers are all held, or libzmq could not allocate its reference count.
+  // untouched, when the frame is larger than a buffer or the next kProbes
+  // buffers are all held, and `msg` empty when libzmq could not allocate
+  // its reference count. The message is made in place, in `msg` itself:
+  // pass the one it will be sent from, empty.
   bool take(zmq::message_t& msg, std::size_t bytes) noexcept;
 
   // As take(), for a message whose size is known only once it is written:
@@ -66,8 +68,9 @@ class SendBuffers {
   static void give_back(void* data, void* hint) noexcept;
   // A free buffer for `bytes` bytes, marked held, or -1 (counted declined).
   int claim(std::size_t bytes) noexcept;
-  // Makes `msg` the message of buffer i's first `bytes` bytes; false (the
-  // buffer given back, counted declined) when libzmq cannot.
+  // Makes `msg` the message of buffer i's first `bytes` bytes, in place
+  // (what `msg` held is closed first); false (`msg` empty, the buffer given
+  // back, counted declined) when libzmq cannot.
   bool wrap(zmq::message_t& msg, int i, std::size_t bytes) noexcept;
 
   struct alignas(64) Buffer {
