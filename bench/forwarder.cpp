@@ -2,11 +2,14 @@
 // The baseline of the load generator: a bare SUB -> XPUB forwarder with the
 // sockets, options, topics and receive calls of restyled
 // (daemon/src/daemon.cpp) and nothing else: no decoding, no filter, no
-// re-encoding. Every [topic, payload] message received is sent on unchanged,
-// at once (--send-batch 1, the default) or, as restyled does, held until N
-// have come or the input batch ends (--send-batch N). With no work between
-// messages holding them gains nothing (docs/BENCHMARKS.md, stop 10), so the
-// baseline sends at once.
+// re-encoding. Every [topic, payload] message received is sent on as it
+// is, libzmq's own message with no copy made (as zmq_proxy does), at once
+// (--send-batch 1, the default) or, as restyled does, held until N have come
+// or the input batch ends (--send-batch N). With no work between messages
+// holding them gains nothing (docs/BENCHMARKS.md, stop 10), so the baseline
+// sends at once. Until stop 28 it sent a copy of each (zmq_send of the
+// bytes: a malloc and a memcpy a part), which moved 18-51 % fewer frames a
+// second (docs/BENCHMARKS.md, stop 28).
 //
 //   forwarder --sub tcp://127.0.0.1:5560 [--sub ...] [--pub tcp://127.0.0.1:5570]
 //             [--subjects PREFIX ...] [--sub-hwm 1000] [--pub-hwm 1000]
@@ -109,8 +112,9 @@ int main(int argc, char** argv) {
             if (parts != 2) continue;
             ++forwarded;
             if (send_batch == 1) {
-              (void)restyle::io::send_envelope(pub, topic.to_string_view(),
-                                               payload.to_string_view());
+              // The messages received, sent on as they are (as zmq_proxy
+              // does): no copy of their bytes, no allocation.
+              (void)restyle::io::send_envelope(pub, topic, payload);
               continue;
             }
             held_topic[held].move(topic);
