@@ -8,8 +8,9 @@
 // or the input batch ends (--send-batch N). With no work between messages
 // holding them gains nothing (docs/BENCHMARKS.md, stop 10), so the baseline
 // sends at once. Until stop 28 it sent a copy of each (zmq_send of the
-// bytes: a malloc and a memcpy a part), which moved 18-51 % fewer frames a
-// second (docs/BENCHMARKS.md, stop 28).
+// bytes: a malloc and a memcpy a part), which made the baseline slower: this
+// one moves a median of 1.18 times its frames a second (nine pairs flat
+// out, 0.98 to 1.51; docs/BENCHMARKS.md, stop 28).
 //
 //   forwarder --sub tcp://127.0.0.1:5560 [--sub ...] [--pub tcp://127.0.0.1:5570]
 //             [--subjects PREFIX ...] [--sub-hwm 1000] [--pub-hwm 1000]

@@ -344,6 +344,8 @@ struct Daemon::Impl {
   // SendBuffers::wrap).
   zmq::message_t& payload_slot();
   void queue_frame(std::string_view topic, std::int64_t capture_time_us);
+  // Closes what a frame that failed left in the next slot.
+  void clear_unqueued() noexcept;
   void send_queued() noexcept;
   void announce_due(Clock::time_point now);
   // Control.
@@ -854,9 +856,11 @@ bool Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
   o.status = restyled ? v1::FRAME_STATUS_RESTYLED : v1::FRAME_STATUS_PASS_THROUGH;
   o.pass_reason = reason;
 
-  // The message libzmq will send is built aside and queued only once whole:
-  // a failure (libzmq's ENOMEM, or protobuf's bad_alloc) loses this frame
-  // alone, counted, and leaves no half-built message in the queue.
+  // The two parts libzmq will send are made in the next queue slot, and the
+  // frame is queued (counted in `queued`) only once both are whole: a failure
+  // (libzmq's ENOMEM, or protobuf's bad_alloc) loses this frame alone,
+  // counted, and what it left in the slot is closed (its send buffer given
+  // back) with it.
   try {
     if (f.plain) {
       // The output written directly, straight into the message: the same
@@ -914,9 +918,11 @@ bool Daemon::Impl::on_frame(std::string_view name, const Input& m, Clock::time_p
       queue_frame(m.topic_bytes, f.capture_time_us);
     }
   } catch (const zmq::error_t&) {
+    clear_unqueued();
     drop(Drop::kUndecodableFrame, name);
     return false;
   } catch (const std::bad_alloc&) {
+    clear_unqueued();
     drop(Drop::kUndecodableFrame, name);
     return false;
   }
@@ -932,6 +938,13 @@ zmq::message_t& Daemon::Impl::payload_slot() {
   return queued_payload[static_cast<std::size_t>(queued)];
 }
 
+void Daemon::Impl::clear_unqueued() noexcept {
+  if (queued == kSendBatch) return;  // failed before payload_slot(): nothing made
+  zmq_msg_t* const p = queued_payload[static_cast<std::size_t>(queued)].handle();
+  (void)zmq_msg_close(p);
+  (void)zmq_msg_init(p);
+}
+
 void Daemon::Impl::queue_frame(std::string_view topic, std::int64_t capture_time_us) {
   // The output's topic is the input's ("frame/" + subject), its bytes copied
   // (inline in the message up to 33 bytes). Not copy(): every message libzmq
@@ -942,12 +955,12 @@ void Daemon::Impl::queue_frame(std::string_view topic, std::int64_t capture_time
   // also keep a reference into the connection's receive buffer until sent.
   const auto k = static_cast<std::size_t>(queued);
   zmq_msg_t* const t = queued_topic[k].handle();
-  (void)zmq_msg_close(t);  // sent, so empty
+  (void)zmq_msg_close(t);  // sent (empty), or left by a failed send
   if (zmq_msg_init_size(t, topic.size()) != 0) {
-    // A topic past 33 bytes, and no memory for it: the frame is lost (its
-    // payload goes when the slot is next used).
+    // A topic past 33 bytes, and no memory for it: the frame is lost.
+    const int error = zmq_errno();
     (void)zmq_msg_init(t);
-    throw zmq::error_t();
+    throw zmq::error_t(error);
   }
   if (!topic.empty()) std::memcpy(zmq_msg_data(t), topic.data(), topic.size());
   queued_capture_us[k] = capture_time_us;

@@ -44,8 +44,9 @@ class SendBuffers {
   // are the caller's to write) and returns true; returns false, `msg`
   // untouched, when the frame is larger than a buffer or the next kProbes
   // buffers are all held, and `msg` empty when libzmq could not allocate
-  // its reference count. The message is made in place, in `msg` itself:
-  // pass the one it will be sent from, empty.
+  // its reference count. The message is made in place, in `msg` itself
+  // (pass the one it will be sent from): what `msg` held is closed first (a
+  // buffer it held is given back), except when declined.
   bool take(zmq::message_t& msg, std::size_t bytes) noexcept;
 
   // As take(), for a message whose size is known only once it is written:
