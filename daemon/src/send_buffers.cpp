@@ -36,10 +36,10 @@ bool SendBuffers::wrap(zmq::message_t& msg, int i, std::size_t bytes) noexcept {
   // Made in place. Made aside and swapped in, its 64 bytes were read back
   // straight after libzmq wrote them, and that read waited for every store
   // before it to reach the cache, the frame's and the reference count's
-  // among them: 4 % of the daemon's thread under perf, on that one load
+  // among them: 9 % of the daemon's thread under perf, on that one load
   // (docs/BENCHMARKS.md, stop 28).
   zmq_msg_t* const m = msg.handle();
-  (void)zmq_msg_close(m);  // an empty message has nothing to close
+  (void)zmq_msg_close(m);  // what it held goes (a buffer it held is given back)
   if (zmq_msg_init_data(m, storage_[static_cast<std::size_t>(i)].bytes, bytes,
                         &SendBuffers::give_back, &busy) != 0) {
     // libzmq's malloc of the reference count failed; it calls no free
