@@ -17,8 +17,10 @@ restyle_target_defaults(restyle_daemon)
 add_library(restyle_pid_cache OBJECT pid_cache.cpp)
 restyle_target_defaults(restyle_pid_cache)
 
+# What restyled is made of, but for its allocator (below).
+set(RESTYLED_PARTS restyle::daemon restyle_pid_cache CLI11::CLI11 spdlog::spdlog)
 add_executable(restyled main.cpp)
-target_link_libraries(restyled PRIVATE restyle::daemon restyle_pid_cache CLI11::CLI11 spdlog::spdlog)
+target_link_libraries(restyled PRIVATE ${RESTYLED_PARTS})
 restyle_target_defaults(restyled)
 
 # restyled's allocator: tcmalloc where the build finds it. Each restyled
@@ -48,8 +50,7 @@ if(RESTYLED_TCMALLOC AND RESTYLE_BUILD_TESTS)
   # pages (tests/daemon/integration_test.cpp): a build without tcmalloc
   # ships it as restyled.
   add_executable(restyled_glibc_heap main.cpp)
-  target_link_libraries(restyled_glibc_heap PRIVATE
-    restyle::daemon restyle_pid_cache CLI11::CLI11 spdlog::spdlog)
+  target_link_libraries(restyled_glibc_heap PRIVATE ${RESTYLED_PARTS})
   restyle_target_defaults(restyled_glibc_heap)
 endif()
 if(RESTYLED_TCMALLOC)

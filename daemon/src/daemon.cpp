@@ -940,9 +940,7 @@ zmq::message_t& Daemon::Impl::payload_slot() {
 
 void Daemon::Impl::clear_unqueued() noexcept {
   if (queued == kSendBatch) return;  // failed before payload_slot(): nothing made
-  zmq_msg_t* const p = queued_payload[static_cast<std::size_t>(queued)].handle();
-  (void)zmq_msg_close(p);
-  (void)zmq_msg_init(p);
+  queued_payload[static_cast<std::size_t>(queued)] = zmq::message_t();
 }
 
 void Daemon::Impl::queue_frame(std::string_view topic, std::int64_t capture_time_us) {
