@@ -28,10 +28,8 @@
 // over rounds). Child processes are always stopped (SIGTERM, then SIGKILL;
 // they also get SIGTERM if this program dies).
 #include <fcntl.h>
-#include <netinet/in.h>
 #include <sched.h>
 #include <sys/prctl.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -60,6 +58,7 @@
 #include "restyle/core/angles.hpp"
 #include "restyle/io/model_file.hpp"
 #include "restyle/io/stream.hpp"
+#include "support/loopback_port.hpp"
 
 namespace {
 
@@ -169,50 +168,6 @@ long rss_kb(pid_t pid) {
   while (std::getline(f, line))
     if (line.rfind("VmRSS:", 0) == 0) return std::atol(line.c_str() + 6);
   return -1;
-}
-
-// Binds a loopback TCP socket to `port` (0: one the kernel picks), closes
-// it and returns the port it had, or -1 when it could not be bound.
-int try_bind(int port) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return -1;
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  a.sin_port = htons(static_cast<std::uint16_t>(port));
-  socklen_t len = sizeof a;
-  const bool ok = ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
-                  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0;
-  ::close(fd);
-  return ok ? ntohs(a.sin_port) : -1;
-}
-
-// A loopback port for a child to bind, not one of `taken`. Chosen below the
-// kernel's ephemeral range: a port the kernel handed out (bind to 0) and
-// that was then closed can be given again as the local end of any outgoing
-// connection, this program's receiver or the child's own SUB, before the
-// child binds it (it happened in one round of a throughput run: restyled
-// "cannot bind control ...: Address already in use"). Ports below the
-// range are never given that way.
-int free_port(const std::vector<int>& taken) {
-  int ephemeral_low = 32768;
-  std::ifstream range("/proc/sys/net/ipv4/ip_local_port_range");
-  range >> ephemeral_low;
-  static std::uint32_t seed = static_cast<std::uint32_t>(::getpid()) * 2654435761u;
-  const int low = 10000;
-  // With a range set unusually low, the kernel's pick, as before.
-  const bool below = ephemeral_low - low >= 1000;
-  for (int attempt = 0; attempt < 200; ++attempt) {
-    int port = 0;
-    if (below) {
-      seed = seed * 1664525u + 1013904223u;
-      port = low + static_cast<int>((seed >> 8) % static_cast<std::uint32_t>(ephemeral_low - low));
-    }
-    if (std::find(taken.begin(), taken.end(), port) != taken.end()) continue;
-    port = try_bind(port);
-    if (port > 0 && std::find(taken.begin(), taken.end(), port) == taken.end()) return port;
-  }
-  throw std::runtime_error("no free loopback port");
 }
 
 std::string tcp(int port) { return "tcp://127.0.0.1:" + std::to_string(port); }
@@ -407,9 +362,9 @@ PhaseResult run_phase(const Options& opt, const Source& src, const std::string& 
   res.subjects = flat ? (opt.flat_subjects > 0 ? opt.flat_subjects : opt.subjects) : opt.subjects;
   res.seconds = flat ? opt.flat_seconds : opt.seconds;
   const int n = res.subjects;
-  const int in_port = free_port({});
-  const int out_port = free_port({in_port});
-  const int ctl_port = free_port({in_port, out_port});
+  const int in_port = test::free_loopback_port();
+  const int out_port = test::free_loopback_port({in_port});
+  const int ctl_port = test::free_loopback_port({in_port, out_port});
 
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);

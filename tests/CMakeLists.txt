@@ -4,7 +4,7 @@ include(GoogleTest)
 # Real-data tests read ../shared/data beside the checkout and skip when absent.
 set(RESTYLE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The read-only shared folder")
 
-add_library(restyle_test_support STATIC support/test_support.cpp)
+add_library(restyle_test_support STATIC support/test_support.cpp support/loopback_port.cpp)
 target_include_directories(restyle_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(restyle_test_support PUBLIC restyle::core GTest::gtest)
 target_compile_definitions(restyle_test_support PUBLIC
@@ -24,6 +24,7 @@ restyle_add_test(core_test
 )
 
 restyle_add_test(io_bvh_test io/bvh_test.cpp)
+restyle_add_test(support_loopback_port_test support/loopback_port_test.cpp)
 restyle_add_test(daemon_test daemon/daemon_test.cpp)
 target_link_libraries(daemon_test PRIVATE restyle_daemon)
 restyle_add_test(daemon_name_index_test daemon/name_index_test.cpp)

@@ -30,6 +30,7 @@
 #include "restyle/io/recording.hpp"
 #include "restyle/replay/recorder.hpp"
 #include "restyle/replay/repair.hpp"
+#include "support/loopback_port.hpp"
 
 #ifndef RESTYLED_BIN
 #error "RESTYLED_BIN (the path of the restyled executable) must be defined"
@@ -40,16 +41,6 @@ namespace {
 
 using namespace live_test;
 namespace fs = std::filesystem;
-
-// A loopback TCP port nobody listens on right now.
-int free_port() {
-  zmq::context_t ctx(1);
-  zmq::socket_t s(ctx, zmq::socket_type::pub);
-  s.set(zmq::sockopt::linger, 0);
-  s.bind("tcp://127.0.0.1:*");
-  const std::string ep = s.get(zmq::sockopt::last_endpoint);
-  return std::stoi(ep.substr(ep.rfind(':') + 1));
-}
 
 std::string tcp(int port) { return "tcp://127.0.0.1:" + std::to_string(port); }
 
@@ -94,7 +85,7 @@ class SourceRestart : public ::testing::TestWithParam<bool> {};
 
 TEST_P(SourceRestart, ResumesWithinACycleAndFadesTheOffsetIn) {
   const bool numbers_restart = GetParam();
-  const std::string ep = tcp(free_port());
+  const std::string ep = tcp(test::free_loopback_port());
   const Motion m = walk(20, 30, 1.0, 5);
   const int cycle = static_cast<int>(std::lround(kWalkCycleS * 30));
   RunningDaemon d(loopback_config(write_walk_library("fault-source"), {ep}));
@@ -330,7 +321,9 @@ TEST(RestyledRestart, SigtermExitsCleanlyAndConsumersRecoverByThemselves) {
   const std::string dir = test::temp_dir("fault-restart");
   const std::string model = dir + "/walk.rslib";
   io::save_library(model, walk_library());
-  const std::string in = tcp(free_port()), out = tcp(free_port()), ctl = tcp(free_port());
+  const int in_port = test::free_loopback_port(), out_port = test::free_loopback_port({in_port});
+  const std::string in = tcp(in_port), out = tcp(out_port),
+                    ctl = tcp(test::free_loopback_port({in_port, out_port}));
   const std::vector<std::string> args{"--model", model,       "--sub", in,        "--pub",
                                       out,       "--control", ctl,     "--style", "elderly"};
   zmq::context_t ctx(1);
@@ -826,7 +819,9 @@ TEST(Soak, TenSubjectsRssFlatAndEveryFrameOut) {
   const std::string dir = test::temp_dir("fault-soak");
   const std::string model = dir + "/walk.rslib";
   io::save_library(model, walk_library());
-  const std::string in = tcp(free_port()), out = tcp(free_port()), ctl = tcp(free_port());
+  const int in_port = test::free_loopback_port(), out_port = test::free_loopback_port({in_port});
+  const std::string in = tcp(in_port), out = tcp(out_port),
+                    ctl = tcp(test::free_loopback_port({in_port, out_port}));
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
   pub.set(zmq::sockopt::linger, 0);
