@@ -239,6 +239,29 @@ int subject_index(std::string_view topic) {
   return v;
 }
 
+// The CPU time a process has used so far, all its threads, in clock ticks
+// (/proc/PID/stat's utime and stime); -1 when it cannot be read.
+struct CpuTicks {
+  long long user = -1, sys = -1;
+};
+CpuTicks cpu_ticks(pid_t pid) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
+  std::string all;
+  std::getline(f, all);
+  // The command name (field 2) is in parentheses and may hold spaces: the
+  // fields are counted from its closing one. utime and stime are fields 14, 15.
+  const std::size_t close = all.rfind(')');
+  CpuTicks t;
+  if (close == std::string::npos) return t;
+  std::istringstream rest(all.substr(close + 1));
+  std::string skip;
+  for (int field = 3; field < 14 && rest >> skip; ++field) {
+  }
+  long long user = 0, sys = 0;
+  if (rest >> user >> sys) t = CpuTicks{user, sys};
+  return t;
+}
+
 // ---------------------------------------------------------------------------
 // One phase.
 
@@ -252,6 +275,11 @@ struct PhaseResult {
   double fps = 0;
   double p50 = 0, p99 = 0, p999 = 0, max = 0;
   long rss_start_kb = -1, rss_end_kb = -1, rss_min_kb = -1, rss_max_kb = -1;
+  // The target's CPU time over the measured window (every thread), per
+  // frame delivered in it; -1 when unknown. Throughput on a saturated host
+  // follows what every process spends a frame, and the user part of it does
+  // not depend on what the host's system calls cost (docs/BENCHMARKS.md).
+  double user_ns = -1, sys_ns = -1;
   std::string daemon;  // restyled's own counters
   bool ok = true;
   std::string error;
@@ -499,8 +527,14 @@ PhaseResult run_phase(const Options& opt, const Source& src, const std::string& 
   r.window_start_us = measure_start;
   r.window_end_us = measure_end;
   long rss_next = measure_start;
+  CpuTicks cpu_start, cpu_end;
+  std::int64_t cpu_start_us = 0, cpu_end_us = 0;
   const auto sample_rss = [&](std::int64_t now) {
     if (now < rss_next || now >= measure_end) return;
+    if (rss_next == measure_start) {
+      cpu_start = cpu_ticks(child.pid);
+      cpu_start_us = wall_us();
+    }
     rss_next += 1'000'000;
     const long kb = rss_kb(child.pid);
     if (res.rss_start_kb < 0) res.rss_start_kb = kb;
@@ -557,6 +591,11 @@ PhaseResult run_phase(const Options& opt, const Source& src, const std::string& 
     }
   }
 
+  if (cpu_start_us != 0) {
+    cpu_end = cpu_ticks(child.pid);
+    cpu_end_us = wall_us();
+  }
+
   // Drain: wait until everything sent has come out, or nothing more comes.
   {
     std::uint64_t last = r.received.load();
@@ -585,6 +624,13 @@ PhaseResult run_phase(const Options& opt, const Source& src, const std::string& 
   res.lost = static_cast<std::int64_t>(sent_measured) - static_cast<std::int64_t>(r.measured);
   res.reordered = r.reordered;
   res.fps = static_cast<double>(r.measured) / res.seconds;
+  if (cpu_start.user >= 0 && cpu_end.user >= 0 && cpu_end_us > cpu_start_us && res.fps > 0) {
+    // Ticks to ns, over the frames delivered in the same span of time.
+    const double ns_per_tick = 1e9 / static_cast<double>(::sysconf(_SC_CLK_TCK));
+    const double frames = res.fps * static_cast<double>(cpu_end_us - cpu_start_us) / 1e6;
+    res.user_ns = static_cast<double>(cpu_end.user - cpu_start.user) * ns_per_tick / frames;
+    res.sys_ns = static_cast<double>(cpu_end.sys - cpu_start.sys) * ns_per_tick / frames;
+  }
   res.p50 = percentile(r.latency_us, 0.5);
   res.p99 = percentile(r.latency_us, 0.99);
   res.p999 = percentile(r.latency_us, 0.999);
@@ -597,14 +643,15 @@ void print(const PhaseResult& p, int round, const Options& opt) {
       "phase round=%d target=%s mode=%s subjects=%d rate=%s seconds=%.1f sent=%llu "
       "delivered=%llu frames_per_s=%.0f lost=%lld reordered=%llu p50_us=%.0f p99_us=%.0f "
       "p999_us=%.0f max_us=%.0f rss_kb_start=%ld rss_kb_end=%ld rss_kb_min=%ld "
-      "rss_kb_max=%ld%s%s\n",
+      "rss_kb_max=%ld cpu_user_ns_per_frame=%.0f cpu_sys_ns_per_frame=%.0f%s%s\n",
       round, p.target.c_str(), p.flat ? "flat" : "paced", p.subjects,
       p.flat ? ("flat_window_" + std::to_string(opt.window)).c_str()
              : (std::to_string(static_cast<int>(opt.rate_hz)) + "hz_" + opt.pacing).c_str(),
       p.seconds, static_cast<unsigned long long>(p.sent),
       static_cast<unsigned long long>(p.received), p.fps, static_cast<long long>(p.lost),
       static_cast<unsigned long long>(p.reordered), p.p50, p.p99, p.p999, p.max, p.rss_start_kb,
-      p.rss_end_kb, p.rss_min_kb, p.rss_max_kb, p.daemon.empty() ? "" : " ", p.daemon.c_str());
+      p.rss_end_kb, p.rss_min_kb, p.rss_max_kb, p.user_ns, p.sys_ns, p.daemon.empty() ? "" : " ",
+      p.daemon.c_str());
   std::fflush(stdout);
 }
 
@@ -716,6 +763,9 @@ int main(int argc, char** argv) {
 
     std::vector<double> fwd_fps, rs_fps, ratio, fwd_p99, rs_p99, added, lost_flat, lost_paced;
     std::vector<double> fwd_p50, rs_p50, fwd_p999, rs_p999;
+    // Flat phases: CPU a frame (user + system) of each, and restyled's user
+    // CPU a frame over the forwarder's in the same round.
+    std::vector<double> fwd_cpu, rs_cpu, user_added;
     for (int round = 1; round <= opt.rounds && !g_stop; ++round) {
       std::vector<std::string> order = {"forwarder", "restyled"};
       if (round % 2 == 0) std::swap(order[0], order[1]);
@@ -736,6 +786,11 @@ int main(int argc, char** argv) {
           rs_fps.push_back(rs.fps);
           ratio.push_back(rs.fps / fwd.fps);
           lost_flat.push_back(static_cast<double>(rs.lost));
+          if (fwd.user_ns >= 0 && rs.user_ns >= 0) {
+            fwd_cpu.push_back(fwd.user_ns + fwd.sys_ns);
+            rs_cpu.push_back(rs.user_ns + rs.sys_ns);
+            user_added.push_back(rs.user_ns - fwd.user_ns);
+          }
         } else {
           fwd_p50.push_back(fwd.p50);
           rs_p50.push_back(rs.p50);
@@ -757,6 +812,12 @@ int main(int argc, char** argv) {
             "restyled_lost=%s\n",
             spread(fwd_fps, "%.0f").c_str(), spread(rs_fps, "%.0f").c_str(),
             spread(ratio, "%.3f").c_str(), spread(lost_flat, "%.0f").c_str());
+      if (!fwd_cpu.empty())
+        std::printf(
+            "summary flat_cpu forwarder_cpu_ns_per_frame=%s restyled_cpu_ns_per_frame=%s "
+            "user_ns_added=%s\n",
+            spread(fwd_cpu, "%.0f").c_str(), spread(rs_cpu, "%.0f").c_str(),
+            spread(user_added, "%.0f").c_str());
       if (!added.empty())
         std::printf(
             "summary paced forwarder_p50_us=%s restyled_p50_us=%s forwarder_p99_us=%s "
