@@ -17,6 +17,7 @@ namespace restyle::test {
 // with "Address already in use". Ports below the range are never handed out
 // that way. Where the range starts too low to leave 1,000 ports under it,
 // the kernel's pick. Throws std::runtime_error when 200 tries find none.
+// Called from one thread at a time (its random sequence is shared state).
 int free_loopback_port(const std::vector<int>& taken = {});
 
 // The first port of the kernel's ephemeral range (32768 if unreadable).
