@@ -20,6 +20,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <mutex>
 #include <set>
 #include <sstream>
@@ -384,6 +385,101 @@ TEST(RestyledRestart, SigtermExitsCleanlyAndConsumersRecoverByThemselves) {
   const std::string log = read_text(dir + "/restyled.log");
   EXPECT_EQ(log.find("AddressSanitizer"), std::string::npos) << log;
   EXPECT_NE(log.find("stopping after"), std::string::npos) << log;
+}
+
+// ---------------------------------------------------------------------------
+// SIGHUP, the way a stage operator reloads: the process reads its model file
+// again. A damaged file put in its place is refused and the model before
+// keeps restyling without a frame lost; the whole file put back is loaded.
+
+TEST(RestyledReload, SighupRefusesADamagedFileAndLoadsAWholeOne) {
+  const std::string dir = test::temp_dir("fault-sighup");
+  const std::string model = dir + "/walk.rslib";
+  io::save_library(model, walk_library());
+  const std::string good_bytes = io::encode_library(walk_library(), model);
+  // Each version goes in under the model's name as an editor or a copy
+  // would put it: written beside it, then renamed over it.
+  const auto replace_model = [&](const std::string& bytes) {
+    const std::string next = dir + "/next.rslib";
+    std::ofstream(next, std::ios::binary) << bytes;
+    fs::rename(next, model);
+  };
+  const int in_port = test::free_loopback_port(), out_port = test::free_loopback_port({in_port});
+  const int ctl_port = test::free_loopback_port({in_port, out_port});
+  const std::vector<std::string> args{"--model",   model,         "--sub",   tcp(in_port),
+                                      "--pub",     tcp(out_port), "--style", "elderly",
+                                      "--control", tcp(ctl_port)};
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.bind(tcp(in_port));
+  zmq::socket_t sink(ctx, zmq::socket_type::sub);
+  sink.set(zmq::sockopt::linger, 0);
+  sink.set(zmq::sockopt::subscribe, "frame/");
+  sink.connect(tcp(out_port));
+  const std::string log_path = dir + "/restyled.log";
+  Restyled d(args, log_path);
+  zmq::socket_t control(ctx, zmq::socket_type::req);
+  control.set(zmq::sockopt::linger, 0);
+  control.connect(tcp(ctl_port));
+
+  // Frames in lockstep, each one waited for; the restyled ones counted.
+  const Motion m = walk(20, 0, 1.0, 9);
+  int row = 0, lost = 0;
+  const auto pump = [&](int n) {
+    int restyled = 0;
+    for (int k = 0; k < n; ++k, ++row) {
+      if (row % 30 == 0)
+        (void)io::send_envelope(pub, "skeleton/alice", skeleton_payload("alice", m.skeleton));
+      const v1::Frame f = frame_of(m, row % m.frame_count(), static_cast<std::uint64_t>(row) + 1,
+                                   kEpochUs + row * 33333);
+      (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
+      const FrameOut o = next_frame(sink, "alice", row < 30 ? 100ms : 2000ms);
+      if (!o.ok && row >= 30) ++lost;
+      restyled += o.ok && o.frame.status() == v1::FRAME_STATUS_RESTYLED;
+    }
+    return restyled;
+  };
+  // The daemon's counters once `done` holds for them, or the last ones.
+  const auto stats_once = [&](const std::function<bool(const v1::Stats&)>& done) {
+    v1::Stats last;
+    const auto deadline = Clock::now() + 5s;
+    while (Clock::now() < deadline) {
+      const auto reply = request(control, stats_request());
+      if (!reply) break;  // REQ is stuck without its reply: the test fails below
+      last = reply->stats();
+      if (done(last)) break;
+      std::this_thread::sleep_for(20ms);
+    }
+    return last;
+  };
+  ASSERT_GT(pump(150), 60) << "not restyling\n" << read_text(log_path);
+
+  replace_model(good_bytes.substr(0, good_bytes.size() / 3));
+  ASSERT_EQ(kill(d.pid(), SIGHUP), 0);
+  const v1::Stats refused =
+      stats_once([](const v1::Stats& st) { return st.reload_failures() >= 1; });
+  EXPECT_EQ(refused.reload_failures(), 1u) << read_text(log_path);
+  EXPECT_EQ(refused.reloads(), 0u);
+  EXPECT_EQ(pump(60), 60) << "frames stopped being restyled after a refused reload";
+  std::string log = read_text(log_path);
+  EXPECT_NE(log.find("SIGHUP: reloading " + model), std::string::npos) << log;
+  EXPECT_NE(log.find("reload failed, still serving " + model), std::string::npos) << log;
+  EXPECT_NE(log.find("truncated"), std::string::npos) << "the log does not say why\n" << log;
+
+  replace_model(good_bytes);
+  ASSERT_EQ(kill(d.pid(), SIGHUP), 0);
+  const v1::Stats loaded = stats_once([](const v1::Stats& st) { return st.reloads() >= 1; });
+  EXPECT_EQ(loaded.reloads(), 1u) << read_text(log_path);
+  EXPECT_EQ(loaded.reload_failures(), 1u);
+  EXPECT_GT(pump(150), 60) << "the reloaded model does not restyle";
+
+  const v1::Stats end = stats_once([](const v1::Stats&) { return true; });
+  EXPECT_EQ(lost, 0) << "frames lost";
+  EXPECT_EQ(end.frames_in(), end.frames_out());
+  EXPECT_EQ(d.terminate(2s), 0) << "SIGTERM after the reloads: not a clean exit";
+  log = read_text(log_path);
+  EXPECT_EQ(log.find("AddressSanitizer"), std::string::npos) << log;
 }
 
 // ---------------------------------------------------------------------------
