@@ -33,6 +33,14 @@ add_subdirectory(daemon)
 add_subdirectory(tools)
 add_subdirectory(replay)
 
+# The loopback port picker that the tests and the load generator share: both
+# start restyled on ports they chose (tests/support/loopback_port.hpp).
+if(RESTYLE_BUILD_TESTS OR RESTYLE_BUILD_BENCH)
+  add_library(restyle_loopback_port STATIC tests/support/loopback_port.cpp)
+  target_include_directories(restyle_loopback_port PUBLIC ${PROJECT_SOURCE_DIR}/tests)
+  restyle_target_defaults(restyle_loopback_port)
+endif()
+
 if(RESTYLE_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)

@@ -37,11 +37,9 @@ add_executable(restyle_forwarder_cached_pid forwarder.cpp)
 target_link_libraries(restyle_forwarder_cached_pid PRIVATE restyle::io restyle_pid_cache CLI11::CLI11)
 restyle_target_defaults(restyle_forwarder_cached_pid)
 set_target_properties(restyle_forwarder_cached_pid PROPERTIES OUTPUT_NAME forwarder-cached-pid)
-# The port picker is the tests' (tests/support/loopback_port.cpp): both start
-# restyled on ports they chose.
-add_executable(restyle_load load.cpp ${CMAKE_SOURCE_DIR}/tests/support/loopback_port.cpp)
-target_include_directories(restyle_load PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-target_link_libraries(restyle_load PRIVATE restyle_bench_support CLI11::CLI11 Threads::Threads)
+add_executable(restyle_load load.cpp)
+target_link_libraries(restyle_load PRIVATE restyle_bench_support restyle_loopback_port CLI11::CLI11
+  Threads::Threads)
 restyle_target_defaults(restyle_load)
 add_dependencies(restyle_load restyle_forwarder restyled)
 target_compile_definitions(restyle_load PRIVATE

@@ -4,9 +4,9 @@ include(GoogleTest)
 # Real-data tests read ../shared/data beside the checkout and skip when absent.
 set(RESTYLE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The read-only shared folder")
 
-add_library(restyle_test_support STATIC support/test_support.cpp support/loopback_port.cpp)
+add_library(restyle_test_support STATIC support/test_support.cpp)
 target_include_directories(restyle_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(restyle_test_support PUBLIC restyle::core GTest::gtest)
+target_link_libraries(restyle_test_support PUBLIC restyle::core restyle_loopback_port GTest::gtest)
 target_compile_definitions(restyle_test_support PUBLIC
   RESTYLE_SHARED_DIR="${RESTYLE_SHARED_DIR}")
 restyle_target_defaults(restyle_test_support)

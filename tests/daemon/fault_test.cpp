@@ -78,6 +78,52 @@ FrameOut next_frame(zmq::socket_t& sink, const std::string& subject,
   return out;
 }
 
+// Alice's frames of one walk sent to a running daemon in lockstep, each
+// waited for at its output (her skeleton every 30 frames). The first
+// `lenient_rows` frames may go unanswered while the connections form;
+// after them a frame that does not come out within 2 s is counted lost.
+struct Lockstep {
+  zmq::socket_t& pub;
+  zmq::socket_t& sink;
+  const Motion& m;
+  int row = 0, lost = 0, lenient_rows = 30;
+
+  void send_row() {
+    if (row % 30 == 0)
+      (void)io::send_envelope(pub, "skeleton/alice", skeleton_payload("alice", m.skeleton));
+    const v1::Frame f = frame_of(m, row % m.frame_count(), static_cast<std::uint64_t>(row) + 1,
+                                 kEpochUs + row * 33333);
+    (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
+  }
+  // `n` frames; how many came out restyled.
+  int pump(int n) {
+    int restyled = 0;
+    for (int k = 0; k < n; ++k, ++row) {
+      send_row();
+      const FrameOut o = next_frame(sink, "alice", row < lenient_rows ? 100ms : 2000ms);
+      if (!o.ok && row >= lenient_rows) ++lost;
+      restyled += o.ok && o.frame.status() == v1::FRAME_STATUS_RESTYLED;
+    }
+    return restyled;
+  }
+  // For a daemon in another process, which may take seconds to start (under
+  // the sanitizers): frames until one comes out, at most `timeout`; every
+  // frame after it counts.
+  bool connect(std::chrono::milliseconds timeout) {
+    const auto deadline = Clock::now() + timeout;
+    while (Clock::now() < deadline) {
+      (void)io::send_envelope(pub, "skeleton/alice", skeleton_payload("alice", m.skeleton));
+      send_row();
+      ++row;
+      if (next_frame(sink, "alice", 100ms).ok) {
+        lenient_rows = 0;
+        return true;
+      }
+    }
+    return false;
+  }
+};
+
 // ---------------------------------------------------------------------------
 // The source publisher dies mid-stream and a new one binds the same address:
 // once with the frame counter carrying on, once (a new process) from 0.
@@ -419,40 +465,35 @@ TEST(RestyledReload, SighupRefusesADamagedFileAndLoadsAWholeOne) {
   sink.connect(tcp(out_port));
   const std::string log_path = dir + "/restyled.log";
   Restyled d(args, log_path);
-  zmq::socket_t control(ctx, zmq::socket_type::req);
-  control.set(zmq::sockopt::linger, 0);
-  control.connect(tcp(ctl_port));
-
-  // Frames in lockstep, each one waited for; the restyled ones counted.
-  const Motion m = walk(20, 0, 1.0, 9);
-  int row = 0, lost = 0;
-  const auto pump = [&](int n) {
-    int restyled = 0;
-    for (int k = 0; k < n; ++k, ++row) {
-      if (row % 30 == 0)
-        (void)io::send_envelope(pub, "skeleton/alice", skeleton_payload("alice", m.skeleton));
-      const v1::Frame f = frame_of(m, row % m.frame_count(), static_cast<std::uint64_t>(row) + 1,
-                                   kEpochUs + row * 33333);
-      (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
-      const FrameOut o = next_frame(sink, "alice", row < 30 ? 100ms : 2000ms);
-      if (!o.ok && row >= 30) ++lost;
-      restyled += o.ok && o.frame.status() == v1::FRAME_STATUS_RESTYLED;
-    }
-    return restyled;
+  const auto control_socket = [&] {
+    zmq::socket_t c(ctx, zmq::socket_type::req);
+    c.set(zmq::sockopt::linger, 0);
+    c.connect(tcp(ctl_port));
+    return c;
   };
+  zmq::socket_t control = control_socket();
+
+  const Motion m = walk(20, 0, 1.0, 9);
+  Lockstep source{pub, sink, m};
+  const auto pump = [&](int n) { return source.pump(n); };
   // The daemon's counters once `done` holds for them, or the last ones.
   const auto stats_once = [&](const std::function<bool(const v1::Stats&)>& done) {
     v1::Stats last;
     const auto deadline = Clock::now() + 5s;
     while (Clock::now() < deadline) {
       const auto reply = request(control, stats_request());
-      if (!reply) break;  // REQ is stuck without its reply: the test fails below
+      if (!reply) {
+        // A REQ without its reply cannot send again: a new one.
+        control = control_socket();
+        continue;
+      }
       last = reply->stats();
       if (done(last)) break;
       std::this_thread::sleep_for(20ms);
     }
     return last;
   };
+  ASSERT_TRUE(source.connect(10s)) << "no frame out of restyled\n" << read_text(log_path);
   ASSERT_GT(pump(150), 60) << "not restyling\n" << read_text(log_path);
 
   replace_model(good_bytes.substr(0, good_bytes.size() / 3));
@@ -475,7 +516,7 @@ TEST(RestyledReload, SighupRefusesADamagedFileAndLoadsAWholeOne) {
   EXPECT_GT(pump(150), 60) << "the reloaded model does not restyle";
 
   const v1::Stats end = stats_once([](const v1::Stats&) { return true; });
-  EXPECT_EQ(lost, 0) << "frames lost";
+  EXPECT_EQ(source.lost, 0) << "frames lost";
   EXPECT_EQ(end.frames_in(), end.frames_out());
   EXPECT_EQ(d.terminate(2s), 0) << "SIGTERM after the reloads: not a clean exit";
   log = read_text(log_path);
@@ -534,21 +575,8 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
     control.set(zmq::sockopt::linger, 0);
     control.connect(d->control_endpoint());
     const Motion m = walk(20, 0, 1.0, 8);
-    int row = 0, lost = 0;
-    const auto pump = [&](int n) {  // n frames in lockstep; the restyled ones
-      int restyled = 0;
-      for (int k = 0; k < n; ++k, ++row) {
-        if (row % 30 == 0)
-          (void)io::send_envelope(pub, "skeleton/alice", skeleton_payload("alice", m.skeleton));
-        const v1::Frame f =
-            frame_of(m, row, static_cast<std::uint64_t>(row) + 1, kEpochUs + row * 33333);
-        (void)io::send_envelope(pub, "frame/alice", f.SerializeAsString());
-        const FrameOut o = next_frame(sink, "alice", row < 30 ? 100ms : 2000ms);
-        if (!o.ok && row >= 30) ++lost;
-        restyled += o.ok && o.frame.status() == v1::FRAME_STATUS_RESTYLED;
-      }
-      return restyled;
-    };
+    Lockstep source{pub, sink, m};
+    const auto pump = [&](int n) { return source.pump(n); };
     pump(150);  // connected and restyling
     for (const auto& [path, why] : bad) {
       SCOPED_TRACE(path);
@@ -593,7 +621,7 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
     ASSERT_TRUE(st.has_value());
     EXPECT_EQ(st->stats().reload_failures(), bad.size());
     EXPECT_EQ(st->stats().reloads(), 2u);
-    EXPECT_EQ(lost, 0) << "frames lost";
+    EXPECT_EQ(source.lost, 0) << "frames lost";
     EXPECT_EQ(st->stats().frames_in(), st->stats().frames_out());
   }
   spdlog::set_default_logger(previous);
