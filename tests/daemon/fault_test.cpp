@@ -475,7 +475,6 @@ TEST(RestyledReload, SighupRefusesADamagedFileAndLoadsAWholeOne) {
 
   const Motion m = walk(20, 0, 1.0, 9);
   Lockstep source{pub, sink, m};
-  const auto pump = [&](int n) { return source.pump(n); };
   // The daemon's counters once `done` holds for them, or the last ones.
   const auto stats_once = [&](const std::function<bool(const v1::Stats&)>& done) {
     v1::Stats last;
@@ -494,7 +493,7 @@ TEST(RestyledReload, SighupRefusesADamagedFileAndLoadsAWholeOne) {
     return last;
   };
   ASSERT_TRUE(source.connect(10s)) << "no frame out of restyled\n" << read_text(log_path);
-  ASSERT_GT(pump(150), 60) << "not restyling\n" << read_text(log_path);
+  ASSERT_GT(source.pump(150), 60) << "not restyling\n" << read_text(log_path);
 
   replace_model(good_bytes.substr(0, good_bytes.size() / 3));
   ASSERT_EQ(kill(d.pid(), SIGHUP), 0);
@@ -502,7 +501,7 @@ TEST(RestyledReload, SighupRefusesADamagedFileAndLoadsAWholeOne) {
       stats_once([](const v1::Stats& st) { return st.reload_failures() >= 1; });
   EXPECT_EQ(refused.reload_failures(), 1u) << read_text(log_path);
   EXPECT_EQ(refused.reloads(), 0u);
-  EXPECT_EQ(pump(60), 60) << "frames stopped being restyled after a refused reload";
+  EXPECT_EQ(source.pump(60), 60) << "frames stopped being restyled after a refused reload";
   std::string log = read_text(log_path);
   EXPECT_NE(log.find("SIGHUP: reloading " + model), std::string::npos) << log;
   EXPECT_NE(log.find("reload failed, still serving " + model), std::string::npos) << log;
@@ -513,7 +512,7 @@ TEST(RestyledReload, SighupRefusesADamagedFileAndLoadsAWholeOne) {
   const v1::Stats loaded = stats_once([](const v1::Stats& st) { return st.reloads() >= 1; });
   EXPECT_EQ(loaded.reloads(), 1u) << read_text(log_path);
   EXPECT_EQ(loaded.reload_failures(), 1u);
-  EXPECT_GT(pump(150), 60) << "the reloaded model does not restyle";
+  EXPECT_GT(source.pump(150), 60) << "the reloaded model does not restyle";
 
   const v1::Stats end = stats_once([](const v1::Stats&) { return true; });
   EXPECT_EQ(source.lost, 0) << "frames lost";
@@ -576,8 +575,7 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
     control.connect(d->control_endpoint());
     const Motion m = walk(20, 0, 1.0, 8);
     Lockstep source{pub, sink, m};
-    const auto pump = [&](int n) { return source.pump(n); };
-    pump(150);  // connected and restyling
+    source.pump(150);  // connected and restyling
     for (const auto& [path, why] : bad) {
       SCOPED_TRACE(path);
       v1::ControlRequest req;
@@ -590,7 +588,7 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
       EXPECT_NE(reply->error().find(why), std::string::npos) << reply->error();
       EXPECT_EQ(reply->model_path(), model);
       EXPECT_NE(log->str().find(why), std::string::npos) << "the log does not say why";
-      EXPECT_EQ(pump(15), 15) << "frames stopped being restyled after a failed reload";
+      EXPECT_EQ(source.pump(15), 15) << "frames stopped being restyled after a failed reload";
     }
     // Asked for, the model for another skeleton is loaded: the reply says
     // that alice is passed through, and she is, without a frame lost; the
@@ -605,7 +603,7 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
     ASSERT_EQ(forced->notes_size(), 1);
     EXPECT_NE(forced->notes(0).find("subject 'alice' is passed through"), std::string::npos)
         << forced->notes(0);
-    EXPECT_EQ(pump(60), 0) << "frames restyled by a model that does not fit them";
+    EXPECT_EQ(source.pump(60), 0) << "frames restyled by a model that does not fit them";
     v1::ControlRequest back;
     back.mutable_reload()->set_path(model);
     const auto again = request(control, back);
@@ -614,7 +612,7 @@ TEST(ReloadFault, CorruptOrIncompatibleFilesKeepTheOldModelServing) {
     ASSERT_EQ(again->notes_size(), 1);
     EXPECT_NE(again->notes(0).find("subject 'alice' is restyled again"), std::string::npos)
         << again->notes(0);
-    const int restyled_back = pump(150);
+    const int restyled_back = source.pump(150);
     std::printf("the first model back: %d of 150 frames restyled\n", restyled_back);
     EXPECT_GT(restyled_back, 60) << "the first model back did not restyle alice again";
     const auto st = request(control, stats_request());
