@@ -119,6 +119,13 @@ PreparedClip prepare_clip(const ActionModel& model, const Motion& clip, const st
   return p;
 }
 
+namespace {
+// "base clip walk_002.bvh", or "base clip 2" when the clip has no name.
+std::string clip_name(const char* side, std::size_t i, const std::vector<std::string>& names) {
+  return std::string(side) + " clip " + (i < names.size() ? names[i] : std::to_string(i + 1));
+}
+}  // namespace
+
 ActionModel build_action_model(const std::string& action, const std::string& base_style,
                                const std::vector<const Motion*>& base, const TrainOptions& o) {
   if (base.empty()) throw std::invalid_argument("no base clip given");
@@ -143,7 +150,8 @@ ActionModel build_action_model(const std::string& action, const std::string& bas
   m.boundary_poses = MotionMatrix::Zero(m.steps_per_cycle, channels);
   if (m.steps_per_cycle == 2) {
     if (minima.size() < 4)
-      throw std::runtime_error("base clip 1 has " + std::to_string(minima.size()) +
+      throw std::runtime_error(clip_name("base", 0, o.base_names) + " has " +
+                               std::to_string(minima.size()) +
                                " steps; a reference needs at least 4");
     const ParityReference ref = make_parity_reference(u0, minima, m.phi_channels);
     for (int c = 0; c < channels; ++c) {
@@ -155,9 +163,10 @@ ActionModel build_action_model(const std::string& action, const std::string& bas
   std::vector<PreparedClip> clips;
   std::vector<MotionMatrix> cycles;
   for (size_t i = 0; i < base.size(); ++i) {
-    clips.push_back(prepare_clip(m, *base[i], "base clip " + std::to_string(i + 1), o.phi));
+    const std::string name = clip_name("base", i, o.base_names);
+    clips.push_back(prepare_clip(m, *base[i], name, o.phi));
     if (clips.back().seg.cycles.empty())
-      throw std::runtime_error("base clip " + std::to_string(i + 1) + " holds no complete cycle");
+      throw std::runtime_error(name + " holds no complete cycle");
     for (MotionMatrix& w : warped_cycles(clips.back(), m.samples_per_step))
       cycles.push_back(std::move(w));
   }
@@ -218,12 +227,12 @@ StyleOffset train_offset(const ActionModel& model, const std::vector<const Motio
     throw std::invalid_argument("training needs base and target clips");
   const Skeleton& skel = base.front()->skeleton;
   const std::vector<char> is_angle = angle_columns(skel);
-  auto mean_over = [&](const std::vector<const Motion*>& clips, const char* side, int& count,
-                       double& step_s) {
+  auto mean_over = [&](const std::vector<const Motion*>& clips, const char* side,
+                       const std::vector<std::string>& names, int& count, double& step_s) {
     std::vector<MotionMatrix> cycles;
     std::vector<PreparedClip> prepared;
     for (size_t i = 0; i < clips.size(); ++i) {
-      const std::string name = std::string(side) + " clip " + std::to_string(i + 1);
+      const std::string name = clip_name(side, i, names);
       prepared.push_back(prepare_clip(model, *clips[i], name, o.phi));
       if (prepared.back().seg.cycles.empty())
         throw std::runtime_error(name + " holds no complete cycle");
@@ -239,8 +248,9 @@ StyleOffset train_offset(const ActionModel& model, const std::vector<const Motio
   off.from_style = model.base_style;
   off.to_style = to_style;
   double base_step_s = 0;
-  const MotionMatrix mb = mean_over(base, "base", off.base_cycles, base_step_s);
-  const MotionMatrix mt = mean_over(target, "target", off.target_cycles, off.target_step_s);
+  const MotionMatrix mb = mean_over(base, "base", o.base_names, off.base_cycles, base_step_s);
+  const MotionMatrix mt =
+      mean_over(target, "target", o.target_names, off.target_cycles, off.target_step_s);
   if (o.mask_joints.empty() || o.mask_joints == std::vector<std::string>{"default"})
     off.mask = default_mask(skel, true);
   else if (o.mask_joints == std::vector<std::string>{"paper"})

@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <tuple>
 #include <utility>
@@ -85,6 +86,40 @@ TEST_F(Cli, BadInputsFailWithoutLeavingOutput) {
     EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << e.path();
 }
 
+// -o naming the input take or the library is refused before anything is
+// written: both files stay as they were, byte for byte.
+TEST_F(Cli, ApplyRefusesToWriteOverItsInputOrTheLibrary) {
+  const auto bytes = [](const std::string& p) {
+    std::ifstream f(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  };
+  const std::string take = bytes(path("b1.bvh")), lib = bytes(path("lib.rslib"));
+  ASSERT_FALSE(take.empty());
+  ASSERT_FALSE(lib.empty());
+  for (const char* mode : {"offline", "live"}) {
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--mode", mode,
+                   path("b1.bvh"), "-o", path("b1.bvh")}),
+              2);
+    // The same file by another name.
+    EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--mode", mode,
+                   path("b1.bvh"), "-o", dir_ + "/./lib.rslib"}),
+              2);
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_NE(err.find("is the input take"), std::string::npos) << err;
+    EXPECT_NE(err.find("is the style library"), std::string::npos) << err;
+  }
+  EXPECT_EQ(bytes(path("b1.bvh")), take);
+  EXPECT_EQ(bytes(path("lib.rslib")), lib);
+  // Another existing file is written over, as before.
+  std::ofstream(path("old.bvh")) << "stale";
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", path("b1.bvh"), "-o",
+                 path("old.bvh")}),
+            0);
+  EXPECT_EQ(io::read_bvh(path("old.bvh")).frame_count(),
+            io::read_bvh(path("b1.bvh")).frame_count());
+}
+
 // Bad usage exits 2 (README), whichever part finds it: CLI11 (a missing
 // option, an unknown one, a value of the wrong kind or out of its set) or
 // the check of the mode's options; --help exits 0.
@@ -128,6 +163,149 @@ TEST_F(Cli, BadUsageExitsTwo) {
   EXPECT_EQ(cli({"--help"}), 0);
   EXPECT_EQ(cli({"apply", "--help"}), 0);
   EXPECT_NE(testing::internal::GetCapturedStdout().find("--model"), std::string::npos);
+}
+
+// eval's take lists are numbers or a usage error naming the option (an
+// empty list crashed, a letter said "stoi"); a protocol that finds no clip
+// is an error, not an empty table and exit 0.
+TEST_F(Cli, EvalRefusesBadTakeListsAndAProtocolWithNoClip) {
+  const std::string data = path("data");
+  ASSERT_EQ(cli({"synth", "--dataset", data, "--takes", "2"}), 0);
+  for (const auto& [option, list] :
+       std::vector<std::pair<std::string, std::string>>{{"--train-takes", ""},
+                                                        {"--train-takes", "a,b"},
+                                                        {"--train-takes", "1,,3"},
+                                                        {"--train-takes", "1,"},
+                                                        {"--test-takes", "0"},
+                                                        {"--test-takes", "-2"},
+                                                        {"--test-takes", "1000"}}) {
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(
+        cli({"eval", "--data", data, "--styles", "elderly", "--actions", "walk", option, list}), 2)
+        << option << " '" << list << "'";
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_NE(err.find(option + " '" + list + "' is not a list of take numbers"), std::string::npos)
+        << err;
+  }
+  testing::internal::CaptureStdout();
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(cli({"eval", "--data", data, "--actions", "wlak"}), 1);
+  EXPECT_EQ(cli({"eval", "--data", dir_}), 1);  // clips, none named as --pattern says
+  std::string err = testing::internal::GetCapturedStderr();
+  testing::internal::GetCapturedStdout();
+  EXPECT_NE(err.find("no clip in " + data + " matches --pattern"), std::string::npos) << err;
+  EXPECT_NE(err.find("for --actions wlak"), std::string::npos) << err;
+  EXPECT_NE(err.find("no clip in " + dir_ + " matches --pattern"), std::string::npos) << err;
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(cli({"eval", "--data", data, "--actions", ","}), 2);
+  err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("--actions ',' names no action"), std::string::npos) << err;
+  // The same data set with good lists runs and scores (takes 1 and 2 only).
+  testing::internal::CaptureStdout();
+  EXPECT_EQ(
+      cli({"eval", "--data", data, "--styles", "elderly", "--actions", "walk", "--train-takes", "1",
+           "--test-takes", "2", "--other-take", "1", "--ref-take", "1"}),
+      0);
+  const std::string table = testing::internal::GetCapturedStdout();
+  EXPECT_NE(table.find("walk    elderly      002"), std::string::npos) << table;
+}
+
+// A clip that cannot be trained on is named by its file ("target clip 1"
+// left the user to count), and extending a library with another K or N
+// than its action has is refused rather than ignored.
+TEST_F(Cli, TrainNamesTheClipItCannotUseAndKeepsAnActionsShape) {
+  ASSERT_EQ(cli({"synth", "--style", "elderly", "--duration", "0.6", "-o", path("short.bvh")}), 0);
+  const auto train = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = {"train", "--to", "elderly", "--base", path("b1.bvh")};
+    args.insert(args.end(), extra.begin(), extra.end());
+    testing::internal::CaptureStdout();
+    testing::internal::CaptureStderr();
+    const int rc = cli(args);
+    testing::internal::GetCapturedStdout();
+    return std::make_pair(rc, testing::internal::GetCapturedStderr());
+  };
+  auto [rc, err] = train({"--target", path("t1.bvh"), path("short.bvh"), "-o", path("new.rslib")});
+  EXPECT_EQ(rc, 1);
+  EXPECT_NE(err.find("target clip " + path("short.bvh") + " holds no complete cycle"),
+            std::string::npos)
+      << err;
+  std::tie(rc, err) =
+      train({path("short.bvh"), "--target", path("t1.bvh"), "-o", path("new.rslib")});
+  EXPECT_EQ(rc, 1);
+  EXPECT_NE(err.find("base clip " + path("short.bvh")), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(path("new.rslib")));
+  // lib.rslib's walk has K = 2, N = 32 (the defaults it was trained with).
+  std::tie(rc, err) = train({"--target", path("t1.bvh"), "-o", path("lib.rslib"), "--steps", "1"});
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(err.find("--steps 1: the library's action 'walk' has 2 steps a cycle"),
+            std::string::npos)
+      << err;
+  std::tie(rc, err) =
+      train({"--target", path("t1.bvh"), "-o", path("lib.rslib"), "--samples", "16"});
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(err.find("--samples 16: the library's action 'walk' has 32 samples a step"),
+            std::string::npos)
+      << err;
+  // The values it has, given or not, extend it.
+  EXPECT_EQ(train({"--target", path("t1.bvh"), "-o", path("lib.rslib"), "--steps", "2", "--samples",
+                   "32"})
+                .first,
+            0);
+}
+
+// Numbers no run can use are usage errors naming the option, found before
+// any file is read: a NaN weight was blamed on the output file (offline) or
+// on the style (live), a negative cutoff on the library written.
+TEST_F(Cli, NumbersOutOfTheirRangeAreUsageErrors) {
+  const std::string out = path("never.bvh"), lib = path("never.rslib");
+  const auto run = [&](std::vector<std::string> args, const std::string& expect) {
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(cli(args), 2) << args[1] << " ... " << args.back();
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_NE(err.find(expect), std::string::npos) << err;
+  };
+  for (const char* w : {"nan", "inf", "-inf", "1e39"})
+    for (const char* mode : {"offline", "live"})
+      run({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--mode", mode,
+           path("b1.bvh"), "-o", out, "--weight", w},
+          "--weight");
+  const std::vector<std::string> train = {
+      "train", "--to", "elderly", "--base", path("b1.bvh"), "--target", path("t1.bvh"), "-o", lib};
+  for (const char* c : {"-3", "nan"}) {
+    std::vector<std::string> args = train;
+    args.insert(args.end(), {"--cutoff", c});
+    run(args, "--cutoff");
+    args = train;
+    args.insert(args.end(), {"--cutoff-hz", c});
+    run(args, "--cutoff-hz");
+  }
+  run({"eval", "--data", dir_, "--cutoff", "-1"}, "--cutoff");
+  // A mix ending in '+', and --weight beside a mix whose every style has
+  // a weight of its own (it was dropped without a word).
+  run({"apply", "--model", path("lib.rslib"), "--style", "elderly:0.5+", path("b1.bvh"), "-o", out},
+      "empty style name");
+  run({"apply", "--model", path("lib.rslib"), "--style", "elderly:0.5", "--weight", "0.2",
+       path("b1.bvh"), "-o", out},
+      "--weight applies to no style");
+  EXPECT_FALSE(std::filesystem::exists(out));
+  EXPECT_FALSE(std::filesystem::exists(lib));
+  // What the options allow still runs: a negative weight, --weight for the
+  // style of a mix without one (the same output as giving it there), and a
+  // cutoff of 0 (no low-pass).
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--weight", "-0.5",
+                 path("b1.bvh"), "-o", path("neg.bvh")}),
+            0);
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly:0.25+elderly",
+                 "--weight", "0.5", path("b1.bvh"), "-o", path("mix.bvh")}),
+            0);
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly:0.25+elderly:0.5",
+                 path("b1.bvh"), "-o", path("mix2.bvh")}),
+            0);
+  EXPECT_EQ(io::format_bvh(io::read_bvh(path("mix.bvh"))),
+            io::format_bvh(io::read_bvh(path("mix2.bvh"))));
+  std::vector<std::string> args = train;
+  args.insert(args.end(), {"--cutoff", "0"});
+  EXPECT_EQ(cli(args), 0);
 }
 
 // An option that only the other mode reads is an error, not ignored (apply and eval).

@@ -25,13 +25,17 @@
 namespace restyle::tools {
 namespace {
 
+using io::kFinite;
 using io::kNonNegative;
 using io::kPositive;
 using io::usage_exit;
 
-// "elderly", "elderly:0.5" or "elderly:0.5+feminine:0.3".
+// "elderly", "elderly:0.5" or "elderly:0.5+feminine:0.3"; `weight` is the
+// weight of a style given without one.
 std::vector<StyleWeight> parse_mix(const std::string& text, double weight) {
   std::vector<StyleWeight> out;
+  if (!text.empty() && text.back() == '+')
+    throw CLI::ValidationError("--style", "empty style name in '" + text + "'");
   std::stringstream ss(text);
   std::string part;
   while (std::getline(ss, part, '+')) {
@@ -58,11 +62,23 @@ std::vector<StyleWeight> parse_mix(const std::string& text, double weight) {
   return out;
 }
 
-std::vector<int> parse_takes(const std::string& s) {
+// "1,3,5": take numbers, at least one, each a whole number from 1 to 999
+// (the file names hold three digits).
+std::vector<int> parse_takes(const std::string& option, const std::string& text) {
   std::vector<int> out;
-  std::stringstream ss(s);
+  std::stringstream ss(text);
   std::string part;
-  while (std::getline(ss, part, ',')) out.push_back(std::stoi(part));
+  const auto bad = [&]() {
+    return UsageError(option + " '" + text + "' is not a list of take numbers 1..999, e.g. 1,3,5");
+  };
+  while (std::getline(ss, part, ',')) {
+    if (part.empty() || part.size() > 3 || part.find_first_not_of("0123456789") != part.npos)
+      throw bad();
+    const int take = std::stoi(part);
+    if (take < 1) throw bad();
+    out.push_back(take);
+  }
+  if (out.empty() || text.back() == ',') throw bad();
   return out;
 }
 
@@ -71,6 +87,7 @@ struct TrainArgs {
   std::vector<std::string> base, target, mask;
   double cutoff_harmonics = TrainOptions{}.cutoff_harmonics, cutoff_hz = 0;
   int steps = 2, samples = 32;
+  bool steps_given = false, samples_given = false;
 };
 
 TrainOptions train_options(const TrainArgs& a) {
@@ -80,6 +97,8 @@ TrainOptions train_options(const TrainArgs& a) {
   o.cutoff_harmonics = a.cutoff_harmonics;
   o.cutoff_hz = a.cutoff_hz;
   o.mask_joints = a.mask;
+  o.base_names = a.base;
+  o.target_names = a.target;
   return o;
 }
 
@@ -108,9 +127,20 @@ int do_train(const TrainArgs& a) {
   if (model && model->base_style != a.from)
     throw std::runtime_error("library's action '" + a.action + "' has base style '" +
                              model->base_style + "', not '" + a.from + "'");
+  // An existing action keeps its model, so offsets trained earlier keep
+  // their meaning: asking for another K or N would be ignored.
+  if (model && a.steps_given && a.steps != model->steps_per_cycle)
+    throw UsageError("--steps " + std::to_string(a.steps) + ": the library's action '" + a.action +
+                     "' has " + std::to_string(model->steps_per_cycle) +
+                     " steps a cycle, which an existing action keeps (train it into a new "
+                     "library, or leave --steps out)");
+  if (model && a.samples_given && a.samples != model->samples_per_step)
+    throw UsageError("--samples " + std::to_string(a.samples) + ": the library's action '" +
+                     a.action + "' has " + std::to_string(model->samples_per_step) +
+                     " samples a step, which an existing action keeps (train it into a new "
+                     "library, or leave --samples out)");
   if (!model) {
-    // A new action: its base model comes from these base clips. An existing
-    // one keeps its model, so offsets trained earlier keep their meaning.
+    // A new action: its base model comes from these base clips.
     lib.actions.push_back(build_action_model(a.action, a.from, bp, o));
     model = &lib.actions.back();
   }
@@ -132,14 +162,37 @@ int do_train(const TrainArgs& a) {
 struct ApplyArgs {
   std::string model, style, action, mode = "offline", method = "gamma", in, out;
   double weight = 1.0;
+  bool weight_given = false;
   LiveOptions live;
 };
 
+// True when `out` names the file `other` is (both exist, one file).
+bool same_file(const std::string& out, const std::string& other) {
+  std::error_code ec;
+  return std::filesystem::equivalent(out, other, ec) && !ec;
+}
+
 int do_apply(const ApplyArgs& a) {
+  // One slip of the shell would replace the take or the trained library.
+  if (same_file(a.out, a.in))
+    throw UsageError("-o " + a.out + " is the input take; give another output file");
+  if (same_file(a.out, a.model))
+    throw UsageError("-o " + a.out + " is the style library (--model); give another output file");
   const StyleLibrary lib = io::load_library(a.model);
   const Motion clip = io::read_bvh(a.in);
   io::check_skeleton_matches(lib, clip.skeleton, a.in);
   const std::vector<StyleWeight> mix = parse_mix(a.style, a.weight);
+  if (a.weight_given && a.style.find(':') != std::string::npos) {
+    // elderly:0.5 --weight 0.2 gave 0.5: --weight weighs only the styles
+    // without a weight of their own, and here there may be none.
+    std::size_t unweighted = 0;
+    std::stringstream ss(a.style);
+    for (std::string part; std::getline(ss, part, '+');)
+      unweighted += part.find(':') == std::string::npos ? 1 : 0;
+    if (unweighted == 0)
+      throw UsageError("--weight applies to no style: every style in --style '" + a.style +
+                       "' has a weight of its own");
+  }
   if (a.mode == "live") {
     const Motion out = restyle_live(lib, clip, mix, a.action, a.live);
     io::write_bvh(a.out, out);
@@ -278,10 +331,11 @@ int do_eval(EvalArgs& a) {
   if (c.data_dir.empty()) throw UsageError("eval: give --data DIR or --input ...");
   if (!std::filesystem::is_directory(c.data_dir))
     throw std::invalid_argument("eval: " + c.data_dir + " is not a folder");
-  c.train_takes = parse_takes(a.train_takes);
-  c.test_takes = parse_takes(a.test_takes);
+  c.train_takes = parse_takes("--train-takes", a.train_takes);
+  c.test_takes = parse_takes("--test-takes", a.test_takes);
   c.actions = split(a.actions);
   c.styles = split(a.styles);
+  if (c.actions.empty()) throw UsageError("--actions '" + a.actions + "' names no action");
   c.live = a.mode == "live";
   c.apply.method = a.method == "interpolate" ? Method::kInterpolate : Method::kGamma;
   c.train.cutoff_harmonics = a.cutoff_harmonics;
@@ -293,6 +347,12 @@ int do_eval(EvalArgs& a) {
                    e.style.c_str(), e.test_take);
     if (tty && done == total) std::fprintf(stderr, "\n");
   });
+  if (cases.empty())
+    // An empty table and exit 0 read as a protocol that passed.
+    throw std::runtime_error("eval: no clip in " + c.data_dir + " matches --pattern " + c.pattern +
+                             " for --actions " + a.actions +
+                             (a.styles.empty() ? std::string() : " and --styles " + a.styles) +
+                             " (with --base-style " + c.base_style + ")");
   std::fputs(format_eval_table(cases).c_str(), stdout);
   for (const EvalCase& e : cases)
     if (!e.ok) return 1;
@@ -327,10 +387,16 @@ int run_cli(int argc, char** argv) {
           "-o,--output", ta.out,
           "style library file (created, or extended; an existing (action, from, to) is replaced)")
       ->required();
-  train->add_option("--cutoff", ta.cutoff_harmonics, "Γ low-pass cutoff in harmonics of the cycle")
-      ->capture_default_str();
-  train->add_option("--cutoff-hz", ta.cutoff_hz,
-                    "Γ low-pass cutoff in Hz of the base style's mean cycle (overrides --cutoff)");
+  train
+      ->add_option("--cutoff", ta.cutoff_harmonics,
+                   "Γ low-pass cutoff in harmonics of the cycle (0 = no low-pass)")
+      ->capture_default_str()
+      ->check(kNonNegative);
+  train
+      ->add_option("--cutoff-hz", ta.cutoff_hz,
+                   "Γ low-pass cutoff in Hz of the base style's mean cycle (overrides --cutoff; "
+                   "0 = use --cutoff)")
+      ->check(kNonNegative);
   train->add_option("--steps", ta.steps, "steps per cycle K (2 for walk and run, 1 for a jump)")
       ->capture_default_str()
       ->check(CLI::Range(1, 8));
@@ -348,8 +414,12 @@ int run_cli(int argc, char** argv) {
   apply->add_option("--model", aa.model, "style library file")->required();
   apply->add_option("--style", aa.style, "target style, or a mix: elderly:0.5+feminine:0.5")
       ->required();
-  apply->add_option("--weight", aa.weight, "weight w of the offset (negative and above 1 allowed)")
-      ->capture_default_str();
+  apply
+      ->add_option("--weight", aa.weight,
+                   "weight w of the offset (negative and above 1 allowed); of every style of a "
+                   "mix that has no weight of its own")
+      ->capture_default_str()
+      ->check(kFinite);
   apply->add_option("--action", aa.action, "action (default: recognised from the clip)");
   apply
       ->add_option("--mode", aa.mode,
@@ -421,8 +491,9 @@ int run_cli(int argc, char** argv) {
   eval->add_option("--method", ea.method, "gamma or interpolate (offline only)")
       ->check(CLI::IsMember({"gamma", "interpolate"}))
       ->capture_default_str();
-  eval->add_option("--cutoff", ea.cutoff_harmonics, "Γ cutoff, harmonics of the cycle")
-      ->capture_default_str();
+  eval->add_option("--cutoff", ea.cutoff_harmonics, "Γ cutoff, harmonics of the cycle (0 = none)")
+      ->capture_default_str()
+      ->check(kNonNegative);
   eval->add_option("--offset-cutoff", ea.config.live_options.offset_cutoff_hz,
                    "live: causal low-pass cutoff on the offset, Hz")
       ->capture_default_str()
@@ -451,9 +522,14 @@ int run_cli(int argc, char** argv) {
     return usage_exit(app, e);
   }
   try {
-    if (*train) return do_train(ta);
+    if (*train) {
+      ta.steps_given = train->get_option("--steps")->count() > 0;
+      ta.samples_given = train->get_option("--samples")->count() > 0;
+      return do_train(ta);
+    }
     if (*apply) {
       check_mode_options(*apply, aa.mode, aa.method);
+      aa.weight_given = apply->get_option("--weight")->count() > 0;
       return do_apply(aa);
     }
     if (*synth) return do_synth(sa);

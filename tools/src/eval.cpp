@@ -68,6 +68,8 @@ std::string fill_pattern(const std::string& pattern, const std::string& action,
 
 std::vector<EvalCase> run_eval(const EvalConfig& c,
                                const std::function<void(const EvalCase&, int, int)>& progress) {
+  if (c.train_takes.empty() || c.test_takes.empty())
+    throw std::invalid_argument("eval: the train and test take lists must not be empty");
   std::vector<EvalCase> cases;
   struct Plan {
     std::string action, style;
@@ -90,13 +92,18 @@ std::vector<EvalCase> run_eval(const EvalConfig& c,
     std::vector<const Motion*> base, target;
     StyleLibrary lib;
     std::string train_error;
+    TrainOptions train = c.train;  // its errors name the clips' files
+    for (int t : c.train_takes) {
+      train.base_names.push_back(path(pl.action, c.base_style, t));
+      train.target_names.push_back(path(pl.action, pl.style, t));
+    }
     try {
-      for (int t : c.train_takes) base.push_back(&load(path(pl.action, c.base_style, t)));
-      for (int t : c.train_takes) target.push_back(&load(path(pl.action, pl.style, t)));
+      for (const std::string& p : train.base_names) base.push_back(&load(p));
+      for (const std::string& p : train.target_names) target.push_back(&load(p));
       lib.skeleton = base.front()->skeleton;
-      lib.actions.push_back(build_action_model(pl.action, c.base_style, base, c.train));
+      lib.actions.push_back(build_action_model(pl.action, c.base_style, base, train));
       lib.actions.back().offsets.push_back(
-          train_offset(lib.actions.back(), base, target, pl.style, c.train));
+          train_offset(lib.actions.back(), base, target, pl.style, train));
     } catch (const std::exception& e) {
       train_error = std::string("training: ") + e.what();
     }

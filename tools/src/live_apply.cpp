@@ -21,7 +21,11 @@ Motion restyle_live(const StyleLibrary& library, const Motion& clip,
   }
   const LiveModel model = LiveModel::compile(lib, options);
   SubjectState state = make_subject_state(model);
-  if (!set_style(model, state, styles.front().style, static_cast<float>(styles.front().weight), 0))
+  const float weight = static_cast<float>(styles.front().weight);
+  if (!std::isfinite(weight))
+    throw UsageError("weight " + std::to_string(styles.front().weight) +
+                     " is not a finite number of a float's range");
+  if (!set_style(model, state, styles.front().style, weight, 0))
     throw std::invalid_argument("library has no style '" + styles.front().style + "'");
   Motion out = clip;
   const int channels = clip.channel_count();

@@ -27,6 +27,9 @@ struct TrainOptions {
   // joint carrying the global heading are never offset.
   std::vector<std::string> mask_joints;
   PhiOptions phi;
+  // What errors call the clips, in the order given (their files, say);
+  // a clip past the end is "base clip 2", "target clip 1" and so on.
+  std::vector<std::string> base_names, target_names;
 };
 
 // Per channel, 1 where the default mask offsets: rotation channels of joints

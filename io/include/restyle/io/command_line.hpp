@@ -51,6 +51,15 @@ inline CLI::Validator finite_range(double min, double max) {
       },
       "[" + CLI::detail::to_string(min) + " - " + CLI::detail::to_string(max) + "]");
 }
+// Any finite number (of a float's range), of either sign.
+inline const CLI::Validator kFinite = CLI::Validator(
+    [](std::string& text) -> std::string {
+      double v = 0;
+      if (!CLI::detail::lexical_cast(text, v) || !(std::fabs(v) <= kLargestOption))
+        return "must be a finite number, not " + text;
+      return std::string();
+    },
+    "FINITE");
 inline const CLI::Validator kPositive = finite_number(0, false, "POSITIVE");
 inline const CLI::Validator kNonNegative = finite_number(0, true, "NONNEGATIVE");
 
