@@ -123,12 +123,22 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--pub-hwm", config.pub_hwm, "Send high-water mark per subscriber, messages")
       ->capture_default_str();
-  app.set_config("--config", "", "Read options from a TOML/INI file (keys as the long options)");
+  app.set_config("--config", "",
+                 "Read options from a TOML/INI file (keys as the long options; an unknown key "
+                 "is an error)");
+  // A misspelt key (weigth, stlye) was ignored, and the daemon served the
+  // default without a word.
+  app.allow_config_extras(false);
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical or off")
       ->capture_default_str()
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   try {
     app.parse(argc, argv);
+  } catch (const CLI::ConfigError& e) {
+    std::fprintf(stderr,
+                 "restyled: --config: %s (a key must be one of the long options; see --help)\n",
+                 e.what());
+    return 2;
   } catch (const CLI::ParseError& e) {
     return restyle::io::usage_exit(app, e);  // bad usage is 2, as for restyle and restyle-replay
   }

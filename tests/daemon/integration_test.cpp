@@ -574,6 +574,24 @@ TEST(RestyledCommandLine, BadUsageExitsTwoAndABadModelOne) {
   std::tie(code, log) = run({"--model", dir + "/bad.rslib", "--sub", "tcp://127.0.0.1:1", "--pub",
                              "tcp://127.0.0.1:*", "--control", "tcp://127.0.0.1:*"});
   EXPECT_EQ(code, 1) << log;
+  // A --config file's misspelt key is bad usage too: ignored, it left the
+  // daemon serving the default (no weight, no style) without a word.
+  std::ofstream(dir + "/typo.toml") << "weigth = 0.5\n";
+  std::tie(code, log) = run({"--model", dir + "/bad.rslib", "--sub", "tcp://127.0.0.1:1",
+                             "--config", dir + "/typo.toml"});
+  EXPECT_EQ(code, 2) << log;
+  EXPECT_NE(log.find("--config: INI was not able to parse weigth"), std::string::npos) << log;
+  // Spelt right, it is read (an out-of-range weight is refused) ...
+  std::ofstream(dir + "/weight.toml") << "weight = 1.5\n";
+  std::tie(code, log) = run({"--model", dir + "/bad.rslib", "--sub", "tcp://127.0.0.1:1",
+                             "--config", dir + "/weight.toml"});
+  EXPECT_EQ(code, 2) << log;
+  EXPECT_NE(log.find("--weight"), std::string::npos) << log;
+  // ... and a good one gets as far as the model.
+  std::ofstream(dir + "/good.toml") << "weight = 0.5\nstyle = \"elderly\"\n";
+  std::tie(code, log) = run({"--model", dir + "/bad.rslib", "--sub", "tcp://127.0.0.1:1",
+                             "--config", dir + "/good.toml"});
+  EXPECT_EQ(code, 1) << log;
 }
 
 TEST_F(RestyledProcess, TwoSubjectsAtOnceEqualRestyleLive) {
