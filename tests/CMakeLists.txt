@@ -73,7 +73,7 @@ endif()
 # restyle-replay: play -> restyled -> record on loopback, native recordings, resampling, pacing.
 restyle_add_test(replay_test replay/replay_test.cpp replay/replay_cli_test.cpp
   replay/recording_test.cpp replay/resample_test.cpp replay/frame_steps_test.cpp
-  replay/syncer_test.cpp)
+  replay/syncer_test.cpp replay/control_client_test.cpp)
 target_link_libraries(replay_test PRIVATE restyle::replay restyle::daemon restyle::tools)
 # Scale-out: two daemons split the subjects by prefix (issue 5).
 restyle_add_test(daemon_scale_out_test daemon/scale_out_test.cpp)

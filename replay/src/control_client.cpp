@@ -40,7 +40,9 @@ std::string subject_line(const v1::SubjectStatus& s) {
          " skeleton_matches=" + (s.skeleton_matches() ? "yes" : "no") +
          " frames_in=" + std::to_string(s.frames_in()) +
          " frames_restyled=" + std::to_string(s.frames_restyled()) +
-         " last_frame_number=" + std::to_string(s.last_frame_number()) + "\n";
+         " last_frame_number=" + std::to_string(s.last_frame_number()) +
+         // Last: the reason is free text.
+         (s.mismatch().empty() ? std::string() : " mismatch=" + s.mismatch()) + "\n";
 }
 
 }  // namespace
@@ -109,7 +111,17 @@ std::string format_stats(const v1::ControlReply& r) {
   line("skeletons_in", std::to_string(s.skeletons_in()));
   line("skeletons_rejected", std::to_string(s.skeletons_rejected()));
   line("eos_in", std::to_string(s.eos_in()));
+  line("subjects_forgotten", std::to_string(s.subjects_forgotten()));
+  line("subjects_evicted", std::to_string(s.subjects_evicted()));
   line("control_requests", std::to_string(s.control_requests()));
+  line("control_errors", std::to_string(s.control_errors()));
+  line("reloads", std::to_string(s.reloads()));
+  line("reload_failures", std::to_string(s.reload_failures()));
+  line("control_clients_refused", std::to_string(s.control_clients_refused()));
+  line("subscribers_refused", std::to_string(s.subscribers_refused()));
+  line("frames_sent_from_buffers", std::to_string(s.frames_sent_from_buffers()));
+  line("frames_sent_own_message", std::to_string(s.frames_sent_own_message()));
+  line("send_buffers_held", std::to_string(s.send_buffers_held()));
   line("uptime_s", fmt("%.1f", s.uptime_s()));
   for (const v1::SubjectStatus& st : r.subjects()) out += subject_line(st);
   return out;
