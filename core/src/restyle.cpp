@@ -77,7 +77,6 @@ Motion restyle_offline(const ActionModel& model, const Motion& clip,
   Motion out = clip;
   const Eigen::Index channels = clip.values.cols();
   std::vector<double> g(static_cast<size_t>(channels));
-  double max_offset = 0;
   for (size_t i = 0; i < offsets.size(); ++i) {
     const StyleOffset& o = *offsets[i];
     const double w = styles[i].weight;
@@ -93,15 +92,17 @@ Motion restyle_offline(const ActionModel& model, const Motion& clip,
                              ? g[static_cast<size_t>(c)]
                              : wrap_deg(g[static_cast<size_t>(c)] - in);
         out.values(t, c) += w * e * d;
-        max_offset = std::max(max_offset, std::fabs(w * e * d));
       }
     }
   }
   if (report) {
+    // What the mix added, summed over its styles (the largest of one
+    // style's alone understated elderly+elderly by half).
+    report->max_offset_deg =
+        frames > 0 && channels > 0 ? (out.values - clip.values).cwiseAbs().maxCoeff() : 0.0;
     report->action = model.name;
     report->cycles = static_cast<int>(p.seg.cycles.size());
     report->boundaries = static_cast<int>(b.frames.size());
-    report->max_offset_deg = max_offset;
   }
   return out;
 }

@@ -149,6 +149,29 @@ TEST(StyleOracle, WeightScalesAndStylesAddAsAWeightedSum) {
   EXPECT_GT(d1.cwiseAbs().maxCoeff(), 1.0);
 }
 
+// The report's largest offset is what the whole mix changed: a style given
+// twice doubles it (it reported the largest of one style alone).
+TEST(StyleOracle, TheReportedLargestOffsetIsTheMixs) {
+  Trained t = train("walk", "elderly");
+  const Trained a = train("walk", "active");
+  t.model.offsets.push_back(a.model.offsets.front());
+  const Motion in = make("walk", "normal", 0, 1.0, 0.0);
+  for (const std::vector<StyleWeight>& mix :
+       std::vector<std::vector<StyleWeight>>{{{"elderly", 1.0}},
+                                             {{"elderly", 1.0}, {"elderly", 1.0}},
+                                             {{"elderly", 0.5}, {"active", 0.5}}}) {
+    ApplyReport rep;
+    const Motion out = restyle_offline(t.model, in, mix, {}, &rep);
+    EXPECT_DOUBLE_EQ(rep.max_offset_deg, (out.values - in.values).cwiseAbs().maxCoeff())
+        << mix.size() << " styles, " << mix.back().style;
+  }
+  ApplyReport one, twice;
+  (void)restyle_offline(t.model, in, {{"elderly", 1.0}}, {}, &one);
+  (void)restyle_offline(t.model, in, {{"elderly", 1.0}, {"elderly", 1.0}}, {}, &twice);
+  EXPECT_GT(one.max_offset_deg, 1.0);
+  EXPECT_NEAR(twice.max_offset_deg, 2 * one.max_offset_deg, 1e-9);
+}
+
 TEST(StyleOracle, UnknownStyleNamesTheKnownOnes) {
   const Trained t = train("walk", "elderly");
   const Motion in = make("walk", "normal", 0, 1.0, 0.0);

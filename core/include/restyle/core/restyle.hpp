@@ -33,7 +33,7 @@ struct ApplyReport {
   std::string action;
   int cycles = 0;
   int boundaries = 0;
-  double max_offset_deg = 0;
+  double max_offset_deg = 0;  // the largest change of any value, all styles together
 };
 
 // Restyles a whole clip offline: the clip is cut into cycles with the
