@@ -444,6 +444,12 @@ struct Daemon::Impl {
 Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   if (config.model_path.empty()) throw ConfigError("no model file given (--model)");
   if (config.sub_endpoints.empty()) throw ConfigError("no input endpoint given (--sub)");
+  for (const std::string* ep : {&config.pub_endpoint, &config.control_endpoint})
+    if (const std::string p = io::endpoint_problem(*ep); !p.empty())
+      throw ConfigError("endpoint " + *ep + ": " + p);
+  for (const std::string& ep : config.sub_endpoints)
+    if (const std::string p = io::endpoint_problem(ep); !p.empty())
+      throw ConfigError("endpoint " + ep + ": " + p);
   if (!(config.weight >= 0.0f && config.weight <= 1.0f))
     throw ConfigError("weight " + std::to_string(config.weight) + " is outside 0..1");
   if (!(config.subject_timeout_s > 0)) throw ConfigError("subject timeout must be > 0 s");

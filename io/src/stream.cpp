@@ -124,6 +124,18 @@ bool word_has_separator(const char* p) noexcept {
 }
 }  // namespace
 
+std::string endpoint_problem(std::string_view endpoint) {
+  if (endpoint.substr(0, 6) != "tcp://") return "";
+  const std::size_t colon = endpoint.rfind(':');
+  if (colon < 6) return "";  // no port: libzmq says so
+  const std::string_view port = endpoint.substr(colon + 1);
+  if (port.empty() || port == "*" || port.find_first_not_of("0123456789") != port.npos) return "";
+  const std::size_t digits = port.find_first_not_of('0');
+  if (digits != port.npos && (port.size() - digits > 5 || std::stoul(std::string(port)) > 65535))
+    return "port " + std::string(port) + " is out of range (0 to 65535, or * for any free one)";
+  return "";
+}
+
 bool valid_subject(std::string_view subject) noexcept {
   const std::size_t n = subject.size();
   if (n == 0 || n > kMaxSubjectBytes) return false;

@@ -8,6 +8,7 @@
 #include <zmq.hpp>
 
 #include "restyle/io/stream.hpp"
+#include "restyle/replay/player.hpp"  // UsageError
 
 namespace restyle::replay {
 namespace {
@@ -50,6 +51,8 @@ std::string subject_line(const v1::SubjectStatus& s) {
 v1::ControlReply control_request(const std::string& endpoint, v1::ControlRequest request,
                                  double timeout_s, const CurveClient& curve) {
   request.set_version(io::kStreamProtocolVersion);
+  if (const std::string p = io::endpoint_problem(endpoint); !p.empty())
+    throw UsageError("--control " + endpoint + ": " + p);
   zmq::context_t context{1};
   zmq::socket_t req{context, zmq::socket_type::req};
   req.set(zmq::sockopt::linger, 0);

@@ -261,6 +261,8 @@ void check_options(const PlayOptions& o) {
                      " seconds");
   if (o.send_hwm < 1) throw UsageError("the send HWM must be at least 1");
   if (o.pub_endpoint.empty()) throw UsageError("no endpoint to publish on (--pub)");
+  if (const std::string p = io::endpoint_problem(o.pub_endpoint); !p.empty())
+    throw UsageError("--pub " + o.pub_endpoint + ": " + p);
   if (o.curve_secret.empty() != o.curve_clients.empty())
     throw UsageError(
         "CURVE needs both --curve-secret FILE (this player's key pair) and --curve-clients DIR "

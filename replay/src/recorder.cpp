@@ -122,6 +122,8 @@ struct Recorder::Impl {
 
 Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
   if (options.sub_endpoint.empty()) throw UsageError("no endpoint to record from (--sub)");
+  if (const std::string p = io::endpoint_problem(options.sub_endpoint); !p.empty())
+    throw UsageError("--sub " + options.sub_endpoint + ": " + p);
   if (options.output.empty()) throw UsageError("no output given (-o)");
   for (const std::string& s : options.subjects)
     if (!io::valid_subject(s))

@@ -574,6 +574,17 @@ TEST(RestyledCommandLine, BadUsageExitsTwoAndABadModelOne) {
   std::tie(code, log) = run({"--model", dir + "/bad.rslib", "--sub", "tcp://127.0.0.1:1", "--pub",
                              "tcp://127.0.0.1:*", "--control", "tcp://127.0.0.1:*"});
   EXPECT_EQ(code, 1) << log;
+  // A port libzmq would cut to 16 bits (:99999 bound :34463) is refused.
+  for (const char* option : {"--pub", "--control", "--sub"}) {
+    std::vector<std::string> args = {"--model", dir + "/bad.rslib",
+                                     "--sub",   "tcp://127.0.0.1:1",
+                                     option,    "tcp://127.0.0.1:99999"};
+    std::tie(code, log) = run(args);
+    EXPECT_EQ(code, 1) << option << ": " << log;
+    EXPECT_NE(log.find("endpoint tcp://127.0.0.1:99999: port 99999 is out of range"),
+              std::string::npos)
+        << log;
+  }
   // A --config file's misspelt key is bad usage too: ignored, it left the
   // daemon serving the default (no weight, no style) without a word.
   std::ofstream(dir + "/typo.toml") << "weigth = 0.5\n";

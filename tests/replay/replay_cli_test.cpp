@@ -806,6 +806,22 @@ TEST_F(ReplayCli, RecordBadOptions) {
   EXPECT_TRUE(has(bad.err, "is not a subject name")) << bad.err;
 }
 
+// A port past 65535 is bad usage naming it: libzmq kept its low 16 bits,
+// so play --pub tcp://127.0.0.1:99999 published on :34463 and nobody heard.
+TEST_F(ReplayCli, APortOutOfRangeIsBadUsage) {
+  const std::string why = "port 99999 is out of range (0 to 65535";
+  const CliRun play = cli({"play", path("ok.bvh"), "--pub", "tcp://127.0.0.1:99999", "--no-wait"});
+  EXPECT_EQ(play.code, 2) << play.err;
+  EXPECT_TRUE(has(play.err, "--pub tcp://127.0.0.1:99999: " + why)) << play.err;
+  const CliRun record = cli({"record", "--sub", "tcp://127.0.0.1:99999", "-o", path("never")});
+  EXPECT_EQ(record.code, 2) << record.err;
+  EXPECT_TRUE(has(record.err, "--sub tcp://127.0.0.1:99999: " + why)) << record.err;
+  EXPECT_FALSE(fs::exists(path("never")));
+  const CliRun control = cli({"control", "--control", "tcp://127.0.0.1:99999", "stats"});
+  EXPECT_EQ(control.code, 2) << control.err;
+  EXPECT_TRUE(has(control.err, "--control tcp://127.0.0.1:99999: " + why)) << control.err;
+}
+
 TEST_F(ReplayCli, ControlWithoutADaemon) {
   const CliRun r = cli({"control", "--control", "tcp://127.0.0.1:1", "--timeout", "0.2", "stats"});
   EXPECT_EQ(r.code, 1);

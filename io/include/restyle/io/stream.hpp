@@ -58,6 +58,11 @@ struct Topic {
 Topic parse_topic(std::string_view topic) noexcept;
 bool valid_subject(std::string_view subject) noexcept;
 
+// Why a ZeroMQ endpoint cannot be meant as written, or "" when it can: a
+// tcp:// port past 65535 (libzmq keeps its low 16 bits, so :99999 bound
+// :34463 without a word). Other mistakes libzmq refuses itself.
+std::string endpoint_problem(std::string_view endpoint);
+
 // Serialises `m` into `buffer`, reusing its capacity (no allocation once the
 // buffer has grown to the largest message). False if `m` cannot be encoded.
 bool serialize_into(const google::protobuf::MessageLite& m, std::string& buffer) noexcept;
