@@ -44,6 +44,8 @@ restyle_add_test(core_segmentation_test core/segmentation_test.cpp core/score_te
 restyle_add_test(io_model_file_test io/model_file_test.cpp)
 restyle_add_test(io_mapped_file_test io/mapped_file_test.cpp)
 restyle_add_test(io_endpoint_test io/endpoint_test.cpp)
+restyle_add_test(io_output_file_test io/output_file_test.cpp)
+target_link_libraries(io_output_file_test PRIVATE restyle::core)
 restyle_add_test(io_frame_wire_test io/frame_wire_test.cpp support/alloc_counter.cpp)
 restyle_add_test(core_synth_test core/synth_test.cpp)
 restyle_add_test(core_train_test core/train_test.cpp)

@@ -674,6 +674,7 @@ int copy_spool(int from, int to, std::uint64_t bytes) {
 }  // namespace
 
 BvhWriter::BvhWriter(std::string path, const Skeleton& skeleton) : path_(std::move(path)) {
+  check_output_file(path_);
   try {
     validate_skeleton(skeleton, skeleton.channel_count());
   } catch (const std::invalid_argument& e) {

@@ -112,6 +112,11 @@ int commit(int fd, const std::string& tmp, const std::string& path, Existing exi
   if (err != 0) return err;
   if (existing == Existing::kReplace) {
     *written = path;
+    // A device or a pipe made under the name since the writer's check is
+    // not replaced either (check_output_file).
+    struct stat st {};
+    if (::lstat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISLNK(st.st_mode))
+      return EEXIST;
     if (std::rename(tmp.c_str(), path.c_str()) != 0) return errno;
     sync_folder(path);
     return 0;
@@ -133,8 +138,23 @@ std::string numbered_path(const std::string& path, int n) {
       .string();
 }
 
+void check_output_file(const std::string& path) {
+  struct stat st {};
+  if (::lstat(path.c_str(), &st) != 0 || S_ISREG(st.st_mode) || S_ISLNK(st.st_mode)) return;
+  const char* what = S_ISDIR(st.st_mode)    ? "a directory"
+                     : S_ISCHR(st.st_mode)  ? "a character device"
+                     : S_ISBLK(st.st_mode)  ? "a block device"
+                     : S_ISFIFO(st.st_mode) ? "a pipe"
+                     : S_ISSOCK(st.st_mode) ? "a socket"
+                                            : "not a regular file";
+  throw FileError(path, 0,
+                  std::string("is ") + what + ", not a file an output can be written to (its " +
+                      "place would be taken); give a file name");
+}
+
 std::string write_file_atomic(const std::string& path, std::string_view content,
                               Existing existing) {
+  check_output_file(path);
   std::string tmp = path + ".tmp-XXXXXX";
   const int fd = mkstemp(tmp.data());
   if (fd < 0) throw FileError(path, 0, std::string("cannot write: ") + std::strerror(errno));

@@ -472,6 +472,7 @@ SalvagedRecording salvage_records(std::string_view bytes, const std::string& pat
 RecordingWriter::RecordingWriter(std::string path, const std::string& subject,
                                  std::uint32_t protocol_version)
     : path_(std::move(path)), partial_(path_ + ".partial-XXXXXX") {
+  check_output_file(path_);
   if (!valid_subject(subject))
     throw FileError(
         path_, 0,

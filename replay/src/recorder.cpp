@@ -153,6 +153,7 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
     if (!fs::is_directory(folder, ec))
       throw io::FileError(options.output, 0,
                           "cannot write: the folder " + folder + " does not exist");
+    io::check_output_file(options.output);  // before the take, not at its end
   }
   try {
     probe_writable(folder);

@@ -105,6 +105,7 @@ RepairSummary repair_recording(const std::string& input, const std::string& outp
   // A repair runs after something went wrong: it must not cost another take.
   if (!overwrite && fs::exists(output, ec))
     throw io::FileError(output, 0, "exists and is kept; give another name, or --overwrite");
+  io::check_output_file(output);
   // A take of hours is gone through once, a record at a time: the input is
   // mapped, not read onto the heap, and each record kept is written out as
   // it is found, so memory does not grow with the file.

@@ -695,6 +695,24 @@ TEST_F(ReplayCli, RepairThatCannotWriteLeavesNothing) {
   }
 }
 
+// An output that is a pipe (or a device) is refused, --overwrite or not,
+// before anything is read or recorded: as root, repair -o /dev/null
+// --overwrite put a file in /dev/null's place.
+TEST_F(ReplayCli, APipeAsTheOutputIsRefusedAndStaysAPipe) {
+  std::ofstream(path("in.rsrec"), std::ios::binary) << io::encode_recording(jo_recording(60), "x");
+  for (const char* name : {"out.rsrec", "out.bvh"}) {
+    const std::string fifo = path(name);
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    const std::string why = fifo + ": is a pipe, not a file an output can be written to";
+    expect_fails({"repair", path("in.rsrec"), "-o", fifo, "--overwrite"}, 1, why);
+    expect_fails({"record", "--sub", "tcp://127.0.0.1:1", "-o", fifo, "--overwrite", "--format",
+                  std::string(name).find(".bvh") != std::string::npos ? "bvh" : "native"},
+                 1, why);
+    expect_fails({"record", "--sub", "tcp://127.0.0.1:1", "-o", fifo}, 1, why);
+    EXPECT_TRUE(fs::is_fifo(fifo)) << name;
+  }
+}
+
 TEST_F(ReplayCli, RepairThatCannotKeepAFrameWritesNothing) {
   const auto fails = [&](const std::vector<std::string>& args, int code, const std::string& what) {
     EXPECT_EQ(expect_fails(args, code, what).out, "");

@@ -4,6 +4,7 @@
 #include "restyle/tools/cli.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <filesystem>
 #include <fstream>
@@ -111,6 +112,15 @@ TEST_F(Cli, ApplyRefusesToWriteOverItsInputOrTheLibrary) {
   }
   EXPECT_EQ(bytes(path("b1.bvh")), take);
   EXPECT_EQ(bytes(path("lib.rslib")), lib);
+  // A pipe is not written over either (it would have become a file).
+  ASSERT_EQ(::mkfifo(path("pipe.bvh").c_str(), 0600), 0);
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", path("b1.bvh"), "-o",
+                 path("pipe.bvh")}),
+            1);
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find(path("pipe.bvh") + ": is a pipe"), std::string::npos) << err;
+  EXPECT_TRUE(std::filesystem::is_fifo(path("pipe.bvh")));
   // Another existing file is written over, as before.
   std::ofstream(path("old.bvh")) << "stale";
   EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", path("b1.bvh"), "-o",

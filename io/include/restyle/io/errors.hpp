@@ -33,6 +33,13 @@ enum class Existing : std::uint8_t {
 // "take-2.bvh".
 std::string numbered_path(const std::string& path, int n);
 
+// Throws FileError when `path` exists and is not a regular file (nor a
+// symbolic link, which a write replaces, leaving what it points to): the
+// rename that finishes a write would put a file in place of a device, a
+// pipe or a socket (as root, `-o /dev/null --overwrite` replaced /dev/null).
+// Every writer here checks before it starts, and once more at its rename.
+void check_output_file(const std::string& path);
+
 // Writes `content` to `path` through a temporary file in the same folder and
 // a rename, so that a reader never sees a half-written file and a failure
 // leaves nothing behind. Returns the path written: `path`, or with kKeep the
