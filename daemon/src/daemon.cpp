@@ -33,6 +33,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr auto kPollTimeout = std::chrono::milliseconds(100);
+// How long after an input's disconnect libzmq has to say it reconnects
+// before the disconnect is taken for a protocol error, which libzmq does not
+// reconnect. Its CONNECT_RETRIED event follows the DISCONNECTED one as soon
+// as its I/O thread has started the new connection's timer (microseconds
+// when it is not busy); one later than this costs only a reconnect of ours.
+constexpr auto kProtocolErrorWait = std::chrono::milliseconds(100);
 // While frames keep coming, the control, monitor and ZAP sockets are polled
 // once every this long (Daemon::Impl::run()).
 constexpr auto kSideSocketsEvery = std::chrono::milliseconds(5);
@@ -319,6 +325,17 @@ struct Daemon::Impl {
   void on_skeleton(std::string_view subject, const zmq::message_t& payload);
   void on_eos(std::string_view subject, const zmq::message_t& payload);
   void on_monitor();
+  // Inputs disconnected that libzmq has not said it reconnects: after a
+  // protocol error (a message over the size limit) it does not, after the
+  // source went away it does at once (ZMQ_EVENT_CONNECT_RETRIED follows).
+  // One still here kProtocolErrorWait later is counted oversized and
+  // reconnected by reconnect_dropped().
+  struct Disconnect {
+    std::string endpoint;
+    Clock::time_point at;
+  };
+  std::vector<Disconnect> disconnects;
+  void reconnect_dropped(Clock::time_point now);
   // The read-ahead (on_input()), in two stages a message apart: a message's
   // payload and its subject's first lines, then the filter state they point to.
   void prefetch_subject(Input& a) noexcept;
@@ -535,7 +552,8 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
       "inproc://restyled-monitor-" + std::to_string(reinterpret_cast<std::uintptr_t>(this));
   // Its bind of the monitor's endpoint can be interrupted as well (it cleans up first).
   attempt("monitor the input socket at", monitor_ep, [&] {
-    if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(), ZMQ_EVENT_DISCONNECTED) != 0)
+    if (zmq_socket_monitor(sub.handle(), monitor_ep.c_str(),
+                           ZMQ_EVENT_DISCONNECTED | ZMQ_EVENT_CONNECT_RETRIED) != 0)
       throw zmq::error_t();
   });
   attempt("connect to the input's monitor", monitor_ep, [&] { monitor.connect(monitor_ep); });
@@ -1077,16 +1095,39 @@ void Daemon::Impl::on_monitor() {
     (void)monitor.recv(address, zmq::recv_flags::none);
     std::uint16_t id = 0;
     if (event.size() >= 2) std::memcpy(&id, event.data(), 2);
-    if (id != ZMQ_EVENT_DISCONNECTED) continue;
-    const std::string ep = address.to_string();
-    ++dropped_by[static_cast<std::size_t>(Drop::kOversized)];
-    spdlog::warn(
-        "input {} disconnected (a message over the {}-byte limit, or the source went "
-        "away); reconnecting",
-        ep, config.max_message_bytes);
+    std::string ep = address.to_string();
     if (std::find(config.sub_endpoints.begin(), config.sub_endpoints.end(), ep) ==
         config.sub_endpoints.end())
       continue;
+    const auto same = [&](const Disconnect& d) { return d.endpoint == ep; };
+    if (id == ZMQ_EVENT_DISCONNECTED) {
+      if (std::none_of(disconnects.begin(), disconnects.end(), same))
+        disconnects.push_back({std::move(ep), Clock::now()});
+    } else if (id == ZMQ_EVENT_CONNECT_RETRIED) {
+      // libzmq reconnects by itself: the source went away (a player that
+      // ended, a restart), which drops nothing; before, every such
+      // disconnect was counted as an oversized message.
+      const auto it = std::find_if(disconnects.begin(), disconnects.end(), same);
+      if (it != disconnects.end()) {
+        spdlog::info("input {} disconnected (the source went away); libzmq reconnects", ep);
+        disconnects.erase(it);
+      }
+    }
+  }
+  reconnect_dropped(Clock::now());
+}
+
+void Daemon::Impl::reconnect_dropped(Clock::time_point now) {
+  for (std::size_t i = 0; i < disconnects.size();) {
+    if (now - disconnects[i].at < kProtocolErrorWait) {
+      ++i;
+      continue;
+    }
+    const std::string ep = std::move(disconnects[i].endpoint);
+    disconnects.erase(disconnects.begin() + static_cast<std::ptrdiff_t>(i));
+    ++dropped_by[static_cast<std::size_t>(Drop::kOversized)];
+    spdlog::warn("input {} dropped by libzmq (a message over the {}-byte limit); reconnecting", ep,
+                 config.max_message_bytes);
     // Both calls take in the input's commands: its events are asked again.
     input_drained = false;
     try {
@@ -1530,6 +1571,7 @@ void Daemon::Impl::run(const volatile std::sig_atomic_t& stop,
     now = Clock::now();
     announce_due(now);
     forget_idle(now);
+    if (!disconnects.empty()) reconnect_dropped(now);
     if (reload_gen && *reload_gen != seen_gen) {
       seen_gen = *reload_gen;
       spdlog::info("SIGHUP: reloading {}", model->path);

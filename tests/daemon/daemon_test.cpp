@@ -842,6 +842,39 @@ TEST_F(DaemonTest, OversizedMessageIsCountedAndTheInputReconnects) {
   EXPECT_GE(count(stats().dropped(), "oversized"), 1u);
 }
 
+// A source that goes away and comes back (a player that ended, a restart)
+// drops nothing: libzmq reconnects by itself, and the daemon no longer
+// counts the disconnect as an oversized message.
+TEST_F(DaemonTest, ASourceThatGoesAwayIsNotCountedOversized) {
+  start();
+  announce("alice");
+  const std::string endpoint = source_.get(zmq::sockopt::last_endpoint);
+  for (int round = 0; round < 3; ++round) {
+    source_.close();
+    source_ = zmq::socket_t(context_, zmq::socket_type::pub);
+    source_.set(zmq::sockopt::linger, 0);
+    // libzmq lets the old listener go on its I/O thread, a moment later.
+    const auto deadline = Clock::now() + 5s;
+    for (bool bound = false; !bound;) {
+      try {
+        source_.bind(endpoint);
+        bound = true;
+      } catch (const zmq::error_t& e) {
+        ASSERT_EQ(e.num(), EADDRINUSE) << e.what();
+        ASSERT_LT(Clock::now(), deadline) << "cannot bind " << endpoint << " again";
+        std::this_thread::sleep_for(10ms);
+      }
+    }
+    announce("alice");  // until the daemon has reconnected
+  }
+  send_frame(frame("alice", 1, 1000000));
+  EXPECT_EQ(next_frame("alice").frame_number(), 1u);
+  std::this_thread::sleep_for(300ms);  // past the daemon's wait for libzmq's reconnect
+  const v1::Stats s = stats();
+  EXPECT_EQ(count(s.dropped(), "oversized"), 0u);
+  EXPECT_EQ(s.frames_in(), 1u);
+}
+
 TEST_F(DaemonTest, SkeletonThatDoesNotFitTheModelPassesThroughAndIsReported) {
   start();
   announce("alice");
