@@ -294,9 +294,12 @@ int run_replay_cli(int argc, char** argv) {
                    "takes (frames are never dropped)")
       ->capture_default_str();
   play->add_flag("--loop", pa.loop, "start over at the end of each file (no end of stream)");
+  // One name each time it is given: `--subject a --subject b f1 f2` took the
+  // files as names too.
   play->add_option("--subject", pa.subjects,
-                   "subject name per file, in order (default: the file name, or the recorded "
-                   "subject of a recording)");
+                   "subject name per file, in order, once per name: --subject a --subject b "
+                   "(default: the file name, or the recorded subject of a recording)")
+      ->allow_extra_args(false);
   CLI::Option* wait =
       play->add_option("--wait-subscribers", pa.wait,
                        "before the first frame, wait until N subscriptions cover every subject's "
@@ -337,12 +340,18 @@ int run_replay_cli(int argc, char** argv) {
                    "a file for one subject; a folder (SUBJECT.bvh or SUBJECT.rsrec inside) when it "
                    "is a folder, ends in '/', or several --subject are given")
       ->required();
-  record->add_option("--subject", ra.subjects, "record this subject (repeatable; default: all)");
+  record
+      ->add_option("--subject", ra.subjects,
+                   "record this subject (once per name: --subject a --subject b; default: all)")
+      ->allow_extra_args(false);
   record->add_option("--format", ra.format, "bvh or native (every field of every message)")
       ->check(CLI::IsMember({"bvh", "native"}))
       ->capture_default_str();
   record->add_option("--frames", ra.frames, "stop once every subject has N frames (0 = no limit)")
-      ->capture_default_str();
+      ->capture_default_str()
+      // CLI11 reads an unsigned number with strtoull, which takes -5 for
+      // 2^64 - 5: no limit.
+      ->check(io::kNonNegative);
   record->add_option("--duration", ra.duration, "stop after S seconds (0 = no limit)")
       ->capture_default_str()
       ->check(io::kNonNegative);

@@ -824,6 +824,23 @@ TEST_F(ReplayCli, RecordBadOptions) {
   EXPECT_TRUE(has(bad.err, "is not a subject name")) << bad.err;
 }
 
+// --subject takes one name each time: given before the files, it took them
+// as names too ("1 file but 3 --subject names"). And a negative --frames is
+// refused, where CLI11's strtoull made -5 into no limit.
+TEST_F(ReplayCli, SubjectNamesBeforeTheFilesAndANegativeFrameLimit) {
+  fs::copy_file(path("ok.bvh"), path("two.bvh"));
+  const CliRun play = cli({"play", "--pub", "tcp://127.0.0.1:*", "--no-wait", "--speed", "max",
+                           "--subject", "x", "--subject", "y", path("ok.bvh"), path("two.bvh")});
+  EXPECT_EQ(play.code, 0) << play.err;
+  EXPECT_TRUE(has(play.out, "played x (")) << play.out;
+  EXPECT_TRUE(has(play.out, "), y (")) << play.out;
+  const CliRun record =
+      cli({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("never.bvh"), "--frames", "-5"});
+  EXPECT_EQ(record.code, 2) << record.err;
+  EXPECT_TRUE(has(record.err, "--frames: must be a finite number >= 0, not -5")) << record.err;
+  EXPECT_FALSE(fs::exists(path("never.bvh")));
+}
+
 // A port past 65535 is bad usage naming it: libzmq kept its low 16 bits,
 // so play --pub tcp://127.0.0.1:99999 published on :34463 and nobody heard.
 TEST_F(ReplayCli, APortOutOfRangeIsBadUsage) {
