@@ -153,9 +153,9 @@ std::string encode_recording(const Recording& r, const std::string& path, std::u
   if (version != 1 && version != kRecordingFormatVersion)
     throw FileError(path, 0, "cannot write recording format version " + std::to_string(version));
   if (!valid_subject(r.subject))
-    throw FileError(
-        path, 0,
-        "cannot record subject '" + r.subject + "': a subject is 1 to 64 bytes without '/' or NUL");
+    throw FileError(path, 0,
+                    "cannot record subject '" + r.subject +
+                        "': a subject is 1 to 64 bytes of UTF-8 without '/' or NUL");
   const bool checked = version >= 2;
   const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
   std::size_t size = kFixedHeaderBytes + r.subject.size() + head + kEndRecordPayloadBytes;
@@ -215,7 +215,7 @@ std::size_t read_header(std::string_view bytes, const std::string& path, Recordi
          " remain");
   r.subject = std::string(bytes.substr(kFixedHeaderBytes, subject_bytes));
   if (!valid_subject(r.subject))
-    fail("the subject at byte offset 18 is not 1 to 64 bytes without '/' or NUL");
+    fail("the subject at byte offset 18 is not 1 to 64 bytes of UTF-8 without '/' or NUL");
   return kFixedHeaderBytes + subject_bytes;
 }
 
@@ -474,9 +474,9 @@ RecordingWriter::RecordingWriter(std::string path, const std::string& subject,
     : path_(std::move(path)), partial_(path_ + ".partial-XXXXXX") {
   check_output_file(path_);
   if (!valid_subject(subject))
-    throw FileError(
-        path_, 0,
-        "cannot record subject '" + subject + "': a subject is 1 to 64 bytes without '/' or NUL");
+    throw FileError(path_, 0,
+                    "cannot record subject '" + subject +
+                        "': a subject is 1 to 64 bytes of UTF-8 without '/' or NUL");
   fd_ = mkostemp(partial_.data(), O_CLOEXEC);
   if (fd_ < 0) throw FileError(path_, 0, std::string("cannot write: ") + std::strerror(errno));
   // Readable as the finished file will be (mkstemp's 0600 otherwise): what a

@@ -116,11 +116,45 @@ constexpr std::uint64_t has_zero_byte(std::uint64_t w) noexcept {
   constexpr std::uint64_t kOnes = 0x0101010101010101u;
   return (w - kOnes) & ~w & (kOnes << 7);
 }
-// True if one of the 8 bytes at `p` is '/' or NUL.
-bool word_has_separator(const char* p) noexcept {
+// True if one of the 8 bytes at `p` is '/' or NUL; ORs the word into `seen`.
+bool word_has_separator(const char* p, std::uint64_t& seen) noexcept {
   std::uint64_t w;
   std::memcpy(&w, p, sizeof w);
+  seen |= w;
   return (has_zero_byte(w) | has_zero_byte(w ^ 0x2f2f2f2f2f2f2f2fu)) != 0;
+}
+constexpr std::uint64_t kHighBits = 0x8080808080808080u;
+
+// Well-formed UTF-8 (RFC 3629): no overlong form, no surrogate, nothing
+// past U+10FFFF, no sequence cut short.
+bool valid_utf8(const unsigned char* p, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n;) {
+    const unsigned char c = p[i];
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    std::size_t len = 0;
+    unsigned char lo = 0x80, hi = 0xbf;  // the range of the second byte
+    if (c >= 0xc2 && c <= 0xdf) {
+      len = 2;
+    } else if (c >= 0xe0 && c <= 0xef) {
+      len = 3;
+      if (c == 0xe0) lo = 0xa0;  // overlong
+      if (c == 0xed) hi = 0x9f;  // surrogates
+    } else if (c >= 0xf0 && c <= 0xf4) {
+      len = 4;
+      if (c == 0xf0) lo = 0x90;  // overlong
+      if (c == 0xf4) hi = 0x8f;  // past U+10FFFF
+    } else {
+      return false;  // a continuation byte first, 0xc0, 0xc1 or 0xf5 and up
+    }
+    if (n - i < len || p[i + 1] < lo || p[i + 1] > hi) return false;
+    for (std::size_t k = 2; k < len; ++k)
+      if ((p[i + k] & 0xc0) != 0x80) return false;
+    i += len;
+  }
+  return true;
 }
 }  // namespace
 
@@ -143,14 +177,21 @@ bool valid_subject(std::string_view subject) noexcept {
   // Every frame's topic is checked here. A loop comparing each byte with both
   // cost 142 instructions for a 14-byte name; this takes 8 bytes a step, the
   // last step overlapping the one before (docs/BENCHMARKS.md, stop 18).
+  // A byte with its top bit set is looked at again as UTF-8 (PROTOCOL.md: a
+  // subject is a protobuf string, which a consumer's parser refuses when it
+  // is not UTF-8); an ASCII name costs an OR a word.
+  std::uint64_t seen = 0;
   if (n < 8) {
-    for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t i = 0; i < n; ++i) {
       if (p[i] == '/' || p[i] == '\0') return false;
-    return true;
+      seen |= static_cast<unsigned char>(p[i]);
+    }
+  } else {
+    for (std::size_t i = 0; i + 8 < n; i += 8)
+      if (word_has_separator(p + i, seen)) return false;
+    if (word_has_separator(p + n - 8, seen)) return false;
   }
-  for (std::size_t i = 0; i + 8 < n; i += 8)
-    if (word_has_separator(p + i)) return false;
-  return !word_has_separator(p + n - 8);
+  return (seen & kHighBits) == 0 || valid_utf8(reinterpret_cast<const unsigned char*>(p), n);
 }
 
 Topic parse_topic(std::string_view topic) noexcept {

@@ -328,7 +328,7 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
     const std::string name = options.subjects.empty() ? "" : options.subjects[i];
     if (!name.empty() && !io::valid_subject(name))
       throw UsageError("--subject '" + name +
-                       "' is not a subject name (1 to 64 bytes, no '/' or NUL)");
+                       "' is not a subject name (1 to 64 bytes of UTF-8, no '/' or NUL)");
     // Mapped when it is a file (a recording of hours is played from the page
     // cache, not copied), read when it is a pipe.
     std::string_view bytes;
@@ -356,7 +356,7 @@ Player::Impl::Impl(PlayOptions o) : options(std::move(o)) {
       s->name = name.empty() ? std::filesystem::path(s->file).stem().string() : name;
       if (!io::valid_subject(s->name))
         throw UsageError(s->file + ": the file name does not make a subject name ('" + s->name +
-                         "': 1 to 64 bytes, no '/'); give one with --subject");
+                         "': 1 to 64 bytes of UTF-8, no '/'); give one with --subject");
       s->clip = options.rate_hz > 0 ? resample(m, 1.0 / options.rate_hz) : std::move(m);
       s->rate_hz = 1.0 / s->clip.frame_time_s;
       s->skeleton_id = s->clip.skeleton.layout_id();

@@ -128,7 +128,7 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
   for (const std::string& s : options.subjects)
     if (!io::valid_subject(s))
       throw UsageError("--subject '" + s +
-                       "' is not a subject name (1 to 64 bytes, no '/' or NUL)");
+                       "' is not a subject name (1 to 64 bytes of UTF-8, no '/' or NUL)");
   if (!(std::isfinite(options.duration_s) && options.duration_s >= 0))
     throw UsageError("--duration must be a number of seconds >= 0");
   if (options.receive_hwm < 0) throw UsageError("the receive HWM must be >= 0");

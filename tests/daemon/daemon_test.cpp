@@ -305,7 +305,8 @@ TEST(DaemonStart, SignalsWhileStartingDoNotStopIt) {
 }
 
 // valid_subject() reads 8 bytes a step; every length, every position and every
-// byte value there against the rule itself: no '/', no NUL, 1 to 64 bytes.
+// byte value there against the rule itself: no '/', no NUL, 1 to 64 bytes,
+// UTF-8 (a lone byte of 0x80 or more never is).
 TEST(StreamTopic, SubjectRuleHoldsAtEveryPositionAndByte) {
   for (std::size_t n = 0; n <= io::kMaxSubjectBytes + 1; ++n) {
     std::string name(n, 'a');
@@ -315,7 +316,7 @@ TEST(StreamTopic, SubjectRuleHoldsAtEveryPositionAndByte) {
       const char kept = name[at];
       for (int b = 0; b < 256; ++b) {
         name[at] = static_cast<char>(b);
-        const bool expected = n <= io::kMaxSubjectBytes && b != '/' && b != 0;
+        const bool expected = n <= io::kMaxSubjectBytes && b != '/' && b != 0 && b < 0x80;
         ASSERT_EQ(io::valid_subject(name), expected)
             << "length " << n << ", byte " << b << " at " << at;
       }
@@ -325,6 +326,58 @@ TEST(StreamTopic, SubjectRuleHoldsAtEveryPositionAndByte) {
   // Two separators, neither in the last word.
   EXPECT_FALSE(io::valid_subject("ab/defghijklmnopq"));
   EXPECT_FALSE(io::valid_subject(std::string_view("abcdefgh\0jklmnopq", 17)));
+}
+
+// UTF-8 as RFC 3629 has it: every scalar value is a valid name, at every
+// offset across the 8-byte words; surrogates, overlong forms, values past
+// U+10FFFF and cut sequences are not (a consumer's protobuf refuses them:
+// a file named "\xff\xfe.bvh" played frames every renderer dropped).
+std::string utf8_of(std::uint32_t cp) {
+  std::string s;
+  if (cp < 0x80) {
+    s += static_cast<char>(cp);
+  } else if (cp < 0x800) {
+    s += static_cast<char>(0xc0 | (cp >> 6));
+    s += static_cast<char>(0x80 | (cp & 0x3f));
+  } else if (cp < 0x10000) {
+    s += static_cast<char>(0xe0 | (cp >> 12));
+    s += static_cast<char>(0x80 | ((cp >> 6) & 0x3f));
+    s += static_cast<char>(0x80 | (cp & 0x3f));
+  } else {
+    s += static_cast<char>(0xf0 | (cp >> 18));
+    s += static_cast<char>(0x80 | ((cp >> 12) & 0x3f));
+    s += static_cast<char>(0x80 | ((cp >> 6) & 0x3f));
+    s += static_cast<char>(0x80 | (cp & 0x3f));
+  }
+  return s;
+}
+
+TEST(StreamTopic, SubjectsAreUtf8) {
+  for (std::uint32_t cp = 1; cp <= 0x10ffff; cp += (cp < 0x3000 ? 1 : 97)) {
+    if (cp == '/') continue;
+    const bool surrogate = cp >= 0xd800 && cp <= 0xdfff;
+    const std::string c = utf8_of(cp);
+    for (std::size_t pad = 0; pad < 12; ++pad) {
+      const std::string name = std::string(pad, 'a') + c + "z";
+      ASSERT_EQ(io::valid_subject(name), !surrogate) << "U+" << std::hex << cp << " after " << pad;
+      // The sequence cut short, at the end of the name.
+      if (c.size() > 1)
+        ASSERT_FALSE(io::valid_subject(std::string(pad, 'a') + c.substr(0, c.size() - 1)))
+            << "U+" << std::hex << cp << " cut, after " << pad;
+    }
+  }
+  for (const char* bad :
+       {"\xc0\x80", "\xc1\xbf", "\xe0\x80\x80", "\xe0\x9f\xbf", "\xf0\x80\x80\x80",
+        "\xf0\x8f\xbf\xbf", "\xf4\x90\x80\x80", "\xf5\x80\x80\x80", "\xff", "\xfe", "\x80", "\xbf",
+        "\xe2\x28\xa1", "\xc3\x28"})
+    EXPECT_FALSE(io::valid_subject(std::string("alice-") + bad + "-xyzw")) << bad;
+  EXPECT_TRUE(io::valid_subject("Zoë"));
+  EXPECT_TRUE(io::valid_subject("舞者-01"));
+  EXPECT_TRUE(io::valid_subject("dancer-\xf0\x9f\x92\x83-take-2"));  // U+1F483
+  // parse_topic says unknown for such a topic: the daemon drops it as a
+  // bad envelope rather than republishing a name no consumer can read.
+  EXPECT_EQ(io::parse_topic("frame/\xff\xfe").kind, io::TopicKind::kUnknown);
+  EXPECT_EQ(io::parse_topic("frame/Zoë").kind, io::TopicKind::kFrame);
 }
 
 // The byte-level example in docs/PROTOCOL.md is this message; the test keeps
