@@ -5,9 +5,11 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <cctype>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -153,6 +155,7 @@ void add_curve_client_options(CLI::App* command, CurveClient& curve, const std::
 struct RecordArgs {
   CurveClient curve;
   std::string sub, out, format = "bvh";
+  bool format_given = false;
   std::vector<std::string> subjects;
   std::uint64_t frames = 0;
   double duration = 0;
@@ -186,6 +189,25 @@ int do_record(const RecordArgs& a) {
   o.output = a.out;
   o.subjects = a.subjects;
   o.format = a.format == "native" ? RecordFormat::kNative : RecordFormat::kBvh;
+  // One file: its extension and the format agree. -o take.rsrec held a BVH
+  // (the default format), and the crash hint's repair of it then wrote a
+  // native recording, repair taking the format from the name.
+  std::error_code ec;
+  const bool one_file = !a.out.empty() && a.out.back() != '/' &&
+                        !std::filesystem::is_directory(a.out, ec) && a.subjects.size() <= 1;
+  std::string ext = one_file ? std::filesystem::path(a.out).extension().string() : "";
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".rsrec" || ext == ".bvh") {
+    const RecordFormat named = ext == ".rsrec" ? RecordFormat::kNative : RecordFormat::kBvh;
+    if (!a.format_given)
+      o.format = named;
+    else if (named != o.format)
+      throw UsageError("-o " + a.out + " names a " +
+                       (named == RecordFormat::kNative ? "native recording" : "BVH") +
+                       " but --format is " + a.format + "; give a ." +
+                       (o.format == RecordFormat::kNative ? "rsrec" : "bvh") +
+                       " name or leave --format out");
+  }
   o.max_frames = a.frames;
   o.duration_s = a.duration;
   o.overwrite = a.overwrite;
@@ -344,7 +366,10 @@ int run_replay_cli(int argc, char** argv) {
       ->add_option("--subject", ra.subjects,
                    "record this subject (once per name: --subject a --subject b; default: all)")
       ->allow_extra_args(false);
-  record->add_option("--format", ra.format, "bvh or native (every field of every message)")
+  record
+      ->add_option("--format", ra.format,
+                   "bvh or native (every field of every message); default: native for an -o "
+                   "FILE.rsrec, else bvh")
       ->check(CLI::IsMember({"bvh", "native"}))
       ->capture_default_str();
   record->add_option("--frames", ra.frames, "stop once every subject has N frames (0 = no limit)")
@@ -426,7 +451,10 @@ int run_replay_cli(int argc, char** argv) {
   try {
     if (*play || *record) install_stop_handlers();
     if (*play) return do_play(pa);
-    if (*record) return do_record(ra);
+    if (*record) {
+      ra.format_given = record->get_option("--format")->count() > 0;
+      return do_record(ra);
+    }
     if (*repair) {
       std::fputs(format_repair(repair_recording(repair_in, repair_out, repair_overwrite)).c_str(),
                  stdout);

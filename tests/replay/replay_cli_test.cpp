@@ -824,6 +824,37 @@ TEST_F(ReplayCli, RecordBadOptions) {
   EXPECT_TRUE(has(bad.err, "is not a subject name")) << bad.err;
 }
 
+// One file's format follows its extension unless --format says otherwise,
+// and the two must agree: -o take.rsrec held a BVH (the default format), and
+// the crash hint's repair of it wrote a native recording.
+TEST_F(ReplayCli, RecordTakesTheFormatFromTheFileName) {
+  expect_fails({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("a.rsrec"), "--format", "bvh"},
+               2, "-o " + path("a.rsrec") + " names a native recording but --format is bvh");
+  expect_fails({"record", "--sub", "tcp://127.0.0.1:1", "-o", path("a.BVH"), "--format", "native"},
+               2, "-o " + path("a.BVH") + " names a BVH but --format is native");
+  for (const char* name : {"take.rsrec", "take.bvh"}) {
+    const std::string socket = path("rec.sock");
+    PlayOptions o;
+    o.files = {path("ok.bvh")};
+    o.pub_endpoint = "ipc://" + socket;
+    o.speed = 0;
+    o.drain_s = 5;
+    Player player(o);
+    std::thread play([&] {
+      static volatile std::sig_atomic_t never = 0;
+      (void)player.run(never);
+    });
+    const CliRun r =
+        cli({"record", "--sub", "ipc://" + socket, "-o", path(name), "--duration", "20"});
+    play.join();
+    EXPECT_EQ(r.code, 0) << r.err;
+    const std::string head = io::read_file(path(name)).substr(0, 9);
+    EXPECT_EQ(head.substr(0, 7) == "RSTYREC", std::string(name) == "take.rsrec")
+        << name << ": " << head;
+    EXPECT_EQ(head == "HIERARCHY", std::string(name) == "take.bvh") << name << ": " << head;
+  }
+}
+
 // --subject takes one name each time: given before the files, it took them
 // as names too ("1 file but 3 --subject names"). And a negative --frames is
 // refused, where CLI11's strtoull made -5 into no limit.
