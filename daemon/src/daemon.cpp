@@ -522,8 +522,12 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   model = load_model(config.model_path, config.match_hz);  // io::FileError names the file
   default_weight = config.weight;
   if (!config.style.empty() &&
-      std::find(model->styles.begin(), model->styles.end(), config.style) == model->styles.end())
-    throw ConfigError("style '" + config.style + "' is not in " + config.model_path);
+      std::find(model->styles.begin(), model->styles.end(), config.style) == model->styles.end()) {
+    std::string known;
+    for (const std::string& s : model->styles) known += (known.empty() ? "" : ", ") + s;
+    throw ConfigError("style '" + config.style + "' is not in " + config.model_path +
+                      " (it has: " + (known.empty() ? "none" : known) + ")");
+  }
   default_style = config.style;
 
   const auto attempt = [](const char* what, const std::string& ep, auto&& f) {

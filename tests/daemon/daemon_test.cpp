@@ -1229,7 +1229,17 @@ TEST(DaemonStartup, RefusesANonLoopbackControlEndpoint) {
   EXPECT_THROW(daemon::Daemon{c}, daemon::ConfigError);
   c.control_endpoint = "tcp://127.0.0.1:*";
   c.style = "sprightly";
-  EXPECT_THROW(daemon::Daemon{c}, daemon::ConfigError);
+  try {
+    daemon::Daemon d{c};
+    ADD_FAILURE() << "an unknown --style started";
+  } catch (const daemon::ConfigError& e) {
+    // The styles the model has, as the control reply lists them.
+    const std::string what = e.what();
+    EXPECT_NE(what.find("style 'sprightly' is not in " + c.model_path + " (it has: "),
+              std::string::npos)
+        << what;
+    EXPECT_NE(what.find("elderly"), std::string::npos) << what;
+  }
 }
 
 TEST(DaemonStartup, RefusesAMatchRateOutsideZeroToAThousandHertz) {

@@ -81,6 +81,15 @@ TEST_F(Cli, BadInputsFailWithoutLeavingOutput) {
   EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", path("b1.bvh"), "-o",
                  path("no/such/folder/out.bvh")}),
             1);
+  // An action the library lacks is named with those it has, in both modes.
+  for (const char* mode : {"offline", "live"}) {
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", "--action", "run",
+                   "--mode", mode, path("b1.bvh"), "-o", out}),
+              1);
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_NE(err.find("has no action 'run' (it has: walk)"), std::string::npos) << err;
+  }
   EXPECT_FALSE(std::filesystem::exists(out));
   // Nothing half-written stays in the folder either.
   for (const auto& e : std::filesystem::directory_iterator(dir_))

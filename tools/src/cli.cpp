@@ -206,7 +206,12 @@ int do_apply(const ApplyArgs& a) {
       throw io::FileError(a.in, 0, "no gait cycle of any action in the library was found");
   }
   const ActionModel* model = lib.find_action(action);
-  if (!model) throw std::invalid_argument("library has no action '" + action + "'");
+  if (!model) {
+    std::string known;
+    for (const ActionModel& m : lib.actions) known += (known.empty() ? "" : ", ") + m.name;
+    throw std::invalid_argument(a.model + " has no action '" + action +
+                                "' (it has: " + (known.empty() ? "none" : known) + ")");
+  }
   ApplyOptions o;
   o.method = a.method == "interpolate" ? Method::kInterpolate : Method::kGamma;
   ApplyReport rep;

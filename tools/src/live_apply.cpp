@@ -16,7 +16,12 @@ Motion restyle_live(const StyleLibrary& library, const Motion& clip,
   if (!action.empty()) {
     // A named action: the filter tracks that action alone.
     const ActionModel* a = library.find_action(action);
-    if (!a) throw std::invalid_argument("library has no action '" + action + "'");
+    if (!a) {
+      std::string known;
+      for (const ActionModel& m : library.actions) known += (known.empty() ? "" : ", ") + m.name;
+      throw std::invalid_argument("the library has no action '" + action +
+                                  "' (it has: " + (known.empty() ? "none" : known) + ")");
+    }
     lib.actions = {*a};
   }
   const LiveModel model = LiveModel::compile(lib, options);
