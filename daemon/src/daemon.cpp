@@ -262,6 +262,15 @@ std::string host_of(std::string_view endpoint) {
   return host;
 }
 
+// What on_monitor() matches an input's events by: "tcp:" and the port (its
+// leading zeros dropped) for TCP, the whole endpoint otherwise.
+std::string input_key(std::string_view endpoint) {
+  if (endpoint.substr(0, 6) != "tcp://") return std::string(endpoint);
+  std::string_view port = endpoint.substr(endpoint.rfind(':') + 1);
+  while (port.size() > 1 && port.front() == '0') port.remove_prefix(1);
+  return "tcp:" + std::string(port);
+}
+
 }  // namespace
 
 bool is_loopback_endpoint(std::string_view endpoint) {
@@ -330,8 +339,11 @@ struct Daemon::Impl {
   // source went away it does at once (ZMQ_EVENT_CONNECT_RETRIED follows).
   // One still here kProtocolErrorWait later is counted oversized and
   // reconnected by reconnect_dropped().
+  // Events name an input as it was given at the first connection and by
+  // its resolved address after libzmq reconnected (tcp://localhost:5560,
+  // then tcp://127.0.0.1:5560): they are matched by transport and port.
   struct Disconnect {
-    std::string endpoint;
+    std::string key, endpoint;
     Clock::time_point at;
   };
   std::vector<Disconnect> disconnects;
@@ -1100,13 +1112,11 @@ void Daemon::Impl::on_monitor() {
     std::uint16_t id = 0;
     if (event.size() >= 2) std::memcpy(&id, event.data(), 2);
     std::string ep = address.to_string();
-    if (std::find(config.sub_endpoints.begin(), config.sub_endpoints.end(), ep) ==
-        config.sub_endpoints.end())
-      continue;
-    const auto same = [&](const Disconnect& d) { return d.endpoint == ep; };
+    std::string key = input_key(ep);
+    const auto same = [&](const Disconnect& d) { return d.key == key; };
     if (id == ZMQ_EVENT_DISCONNECTED) {
       if (std::none_of(disconnects.begin(), disconnects.end(), same))
-        disconnects.push_back({std::move(ep), Clock::now()});
+        disconnects.push_back({std::move(key), std::move(ep), Clock::now()});
     } else if (id == ZMQ_EVENT_CONNECT_RETRIED) {
       // libzmq reconnects by itself: the source went away (a player that
       // ended, a restart), which drops nothing; before, every such
@@ -1127,11 +1137,18 @@ void Daemon::Impl::reconnect_dropped(Clock::time_point now) {
       ++i;
       continue;
     }
-    const std::string ep = std::move(disconnects[i].endpoint);
+    const Disconnect d = std::move(disconnects[i]);
     disconnects.erase(disconnects.begin() + static_cast<std::ptrdiff_t>(i));
     ++dropped_by[static_cast<std::size_t>(Drop::kOversized)];
-    spdlog::warn("input {} dropped by libzmq (a message over the {}-byte limit); reconnecting", ep,
-                 config.max_message_bytes);
+    const auto given = std::find_if(config.sub_endpoints.begin(), config.sub_endpoints.end(),
+                                    [&](const std::string& e) { return input_key(e) == d.key; });
+    spdlog::warn(
+        "input {} dropped by libzmq, which does not reconnect it (a message over the {}-byte "
+        "limit, or a peer that broke the protocol); {}",
+        d.endpoint, config.max_message_bytes,
+        given == config.sub_endpoints.end() ? "not one of --sub" : "reconnecting");
+    if (given == config.sub_endpoints.end()) continue;
+    const std::string& ep = *given;
     // Both calls take in the input's commands: its events are asked again.
     input_drained = false;
     try {

@@ -897,11 +897,19 @@ TEST_F(DaemonTest, OversizedMessageIsCountedAndTheInputReconnects) {
 
 // A source that goes away and comes back (a player that ended, a restart)
 // drops nothing: libzmq reconnects by itself, and the daemon no longer
-// counts the disconnect as an oversized message.
-TEST_F(DaemonTest, ASourceThatGoesAwayIsNotCountedOversized) {
-  start();
+// counts the disconnect as an oversized message. With a host name, libzmq's
+// events name the input by its resolved address after the first reconnect.
+class SourceRestart : public DaemonTest, public ::testing::WithParamInterface<const char*> {};
+
+TEST_P(SourceRestart, IsNotCountedOversized) {
+  const std::string host = GetParam();
+  start([&](daemon::DaemonConfig& c) {
+    const std::string ep = c.sub_endpoints.front();  // tcp://127.0.0.1:PORT
+    c.sub_endpoints = {"tcp://" + host + ep.substr(ep.rfind(':'))};
+  });
   announce("alice");
   const std::string endpoint = source_.get(zmq::sockopt::last_endpoint);
+  std::uint64_t n = 0;
   for (int round = 0; round < 3; ++round) {
     source_.close();
     source_ = zmq::socket_t(context_, zmq::socket_type::pub);
@@ -918,15 +926,24 @@ TEST_F(DaemonTest, ASourceThatGoesAwayIsNotCountedOversized) {
         std::this_thread::sleep_for(10ms);
       }
     }
-    announce("alice");  // until the daemon has reconnected
+    // Frames until one comes out: the daemon's input is back.
+    bool back = false;
+    while (!back && Clock::now() < deadline + 5s) {
+      send_frame(frame("alice", ++n, 1000000 + static_cast<std::int64_t>(n) * 33333));
+      const auto until = Clock::now() + 50ms;
+      while (Clock::now() < until && !back) {
+        auto m = receive(sink_, 10ms);
+        back = m && m->topic == "frame/alice";
+      }
+    }
+    ASSERT_TRUE(back) << "round " << round << ": the input never came back";
   }
-  send_frame(frame("alice", 1, 1000000));
-  EXPECT_EQ(next_frame("alice").frame_number(), 1u);
   std::this_thread::sleep_for(300ms);  // past the daemon's wait for libzmq's reconnect
-  const v1::Stats s = stats();
-  EXPECT_EQ(count(s.dropped(), "oversized"), 0u);
-  EXPECT_EQ(s.frames_in(), 1u);
+  EXPECT_EQ(count(stats().dropped(), "oversized"), 0u);
 }
+
+INSTANTIATE_TEST_SUITE_P(ByAddressAndByName, SourceRestart,
+                         ::testing::Values("127.0.0.1", "localhost"));
 
 TEST_F(DaemonTest, SkeletonThatDoesNotFitTheModelPassesThroughAndIsReported) {
   start();
