@@ -163,7 +163,10 @@ std::string endpoint_problem(std::string_view endpoint) {
   const std::size_t colon = endpoint.rfind(':');
   if (colon < 6) return "";  // no port: libzmq says so
   const std::string_view port = endpoint.substr(colon + 1);
-  if (port.empty() || port == "*" || port.find_first_not_of("0123456789") != port.npos) return "";
+  if (port == "*" || port.find(']') != port.npos) return "";  // any port; [::1] without one
+  // libzmq reads the port with atoi into 16 bits: :-1 bound 65535, :55a 55.
+  if (port.empty() || port.find_first_not_of("0123456789") != port.npos)
+    return "port '" + std::string(port) + "' is not a number from 0 to 65535, or *";
   const std::size_t digits = port.find_first_not_of('0');
   if (digits != port.npos && (port.size() - digits > 5 || std::stoul(std::string(port)) > 65535))
     return "port " + std::string(port) + " is out of range (0 to 65535, or * for any free one)";

@@ -24,8 +24,19 @@ TEST(EndpointProblem, EverythingElseIsLeftToLibzmq) {
        {"tcp://127.0.0.1:5560", "tcp://127.0.0.1:65535", "tcp://127.0.0.1:0", "tcp://*:*",
         "tcp://127.0.0.1:*", "tcp://[::1]:5560", "tcp://eth0;192.168.1.5:5560",
         "tcp://127.0.0.1:000000005560", "ipc:///tmp/restyle.sock", "inproc://x:99999",
-        "tcp://127.0.0.1", "tcp://127.0.0.1:", "tcp://127.0.0.1:55a", ""})
+        "tcp://127.0.0.1", "tcp://[::1]", ""})
     EXPECT_EQ(endpoint_problem(ep), "") << ep;
+}
+
+TEST(EndpointProblem, APortThatIsNoNumberIsNamed) {
+  for (const auto& [ep, port] :
+       std::vector<std::pair<std::string, std::string>>{{"tcp://127.0.0.1:55a", "55a"},
+                                                        {"tcp://127.0.0.1:-1", "-1"},
+                                                        {"tcp://127.0.0.1:5560x", "5560x"},
+                                                        {"tcp://127.0.0.1:", ""},
+                                                        {"tcp://127.0.0.1: 5560", " 5560"}})
+    EXPECT_EQ(endpoint_problem(ep), "port '" + port + "' is not a number from 0 to 65535, or *")
+        << ep;
 }
 
 }  // namespace

@@ -59,8 +59,9 @@ Topic parse_topic(std::string_view topic) noexcept;
 bool valid_subject(std::string_view subject) noexcept;
 
 // Why a ZeroMQ endpoint cannot be meant as written, or "" when it can: a
-// tcp:// port past 65535 (libzmq keeps its low 16 bits, so :99999 bound
-// :34463 without a word). Other mistakes libzmq refuses itself.
+// tcp:// port past 65535 or not a number (libzmq reads it with atoi into 16
+// bits, so :99999 bound :34463 and :55a :55 without a word). Other mistakes
+// libzmq refuses itself.
 std::string endpoint_problem(std::string_view endpoint);
 
 // Serialises `m` into `buffer`, reusing its capacity (no allocation once the
