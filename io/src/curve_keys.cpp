@@ -14,6 +14,8 @@
 #include <memory>
 #include <string_view>
 
+#include "restyle/io/errors.hpp"
+
 namespace restyle::io {
 namespace {
 
@@ -199,6 +201,15 @@ CurveKeyPair write_key_pair(const std::string& path) {
     throw KeyFileError(std::string("cannot make a CURVE key pair: ") + zmq_strerror(zmq_errno()));
   k.public_z85 = pub;
   k.secret_z85 = sec;
+  // Neither name may be a device or a pipe: the rename would replace it
+  // (restyled --curve-keygen /dev/null, as root).
+  for (const std::string& file : {path, path + ".pub"}) {
+    try {
+      check_output_file(file);
+    } catch (const FileError& e) {
+      fail(file, e.reason());
+    }
+  }
   const auto write = [](const std::string& file, const std::string& text, mode_t mode) {
     const std::string tmp = file + ".tmp" + std::to_string(::getpid());
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, mode);

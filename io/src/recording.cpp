@@ -214,8 +214,11 @@ std::size_t read_header(std::string_view bytes, const std::string& path, Recordi
          " bytes at byte offset 18, " + std::to_string(bytes.size() - kFixedHeaderBytes) +
          " remain");
   r.subject = std::string(bytes.substr(kFixedHeaderBytes, subject_bytes));
-  if (!valid_subject(r.subject))
-    fail("the subject at byte offset 18 is not 1 to 64 bytes of UTF-8 without '/' or NUL");
+  // The rule before subjects had to be UTF-8: a take recorded then is still
+  // read (and repaired); playing it needs --subject (player.cpp).
+  const bool bytes_ok = !r.subject.empty() && r.subject.size() <= kMaxSubjectBytes &&
+                        r.subject.find_first_of(std::string_view("/\0", 2)) == std::string::npos;
+  if (!bytes_ok) fail("the subject at byte offset 18 is not 1 to 64 bytes without '/' or NUL");
   return kFixedHeaderBytes + subject_bytes;
 }
 
