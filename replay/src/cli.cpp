@@ -370,8 +370,7 @@ int run_replay_cli(int argc, char** argv) {
       ->add_option("--format", ra.format,
                    "bvh or native (every field of every message); default: native for an -o "
                    "FILE.rsrec, else bvh")
-      ->check(CLI::IsMember({"bvh", "native"}))
-      ->capture_default_str();
+      ->check(CLI::IsMember({"bvh", "native"}));
   record->add_option("--frames", ra.frames, "stop once every subject has N frames (0 = no limit)")
       ->capture_default_str()
       // CLI11 reads an unsigned number with strtoull, which takes -5 for

@@ -633,7 +633,11 @@ TEST_F(RestyledProcess, AFramesProcessingTimeLeavesOutTheWaitBeforeIt) {
   for (int i = 0; i < 2; ++i) {
     std::this_thread::sleep_for(kWait);
     send_frame(alice, i);
-    collect(out, 3000ms);
+    // Until the frame is out: collect() returns after the first message,
+    // which may be the skeleton's repeat (once a second) just before it.
+    const auto deadline = Clock::now() + 3s;
+    while (out[alice.subject].size() < static_cast<std::size_t>(i + 1) && Clock::now() < deadline)
+      collect(out, 100ms);
   }
   const std::vector<v1::Frame>& frames = out[alice.subject];
   ASSERT_EQ(frames.size(), 2u);

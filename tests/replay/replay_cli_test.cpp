@@ -840,12 +840,11 @@ TEST_F(ReplayCli, RecordTakesTheFormatFromTheFileName) {
     o.speed = 0;
     o.drain_s = 5;
     Player player(o);
-    std::thread play([&] {
-      static volatile std::sig_atomic_t never = 0;
-      (void)player.run(never);
-    });
+    volatile std::sig_atomic_t stop = 0;
+    std::thread play([&] { (void)player.run(stop); });
     const CliRun r =
         cli({"record", "--sub", "ipc://" + socket, "-o", path(name), "--duration", "20"});
+    stop = 1;  // should the recorder have ended before the player did
     play.join();
     EXPECT_EQ(r.code, 0) << r.err;
     const std::string head = io::read_file(path(name)).substr(0, 9);

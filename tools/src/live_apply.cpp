@@ -30,8 +30,12 @@ Motion restyle_live(const StyleLibrary& library, const Motion& clip,
   if (!std::isfinite(weight))
     throw UsageError("weight " + std::to_string(styles.front().weight) +
                      " is not a finite number of a float's range");
-  if (!set_style(model, state, styles.front().style, weight, 0))
-    throw std::invalid_argument("library has no style '" + styles.front().style + "'");
+  if (!set_style(model, state, styles.front().style, weight, 0)) {
+    std::string known;
+    for (const std::string& s : model.style_names()) known += (known.empty() ? "" : ", ") + s;
+    throw std::invalid_argument("the library has no style '" + styles.front().style +
+                                "' (it has: " + (known.empty() ? "none" : known) + ")");
+  }
   Motion out = clip;
   const int channels = clip.channel_count();
   std::vector<float> in_f(static_cast<size_t>(channels)), out_f(static_cast<size_t>(channels));
