@@ -18,6 +18,16 @@
 namespace restyle::io {
 namespace {
 
+// A recording's subject: 1 to 64 bytes without '/' or NUL. The byte rule of
+// the files written before subjects had to be UTF-8, kept for reading and
+// writing alike, so that such a take is still read, repaired and written
+// back (fuzz_recording: a salvaged recording must encode). A stream's
+// subjects are UTF-8 already (valid_subject, where they are received).
+bool recordable_subject(std::string_view s) noexcept {
+  return !s.empty() && s.size() <= kMaxSubjectBytes &&
+         s.find_first_of(std::string_view("/\0", 2)) == std::string_view::npos;
+}
+
 // Bytes before the first record: magic (8), format version (4), protocol
 // version (4), subject length (2); the subject follows.
 constexpr std::size_t kFixedHeaderBytes = 18;
@@ -152,10 +162,10 @@ bool is_recording(std::string_view head) {
 std::string encode_recording(const Recording& r, const std::string& path, std::uint32_t version) {
   if (version != 1 && version != kRecordingFormatVersion)
     throw FileError(path, 0, "cannot write recording format version " + std::to_string(version));
-  if (!valid_subject(r.subject))
-    throw FileError(path, 0,
-                    "cannot record subject '" + r.subject +
-                        "': a subject is 1 to 64 bytes of UTF-8 without '/' or NUL");
+  if (!recordable_subject(r.subject))
+    throw FileError(
+        path, 0,
+        "cannot record subject '" + r.subject + "': a subject is 1 to 64 bytes without '/' or NUL");
   const bool checked = version >= 2;
   const std::size_t head = checked ? kRecordHeaderBytes : kRecordHeaderBytesV1;
   std::size_t size = kFixedHeaderBytes + r.subject.size() + head + kEndRecordPayloadBytes;
@@ -214,11 +224,10 @@ std::size_t read_header(std::string_view bytes, const std::string& path, Recordi
          " bytes at byte offset 18, " + std::to_string(bytes.size() - kFixedHeaderBytes) +
          " remain");
   r.subject = std::string(bytes.substr(kFixedHeaderBytes, subject_bytes));
-  // The rule before subjects had to be UTF-8: a take recorded then is still
-  // read (and repaired); playing it needs --subject (player.cpp).
-  const bool bytes_ok = !r.subject.empty() && r.subject.size() <= kMaxSubjectBytes &&
-                        r.subject.find_first_of(std::string_view("/\0", 2)) == std::string::npos;
-  if (!bytes_ok) fail("the subject at byte offset 18 is not 1 to 64 bytes without '/' or NUL");
+  // A take recorded before subjects had to be UTF-8 is still read (and
+  // repaired); playing it needs --subject (player.cpp).
+  if (!recordable_subject(r.subject))
+    fail("the subject at byte offset 18 is not 1 to 64 bytes without '/' or NUL");
   return kFixedHeaderBytes + subject_bytes;
 }
 
@@ -476,10 +485,10 @@ RecordingWriter::RecordingWriter(std::string path, const std::string& subject,
                                  std::uint32_t protocol_version)
     : path_(std::move(path)), partial_(path_ + ".partial-XXXXXX") {
   check_output_file(path_);
-  if (!valid_subject(subject))
-    throw FileError(path_, 0,
-                    "cannot record subject '" + subject +
-                        "': a subject is 1 to 64 bytes of UTF-8 without '/' or NUL");
+  if (!recordable_subject(subject))
+    throw FileError(
+        path_, 0,
+        "cannot record subject '" + subject + "': a subject is 1 to 64 bytes without '/' or NUL");
   fd_ = mkostemp(partial_.data(), O_CLOEXEC);
   if (fd_ < 0) throw FileError(path_, 0, std::string("cannot write: ") + std::strerror(errno));
   // Readable as the finished file will be (mkstemp's 0600 otherwise): what a

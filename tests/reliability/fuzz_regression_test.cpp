@@ -12,6 +12,7 @@
 #include "restyle/io/bvh.hpp"
 #include "restyle/io/errors.hpp"
 #include "restyle/io/model_file.hpp"
+#include "restyle/io/recording.hpp"
 #include "restyle/io/stream.hpp"
 #include "support/test_support.hpp"
 
@@ -92,6 +93,26 @@ TEST(FuzzRegression, InvalidUtf8FromTheWireDoesNotFloodStderr) {
   for (const auto& rc : reply.stats().dropped())
     if (rc.reason() == "undecodable_skeleton") undecodable = rc.count();
   EXPECT_EQ(undecodable, 100u);
+}
+
+// fuzz_recording (stop 30, in CI): once stream subjects had to be UTF-8, a
+// recording's header was read with the old byte rule but written with the
+// new one, so a salvaged take whose subject is not UTF-8 could not be
+// written back (repaired). Recordings keep the byte rule both ways.
+TEST(FuzzRegression, ARecordingsSubjectThatIsNotUtf8IsReadAndWrittenBack) {
+  io::Recording r;
+  r.subject = "\xff\xfe-take";
+  const std::string bytes = io::encode_recording(r, "old.rsrec");
+  const io::SalvagedRecording salvaged = io::salvage_recording(bytes, "old.rsrec");
+  EXPECT_EQ(salvaged.recording.subject, r.subject);
+  EXPECT_EQ(io::encode_recording(salvaged.recording, "again.rsrec"), bytes);
+  EXPECT_EQ(io::decode_recording(bytes, "old.rsrec").subject, r.subject);
+  // What a file may not hold at all is still refused.
+  for (const std::string bad : {std::string(), std::string("a/b"), std::string("a\0b", 3),
+                                std::string(io::kMaxSubjectBytes + 1, 'a')}) {
+    r.subject = bad;
+    EXPECT_THROW((void)io::encode_recording(r, "bad.rsrec"), io::FileError) << bad.size();
+  }
 }
 
 }  // namespace

@@ -47,7 +47,7 @@ struct RecordedMessage {
 };
 
 struct Recording {
-  std::string subject;  // 1..64 bytes, no '/' or NUL (valid_subject)
+  std::string subject;  // 1..64 bytes, no '/' or NUL (UTF-8 for a stream's, not checked here)
   // The stream protocol version of the payloads (kStreamProtocolVersion).
   std::uint32_t protocol_version = kStreamProtocolVersion;
   std::vector<RecordedMessage> messages;  // in stream order; never kEnd
