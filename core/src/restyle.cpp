@@ -55,10 +55,10 @@ Motion restyle_offline(const ActionModel& model, const Motion& clip,
   for (const StyleWeight& s : styles) {
     const StyleOffset* o = model.find_offset(s.style);
     if (!o) {
-      std::string known;
-      for (const StyleOffset& x : model.offsets) known += (known.empty() ? "" : ", ") + x.to_style;
-      throw std::invalid_argument("action '" + model.name + "' has no style '" + s.style +
-                                  "' (it has: " + (known.empty() ? "none" : known) + ")");
+      throw std::invalid_argument(
+          "action '" + model.name + "' has no style '" + s.style + "'" +
+          it_has(model.offsets,
+                 [](const StyleOffset& x) -> const std::string& { return x.to_style; }));
     }
     offsets.push_back(o);
   }

@@ -473,12 +473,11 @@ struct Daemon::Impl {
 Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   if (config.model_path.empty()) throw ConfigError("no model file given (--model)");
   if (config.sub_endpoints.empty()) throw ConfigError("no input endpoint given (--sub)");
-  for (const std::string* ep : {&config.pub_endpoint, &config.control_endpoint})
+  std::vector<const std::string*> endpoints = {&config.pub_endpoint, &config.control_endpoint};
+  for (const std::string& ep : config.sub_endpoints) endpoints.push_back(&ep);
+  for (const std::string* ep : endpoints)
     if (const std::string p = io::endpoint_problem(*ep); !p.empty())
       throw ConfigError("endpoint " + *ep + ": " + p);
-  for (const std::string& ep : config.sub_endpoints)
-    if (const std::string p = io::endpoint_problem(ep); !p.empty())
-      throw ConfigError("endpoint " + ep + ": " + p);
   if (!(config.weight >= 0.0f && config.weight <= 1.0f))
     throw ConfigError("weight " + std::to_string(config.weight) + " is outside 0..1");
   if (!(config.subject_timeout_s > 0)) throw ConfigError("subject timeout must be > 0 s");
@@ -535,10 +534,9 @@ Daemon::Impl::Impl(DaemonConfig c) : config(std::move(c)) {
   default_weight = config.weight;
   if (!config.style.empty() &&
       std::find(model->styles.begin(), model->styles.end(), config.style) == model->styles.end()) {
-    std::string known;
-    for (const std::string& s : model->styles) known += (known.empty() ? "" : ", ") + s;
-    throw ConfigError("style '" + config.style + "' is not in " + config.model_path +
-                      " (it has: " + (known.empty() ? "none" : known) + ")");
+    throw ConfigError(
+        "style '" + config.style + "' is not in " + config.model_path +
+        it_has(model->styles, [](const std::string& s) -> const std::string& { return s; }));
   }
   default_style = config.style;
 

@@ -207,10 +207,9 @@ int do_apply(const ApplyArgs& a) {
   }
   const ActionModel* model = lib.find_action(action);
   if (!model) {
-    std::string known;
-    for (const ActionModel& m : lib.actions) known += (known.empty() ? "" : ", ") + m.name;
-    throw std::invalid_argument(a.model + " has no action '" + action +
-                                "' (it has: " + (known.empty() ? "none" : known) + ")");
+    throw std::invalid_argument(
+        a.model + " has no action '" + action + "'" +
+        it_has(lib.actions, [](const ActionModel& m) -> const std::string& { return m.name; }));
   }
   ApplyOptions o;
   o.method = a.method == "interpolate" ? Method::kInterpolate : Method::kGamma;

@@ -17,10 +17,10 @@ Motion restyle_live(const StyleLibrary& library, const Motion& clip,
     // A named action: the filter tracks that action alone.
     const ActionModel* a = library.find_action(action);
     if (!a) {
-      std::string known;
-      for (const ActionModel& m : library.actions) known += (known.empty() ? "" : ", ") + m.name;
-      throw std::invalid_argument("the library has no action '" + action +
-                                  "' (it has: " + (known.empty() ? "none" : known) + ")");
+      throw std::invalid_argument(
+          "the library has no action '" + action + "'" +
+          it_has(library.actions,
+                 [](const ActionModel& m) -> const std::string& { return m.name; }));
     }
     lib.actions = {*a};
   }
@@ -31,10 +31,9 @@ Motion restyle_live(const StyleLibrary& library, const Motion& clip,
     throw UsageError("weight " + std::to_string(styles.front().weight) +
                      " is not a finite number of a float's range");
   if (!set_style(model, state, styles.front().style, weight, 0)) {
-    std::string known;
-    for (const std::string& s : model.style_names()) known += (known.empty() ? "" : ", ") + s;
-    throw std::invalid_argument("the library has no style '" + styles.front().style +
-                                "' (it has: " + (known.empty() ? "none" : known) + ")");
+    throw std::invalid_argument(
+        "the library has no style '" + styles.front().style + "'" +
+        it_has(model.style_names(), [](const std::string& s) -> const std::string& { return s; }));
   }
   Motion out = clip;
   const int channels = clip.channel_count();

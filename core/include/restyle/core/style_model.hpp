@@ -8,6 +8,15 @@
 
 namespace restyle {
 
+// " (it has: a, b)", or " (it has: none)": what an error about an unknown
+// name offers instead, `name(item)` for each of `items`.
+template <class Items, class Name>
+std::string it_has(const Items& items, Name name) {
+  std::string known;
+  for (const auto& item : items) known += (known.empty() ? "" : ", ") + std::string(name(item));
+  return " (it has: " + (known.empty() ? std::string("none") : known) + ")";
+}
+
 // Γ for one (action, from-style, to-style): the style offset on the canonical
 // cycle timeline (paper eq. 11-12, averaged over every training cycle and
 // low-pass filtered). Immutable once trained.
