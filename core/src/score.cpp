@@ -52,6 +52,41 @@ std::vector<int> root_position_columns(const Skeleton& s) {
   return out;
 }
 
+// The scorer's rotations: numpy.degrees(numpy.unwrap(numpy.radians(x)))
+// along time, operation for operation. Not unwrap_deg: the trip through
+// radians moves values by an ulp or two, which is enough to turn which of two
+// frames is a minimum of Φ where a clip has two equal neighbours (a perfectly
+// periodic synthetic walk has), and so which frames bound a cycle.
+MotionMatrix scorer_rotations(const Motion& m) {
+  MotionMatrix out = m.values;
+  const Eigen::Index n = out.rows();
+  constexpr double kPiD = 3.141592653589793;
+  constexpr double kDegToRad = kPiD / 180.0, kRadToDeg = 180.0 / kPiD;  // numpy's deg2rad, rad2deg
+  const double period = 2 * kPiD, high = period / 2, low = -high;
+  std::vector<double> p(static_cast<size_t>(n));
+  for (int c : rotation_columns(m.skeleton)) {
+    for (Eigen::Index t = 0; t < n; ++t) p[static_cast<size_t>(t)] = out(t, c) * kDegToRad;
+    double sum = 0;  // cumsum of the corrections
+    for (Eigen::Index t = 1; t < n; ++t) {
+      const double dd = p[static_cast<size_t>(t)] - p[static_cast<size_t>(t - 1)];
+      // numpy.mod: fmod, moved to the divisor's sign.
+      double mod = std::fmod(dd - low, period);
+      if (mod != 0) {
+        if ((period < 0) != (mod < 0)) mod += period;
+      } else {
+        mod = std::copysign(0.0, period);
+      }
+      double ddmod = mod + low;
+      if (ddmod == low && dd > 0) ddmod = high;
+      const double correct = std::fabs(dd) < high ? 0.0 : ddmod - dd;
+      sum += correct;
+      out(t, c) = (p[static_cast<size_t>(t)] + sum) * kRadToDeg;
+    }
+    if (n > 0) out(0, c) = p[0] * kRadToDeg;
+  }
+  return out;
+}
+
 std::string lower(std::string s) {
   for (char& ch : s) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
   return s;
@@ -62,7 +97,7 @@ std::string lower(std::string s) {
 ScoreReference make_score_reference(const Motion& base_ref) {
   ScoreReference r;
   r.channels = default_phi_channels(base_ref.skeleton);
-  const MotionMatrix a = unwrap_rotations(base_ref);
+  const MotionMatrix a = scorer_rotations(base_ref);
   const double fps = base_ref.fps();
   const Eigen::VectorXd phi = net_velocity(a, fps, r.channels, channel_stats(a));
   // The reference's step in seconds, so that clips at other rates are cut
@@ -237,9 +272,9 @@ StyleScore score_restyle(const Motion& base_ref, const Motion& input, const Moti
 
   const ScoreReference ref = make_score_reference(base_ref);
   const std::vector<char>& mask = ref.channels;
-  const MotionMatrix ui = unwrap_rotations(input);
-  const MotionMatrix uo = unwrap_rotations(output);
-  const MotionMatrix ut = unwrap_rotations(truth);
+  const MotionMatrix ui = scorer_rotations(input);
+  const MotionMatrix uo = scorer_rotations(output);
+  const MotionMatrix ut = scorer_rotations(truth);
   auto mean_of = [&](const char* role, const Motion& m, const MotionMatrix& u, int& count) {
     const std::vector<Cycle> cyc = score_cycles(ref, m, u);
     if (cyc.empty()) throw std::runtime_error(std::string(role) + ": no complete gait cycle found");
@@ -256,7 +291,7 @@ StyleScore score_restyle(const Motion& base_ref, const Motion& input, const Moti
   if (truth_other) {
     int unused = 0;
     const MotionMatrix mx =
-        mean_of("truth_other", *truth_other, unwrap_rotations(*truth_other), unused);
+        mean_of("truth_other", *truth_other, scorer_rotations(*truth_other), unused);
     r.has_floor = true;
     r.floor_dist = cycle_distance(mx, mt, mask);
     const double den = r.input_dist - r.floor_dist;

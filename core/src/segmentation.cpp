@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "restyle/core/angles.hpp"
@@ -29,6 +30,30 @@ void lfilter_in_place(const Biquad& f, double z0, double z1, std::vector<double>
 
 }  // namespace
 
+double pairwise_sum(const double* a, Eigen::Index n, Eigen::Index stride) {
+  // numpy's pairwise_sum: up to 8 terms in turn; up to 128 in eight running
+  // sums joined as ((0+1)+(2+3))+((4+5)+(6+7)), then the rest in turn; more
+  // split in two at a multiple of 8 near the middle.
+  if (n < 8) {
+    double s = 0.;
+    for (Eigen::Index i = 0; i < n; ++i) s += a[i * stride];
+    return s;
+  }
+  if (n <= 128) {
+    double r[8];
+    for (int j = 0; j < 8; ++j) r[j] = a[j * stride];
+    Eigen::Index i = 8;
+    for (; i < n - (n % 8); i += 8)
+      for (int j = 0; j < 8; ++j) r[j] += a[(i + j) * stride];
+    double s = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+    for (; i < n; ++i) s += a[i * stride];
+    return s;
+  }
+  Eigen::Index half = n / 2;
+  half -= half % 8;
+  return pairwise_sum(a, half, stride) + pairwise_sum(a + half * stride, n - half, stride);
+}
+
 ChannelStats channel_stats(const MotionMatrix& a) {
   const Eigen::Index n = a.rows();
   ChannelStats s;
@@ -37,14 +62,18 @@ ChannelStats channel_stats(const MotionMatrix& a) {
   if (n == 0) return s;
   // Two passes, as numpy's mean and std do (ddof 0): the one-pass formula
   // loses digits on channels with a large offset such as a root translation.
+  // Summed in numpy's order over a column of the scorer's rotations (a
+  // column-major array there), so that the two agree to the bit.
+  std::vector<double> sq(static_cast<size_t>(n));
   for (Eigen::Index c = 0; c < a.cols(); ++c) {
-    double sum = 0;
-    for (Eigen::Index t = 0; t < n; ++t) sum += a(t, c);
-    const double mean = sum / static_cast<double>(n);
-    double sq = 0;
-    for (Eigen::Index t = 0; t < n; ++t) sq += (a(t, c) - mean) * (a(t, c) - mean);
+    const double* col = a.data() + c;  // row major: a column is strided
+    const double mean = pairwise_sum(col, n, a.cols()) / static_cast<double>(n);
+    for (Eigen::Index t = 0; t < n; ++t) {
+      const double d = a(t, c) - mean;
+      sq[static_cast<size_t>(t)] = d * d;
+    }
     s.mean[c] = mean;
-    s.std[c] = std::sqrt(sq / static_cast<double>(n));
+    s.std[c] = std::sqrt(pairwise_sum(sq.data(), n, 1) / static_cast<double>(n));
   }
   return s;
 }
@@ -82,7 +111,48 @@ Eigen::VectorXd net_velocity(const MotionMatrix& a, double fps, const std::vecto
     v[t] = sum;
   }
   v[0] = v[1];
-  return filtfilt(butter2_lowpass(options.smooth_hz, fps), v);
+  return filtfilt(butter2_lowpass_scipy(options.smooth_hz, fps), v);
+}
+
+Biquad butter2_lowpass_scipy(double cutoff_hz, double fps) {
+  // scipy.signal.butter(2, wn) step by step (buttap, lp2lp_zpk, bilinear_zpk,
+  // zpk2tf at fs = 2): the analog poles -exp(+-i pi/4) scaled by the
+  // pre-warped cutoff w, mapped to (4 + p) / (4 - p); the gain w^2 times
+  // 1 / ((4 - p)(4 - conj p)). Complex products as numpy's vector loop forms
+  // them on a machine with FMA (real: fma(ar, br, -ai bi), imag: fma(ar, bi,
+  // ai br)); quotients as numpy's (Smith's rule).
+  struct C {
+    double r, i;
+  };
+  const auto mul = [](C a, C b) {
+    return C{std::fma(a.r, b.r, -(a.i * b.i)), std::fma(a.r, b.i, a.i * b.r)};
+  };
+  const auto div = [](C a, C b) {
+    if (std::fabs(b.r) >= std::fabs(b.i)) {
+      const double rat = b.i / b.r, scl = 1.0 / (b.r + b.i * rat);
+      return C{(a.r + a.i * rat) * scl, (a.i - a.r * rat) * scl};
+    }
+    const double rat = b.r / b.i, scl = 1.0 / (b.i + b.r * rat);
+    return C{(a.r * rat + a.i) * scl, (a.i * rat - a.r) * scl};
+  };
+  const double wn = std::min(0.99, cutoff_hz / (fps / 2));
+  const double w = 2 * 2.0 * std::tan(kPi * wn / 2.0);
+  const double theta = kPi * 1 / 4;
+  // The pole with positive imaginary part, and its conjugate.
+  const C p0{-std::cos(theta) * w, std::sin(theta) * w}, p1{p0.r, -p0.i};
+  const C z = div(C{4.0 + p0.r, p0.i}, C{4.0 - p0.r, -p0.i});
+  const C q = mul(mul(C{1.0, 0.0}, C{4.0 - p0.r, -p0.i}), C{4.0 - p1.r, -p1.i});
+  const double k = (w * w) * div(C{1.0, 0.0}, q).r;
+  Biquad f;
+  f.b[0] = k * 1.0;
+  f.b[1] = k * 2.0;
+  f.b[2] = k * 1.0;
+  f.a[0] = 1.0;
+  // poly of the conjugate pair (numpy.convolve's dot products, no FMA
+  // there): 1, -(z + conj z), z conj z (real parts).
+  f.a[1] = -z.r + -z.r;
+  f.a[2] = (-z.r) * (-z.r) - (-z.i) * z.i;
+  return f;
 }
 
 Biquad butter2_lowpass(double cutoff_hz, double fps) {
@@ -116,11 +186,26 @@ Eigen::VectorXd filtfilt(const Biquad& f, const Eigen::VectorXd& x) {
   for (int i = 0; i < n; ++i) ext[static_cast<size_t>(e + i)] = x[i];
   for (int i = 0; i < e; ++i) ext[static_cast<size_t>(e + n + i)] = 2 * x[n - 1] - x[n - 2 - i];
   // lfilter_zi: the state of a filter that has seen a unit step forever,
-  // solving (I - A^T) zi = b[1:] - a[1:] b[0] for the 2x2 companion matrix.
-  const double r0 = f.b[1] - f.a[1] * f.b[0];
-  const double r1 = f.b[2] - f.a[2] * f.b[0];
-  const double zi0 = (r0 + r1) / (1.0 + f.a[1] + f.a[2]);
-  const double zi1 = r1 - f.a[2] * zi0;
+  // solving (I - A^T) zi = b[1:] - a[1:] b[0] for the 2x2 companion matrix
+  // as LAPACK's dgesv does (partial pivoting, the multiplier by the pivot's
+  // reciprocal), so that the state is scipy's to the bit.
+  double m00 = 1 + f.a[1], m01 = -1.0, m10 = f.a[2], m11 = 1.0;
+  double c0 = f.b[1] - f.a[1] * f.b[0], c1 = f.b[2] - f.a[2] * f.b[0];
+  if (std::fabs(m10) > std::fabs(m00)) {
+    std::swap(m00, m10);
+    std::swap(m01, m11);
+    std::swap(c0, c1);
+  }
+  const double l =
+      std::fabs(m00) >= std::numeric_limits<double>::min() ? m10 * (1.0 / m00) : m10 / m00;
+  const double u11 = m11 + (-m01) * l;
+  if (c0 != 0) c1 = c1 - c0 * l;
+  if (c1 != 0) {
+    c1 = c1 / u11;
+    c0 = c0 - c1 * m01;
+  }
+  if (c0 != 0) c0 = c0 / m00;
+  const double zi0 = c0, zi1 = c1;
   // Forward, then backward, each pass starting from the steady state of its
   // own first sample so that neither end rings.
   lfilter_in_place(f, zi0 * ext.front(), zi1 * ext.front(), ext);

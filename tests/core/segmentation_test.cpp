@@ -51,6 +51,59 @@ TEST(Butterworth, MatchesScipyCoefficients) {
   }
 }
 
+// What Φ is smoothed with is scipy's design to the bit at the rates of the
+// two data sets and of this project's streams (the closed form above is not:
+// at 120 fps its b differs in the last bit). A minimum of Φ that ties to the
+// last bit then falls where eval/stylescore.py finds it.
+TEST(Butterworth, TheScipyDesignIsScipysToTheBit) {
+  for (const ButterGolden& g : kButter) {
+    const Biquad f = butter2_lowpass_scipy(6.0, g.fps);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(f.b[i], g.b[i]) << "fps " << g.fps << " b" << i;
+      EXPECT_EQ(f.a[i], g.a[i]) << "fps " << g.fps << " a" << i;
+    }
+  }
+  // scipy.signal.filtfilt(*butter(2, min(0.99, 6 / (fps / 2))), x) for
+  // x_i = (i % 7) 0.37 + (i % 3) 1.1 + 0.05 i, i < 40 (scipy 1.10.1, this
+  // machine kind), at samples 0, 1, 10, 20 and 39: the step state lfilter_zi
+  // solved as LAPACK solves it, so the padded ends agree to the bit too.
+  std::vector<double> x(40);
+  for (int i = 0; i < 40; ++i)
+    x[static_cast<size_t>(i)] = (i % 7) * 0.37 + (i % 3) * 1.1 + 0.05 * i;
+  const struct {
+    double fps;
+    double y[5];
+  } golden[] = {{30.0,
+                 {-8.234670365858676e-05, 1.3839987815926966, 2.709674409611342, 3.5909239589634576,
+                  3.4304612618526567}},
+                {120.0,
+                 {-0.05731071222090172, 0.4765377197018236, 2.8611414966963875, 3.2249521222700435,
+                  3.4432296079613876}}};
+  const int at[] = {0, 1, 10, 20, 39};
+  for (const auto& g : golden) {
+    const Eigen::VectorXd y = filtfilt(butter2_lowpass_scipy(6.0, g.fps), vec(x));
+    for (int k = 0; k < 5; ++k)
+      EXPECT_EQ(y[at[k]], g.y[k]) << "fps " << g.fps << " sample " << at[k];
+  }
+}
+
+// numpy.sum's order: 0.1 ten times is 1.0 there (eight running sums), not
+// the 0.9999999999999999 of adding in turn; a thousand times, 100.00000000000001
+// (halves at multiples of 8) against 99.9999999999986.
+TEST(PairwiseSum, AddsInNumpysOrder) {
+  const std::vector<double> tenth(1000, 0.1);
+  EXPECT_EQ(pairwise_sum(tenth.data(), 10, 1), 1.0);
+  EXPECT_EQ(pairwise_sum(tenth.data(), 1000, 1), 100.00000000000001);
+  double in_turn = 0;
+  for (double v : tenth) in_turn += v;
+  EXPECT_NE(in_turn, 100.00000000000001);
+  // Strided: every other value of 0, 1, 2, ...: 0 + 2 + 4 + ... exact.
+  std::vector<double> ramp(300);
+  for (int i = 0; i < 300; ++i) ramp[static_cast<size_t>(i)] = i;
+  EXPECT_EQ(pairwise_sum(ramp.data(), 150, 2), 2.0 * (149 * 150 / 2));
+  EXPECT_EQ(pairwise_sum(ramp.data(), 0, 1), 0.0);
+}
+
 // x_i = sin(0.7 i) + 0.1 i + (0.5 when i % 3 == 0); golden output of
 // scipy.signal.filtfilt(*butter(2, 0.4), x) (scipy 1.10.1). Tolerance 1e-9.
 const std::vector<double> kFiltIn = {0.5,

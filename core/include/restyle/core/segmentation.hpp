@@ -15,6 +15,10 @@ struct ChannelStats {
 };
 ChannelStats channel_stats(const MotionMatrix& unwrapped);
 
+// The sum of n values `stride` apart, added in numpy's pairwise order (what
+// numpy.sum gives over a contiguous axis).
+double pairwise_sum(const double* a, Eigen::Index n, Eigen::Index stride);
+
 // The channels Φ counts by default: every rotation channel except those of the
 // root joint and of the first joint below it (global heading lives there).
 // This is the channel set `eval/stylescore.py` scores on, so cycles found here
@@ -42,6 +46,11 @@ struct Biquad {
   double a[3];  // a[0] == 1
 };
 Biquad butter2_lowpass(double cutoff_hz, double fps);
+// The same filter as scipy.signal.butter designs it, to the bit on a machine
+// with FMA (the closed form above can differ in the last bit): what Φ is
+// smoothed with, so that minima of Φ that tie to the last bit fall where
+// eval/stylescore.py finds them.
+Biquad butter2_lowpass_scipy(double cutoff_hz, double fps);
 // scipy.signal.filtfilt(b, a, x) with padtype 'odd', padlen 9, lfilter_zi.
 // scipy raises for x.size() <= 9; here such a signal is returned unchanged
 // (no smoothing), so a short clip still segments (into nothing) without throwing.
