@@ -108,8 +108,8 @@ TEST(FuzzRegression, ARecordingsSubjectThatIsNotUtf8IsReadAndWrittenBack) {
   EXPECT_EQ(io::encode_recording(salvaged.recording, "again.rsrec"), bytes);
   EXPECT_EQ(io::decode_recording(bytes, "old.rsrec").subject, r.subject);
   // What a file may not hold at all is still refused.
-  for (const std::string bad : {std::string(), std::string("a/b"), std::string("a\0b", 3),
-                                std::string(io::kMaxSubjectBytes + 1, 'a')}) {
+  for (const std::string& bad : {std::string(), std::string("a/b"), std::string("a\0b", 3),
+                                 std::string(io::kMaxSubjectBytes + 1, 'a')}) {
     r.subject = bad;
     EXPECT_THROW((void)io::encode_recording(r, "bad.rsrec"), io::FileError) << bad.size();
   }
