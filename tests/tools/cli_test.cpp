@@ -5,10 +5,15 @@
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <sstream>
 #include <string>
 #include <tuple>
 #include <utility>
@@ -232,6 +237,104 @@ TEST_F(Cli, EvalRefusesBadTakeListsAndAProtocolWithNoClip) {
 // A clip that cannot be trained on is named by its file ("target clip 1"
 // left the user to count), and extending a library with another K or N
 // than its action has is refused rather than ignored.
+// What a command prints on stdout and its exit status.
+std::pair<int, std::string> shell(const std::string& cmd) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return {-1, out};
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+// "key value" lines of a report, in order.
+std::vector<std::pair<std::string, std::string>> report_lines(const std::string& text) {
+  std::vector<std::pair<std::string, std::string>> lines;
+  std::istringstream in(text);
+  std::string key, value;
+  while (in >> key >> value) lines.emplace_back(key, value);
+  return lines;
+}
+
+// One clip's report is stylescore.py's, key for key and value for value, and
+// an error names the file as stylescore.py does.
+TEST_F(Cli, OneClipEvalPrintsWhatStylescorePyPrints) {
+  RESTYLE_REQUIRE_DATA(data, "bandai-2");
+  const std::string scorer = data.substr(0, data.rfind("/data/")) + "/eval/stylescore.py";
+  if (std::system("/usr/bin/python3 -c 'import numpy, scipy.signal' >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "/usr/bin/python3 lacks numpy or scipy; skipped";
+  ASSERT_EQ(cli({"synth", "--style", "elderly", "--phase", "0.6", "--heading", "90", "-o",
+                 path("t2.bvh")}),
+            0);
+  ASSERT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly", path("b2.bvh"), "-o",
+                 path("out.bvh")}),
+            0);
+  const std::vector<std::string> args = {
+      "--base-ref",    path("b1.bvh"), "--input",      path("b2.bvh"),  "--output",
+      path("out.bvh"), "--truth",      path("t1.bvh"), "--truth-other", path("t2.bvh")};
+  std::string py = "/usr/bin/python3 " + scorer;
+  for (const std::string& a : args) py += " '" + a + "'";
+  for (const bool json : {false, true}) {
+    std::vector<std::string> ours = {"eval"};
+    ours.insert(ours.end(), args.begin(), args.end());
+    if (json) ours.push_back("--json");
+    ::testing::internal::CaptureStdout();
+    const int rc = cli(ours);
+    const std::string text = ::testing::internal::GetCapturedStdout();
+    ASSERT_EQ(rc, 0);
+    const auto [py_rc, py_text] = shell(py + (json ? " --json" : ""));
+    ASSERT_EQ(py_rc, 0) << py_text;
+    if (json) {
+      // One object each; the same keys in the same order, numbers within 1e-6.
+      std::string a = text, b = py_text;
+      for (std::string* t : {&a, &b})
+        for (char& ch : *t)
+          if (ch == '{' || ch == '}' || ch == ',' || ch == ':' || ch == '"') ch = ' ';
+      const auto la = report_lines(a), lb = report_lines(b);
+      ASSERT_EQ(la.size(), lb.size()) << text << py_text;
+      for (size_t i = 0; i < la.size(); ++i) {
+        EXPECT_EQ(la[i].first, lb[i].first);
+        EXPECT_NEAR(std::stod(la[i].second), std::stod(lb[i].second),
+                    1e-6 * std::max(1.0, std::fabs(std::stod(lb[i].second))))
+            << la[i].first;
+      }
+      continue;
+    }
+    const auto la = report_lines(text), lb = report_lines(py_text);
+    ASSERT_EQ(la.size(), lb.size()) << text << "--- stylescore.py:\n" << py_text;
+    EXPECT_GE(la.size(), 17u);  // cycles, jerks, frames and the root's translation among them
+    for (size_t i = 0; i < la.size(); ++i) {
+      EXPECT_EQ(la[i].first, lb[i].first);
+      // Four decimals each: a last digit may round the other way.
+      EXPECT_NEAR(std::stod(la[i].second), std::stod(lb[i].second), 1.01e-4) << la[i].first;
+    }
+  }
+  // A clip without a gait cycle: the same words, naming the file.
+  {
+    Motion still = io::read_bvh(path("t1.bvh"));
+    for (Eigen::Index t = 1; t < still.values.rows(); ++t)
+      still.values.row(t) = still.values.row(0);
+    io::write_bvh(path("still.bvh"), still);
+  }
+  std::vector<std::string> bad = {"eval"};
+  bad.insert(bad.end(), args.begin(), args.end());
+  bad[8] = path("still.bvh");  // the truth
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(cli(bad), 1);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find(path("still.bvh") + ": no complete gait cycle found"), std::string::npos)
+      << err;
+  std::string py_bad = "/usr/bin/python3 " + scorer;
+  for (size_t i = 1; i < bad.size(); ++i) py_bad += " '" + bad[i] + "'";
+  const auto [bad_rc, bad_text] = shell(py_bad + " 2>&1");
+  EXPECT_NE(bad_rc, 0);
+  EXPECT_NE(bad_text.find(path("still.bvh") + ": no complete gait cycle found"), std::string::npos)
+      << bad_text;
+  EXPECT_EQ(cli({"eval", "--data", dir_, "--json"}), 2);  // --json reports one clip
+}
+
 TEST_F(Cli, TrainNamesTheClipItCannotUseAndKeepsAnActionsShape) {
   ASSERT_EQ(cli({"synth", "--style", "elderly", "--duration", "0.6", "-o", path("short.bvh")}), 0);
   const auto train = [&](std::vector<std::string> extra) {

@@ -298,7 +298,29 @@ struct EvalArgs {
   std::vector<std::string> mask;
   // One clip, as eval/stylescore.py takes it.
   std::string base_ref, input, output, truth, truth_other;
+  bool json = false;
 };
+
+// score_restyle's error with its roles ("input: ...", "... from base_ref",
+// the reference's "too few steps") replaced by the files given for them, as
+// eval/stylescore.py words it.
+std::string name_clips(std::string message, const EvalArgs& a) {
+  const std::pair<std::string, const std::string*> roles[] = {{"truth_other", &a.truth_other},
+                                                              {"input", &a.input},
+                                                              {"output", &a.output},
+                                                              {"truth", &a.truth}};
+  for (const auto& [role, path] : roles)
+    if (message.rfind(role + ": ", 0) == 0) {
+      message.replace(0, role.size(), *path);
+      break;
+    }
+  const std::string from_ref = "from base_ref";
+  if (message.size() >= from_ref.size() &&
+      message.compare(message.size() - from_ref.size(), from_ref.size(), from_ref) == 0)
+    message.replace(message.size() - 8, 8, a.base_ref);
+  if (message == "too few steps for a reference") message = a.base_ref + ": " + message;
+  return message;
+}
 
 std::vector<std::string> split(const std::string& s) {
   std::vector<std::string> out;
@@ -317,22 +339,18 @@ int do_eval(EvalArgs& a) {
                  out = io::read_bvh(a.output), tru = io::read_bvh(a.truth);
     Motion other;
     if (!a.truth_other.empty()) other = io::read_bvh(a.truth_other);
-    const StyleScore s = score_restyle(ref, in, out, tru, a.truth_other.empty() ? nullptr : &other);
-    std::printf("input_dist               %.4f\noutput_dist              %.4f\n", s.input_dist,
-                s.output_dist);
-    if (s.has_floor) {
-      std::printf("floor_dist               %.4f\n", s.floor_dist);
-      if (s.gap_defined)
-        std::printf("gap_closed               %.4f\n", s.gap_closed);
-      else
-        std::printf("gap_closed               undefined\n");
+    StyleScore s;
+    try {
+      s = score_restyle(ref, in, out, tru, a.truth_other.empty() ? nullptr : &other);
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(name_clips(e.what(), a));
     }
-    std::printf("jerk_ratio               %.4f\n", s.jerk_ratio);
-    if (s.has_foot_skate) std::printf("foot_skate_ratio         %.4f\n", s.foot_skate_ratio);
+    std::fputs(format_score_report(s, a.json).c_str(), stdout);
     return 0;
   }
   EvalConfig& c = a.config;
   if (c.data_dir.empty()) throw UsageError("eval: give --data DIR or --input ...");
+  if (a.json) throw UsageError("eval --json reports one clip: give it with --input ...");
   if (!std::filesystem::is_directory(c.data_dir))
     throw std::invalid_argument("eval: " + c.data_dir + " is not a folder");
   c.train_takes = parse_takes("--train-takes", a.train_takes);
@@ -515,6 +533,7 @@ int run_cli(int argc, char** argv) {
   eval->add_option("--truth", ea.truth, "one clip: a real take of the target style");
   eval->add_option("--truth-other", ea.truth_other,
                    "one clip: another real take of the target style");
+  eval->add_flag("--json", ea.json, "one clip: the report as one JSON object, as stylescore.py's");
 
   std::string inspect_path;
   CLI::App* inspect = app.add_subcommand("inspect", "describe a style library");

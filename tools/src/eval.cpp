@@ -2,6 +2,7 @@
 #include "restyle/tools/eval.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -53,6 +54,65 @@ std::vector<std::string> styles_in(const EvalConfig& c, const std::string& actio
 }
 
 }  // namespace
+
+std::string format_score_report(const StyleScore& s, bool json) {
+  // One entry a key; a number with is_float false is written as an integer,
+  // an empty one (gap_closed undefined) as None or null.
+  struct Entry {
+    const char* key;
+    bool defined;
+    double value;
+    bool is_float;
+  };
+  std::vector<Entry> e = {{"input_dist", true, s.input_dist, true},
+                          {"output_dist", true, s.output_dist, true},
+                          {"cycles_input", true, double(s.cycles_input), false},
+                          {"cycles_output", true, double(s.cycles_output), false},
+                          {"cycles_truth", true, double(s.cycles_truth), false}};
+  if (s.has_floor) {
+    e.push_back({"floor_dist", true, s.floor_dist, true});
+    e.push_back({"gap_closed", s.gap_defined, s.gap_closed, true});
+  }
+  e.push_back({"jerk_input", true, s.jerk_input, true});
+  e.push_back({"jerk_truth", true, s.jerk_truth, true});
+  e.push_back({"jerk_output", true, s.jerk_output, true});
+  e.push_back({"jerk_ratio", true, s.jerk_ratio, true});
+  if (s.has_foot_skate) {
+    e.push_back({"foot_skate_input", true, s.foot_skate_input, true});
+    e.push_back({"foot_skate_output", true, s.foot_skate_output, true});
+    e.push_back({"foot_skate_ratio", true, s.foot_skate_ratio, true});
+  }
+  e.push_back({"frames_input", true, double(s.frames_input), false});
+  e.push_back({"frames_output", true, double(s.frames_output), false});
+  e.push_back({"frame_time_input", true, s.frame_time_input_s, true});
+  e.push_back({"frame_time_output", true, s.frame_time_output_s, true});
+  if (s.has_root_translation_change)
+    e.push_back({"root_translation_change", true, s.root_translation_change, true});
+
+  std::string o = json ? "{" : "";
+  char buf[96];
+  for (size_t i = 0; i < e.size(); ++i) {
+    const Entry& x = e[i];
+    if (json) {
+      // %.17g reads back as the same double; JSON has no NaN or infinity.
+      if (!x.defined || !std::isfinite(x.value))
+        std::snprintf(buf, sizeof buf, "%s\"%s\": null", i ? ", " : "", x.key);
+      else if (x.is_float)
+        std::snprintf(buf, sizeof buf, "%s\"%s\": %.17g", i ? ", " : "", x.key, x.value);
+      else
+        std::snprintf(buf, sizeof buf, "%s\"%s\": %.0f", i ? ", " : "", x.key, x.value);
+    } else if (!x.defined) {
+      std::snprintf(buf, sizeof buf, "%-24s None\n", x.key);
+    } else if (x.is_float) {
+      std::snprintf(buf, sizeof buf, "%-24s %.4f\n", x.key, x.value);
+    } else {
+      std::snprintf(buf, sizeof buf, "%-24s %.0f\n", x.key, x.value);
+    }
+    o += buf;
+  }
+  if (json) o += "}\n";
+  return o;
+}
 
 std::string fill_pattern(const std::string& pattern, const std::string& action,
                          const std::string& style, int take) {

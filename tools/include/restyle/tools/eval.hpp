@@ -54,6 +54,12 @@ std::vector<EvalCase> run_eval(const EvalConfig& config,
 // jerk_ratio.
 std::string format_eval_table(const std::vector<EvalCase>& cases);
 
+// One clip's report, key by key as eval/stylescore.py prints it: the same
+// keys in the same order, present under the same conditions, as a table
+// ("key  value", floats to 4 decimals, an undefined gap_closed as None) or,
+// with `json`, as one JSON object (null for an undefined gap_closed).
+std::string format_score_report(const StyleScore& s, bool json);
+
 std::string fill_pattern(const std::string& pattern, const std::string& action,
                          const std::string& style, int take);
 
