@@ -251,7 +251,8 @@ int do_control(const ControlArgs& a, const std::string& command) {
     s->set_weight(a.weight);
     s->set_ramp_s(a.ramp_s);
   } else if (command == "bypass") {
-    if (a.on == a.off) throw UsageError("control bypass: give --on or --off");
+    if (a.on && a.off) throw UsageError("control bypass: give --on or --off, not both");
+    if (!a.on && !a.off) throw UsageError("control bypass: give --on or --off");
     v1::SetBypass* b = req.mutable_set_bypass();
     target(b);
     b->set_on(a.on);

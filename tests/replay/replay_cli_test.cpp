@@ -902,6 +902,13 @@ TEST_F(ReplayCli, ControlWithoutADaemon) {
   EXPECT_TRUE(has(nan_timeout.err, "must be a finite number > 0, not nan")) << nan_timeout.err;
   EXPECT_EQ(cli({"control", "set-style", "--all", "--style", "x", "--ramp", "1e39"}).code, 2);
   EXPECT_EQ(cli({"control", "bypass", "--all", "--on", "--ramp", "nan"}).code, 2);
+  const CliRun both = cli({"control", "bypass", "--all", "--on", "--off"});
+  EXPECT_EQ(both.code, 2);
+  EXPECT_TRUE(has(both.err, "give --on or --off, not both")) << both.err;
+  const CliRun neither = cli({"control", "bypass", "--all"});
+  EXPECT_EQ(neither.code, 2);
+  EXPECT_TRUE(has(neither.err, "give --on or --off")) << neither.err;
+  EXPECT_FALSE(has(neither.err, "not both")) << neither.err;
   EXPECT_EQ(cli({"control", "set-style", "--all", "--style", "x", "--weight", "nan"}).code, 2);
 }
 
