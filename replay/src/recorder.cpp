@@ -31,6 +31,9 @@ constexpr auto kPollTimeout = std::chrono::milliseconds(100);
 constexpr int kBatch = 1024;  // messages handled between two looks at the stop conditions
 // A round of syncs that has run this long is said (check_syncs()).
 constexpr auto kSlowSync = std::chrono::seconds(2);
+// Takes a subject's restarts may make (each holds two open files until the
+// recording stops); past it a restart's frames are left out, as before.
+constexpr int kMaxTakes = 100;
 
 std::int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -67,6 +70,11 @@ struct Track {
   // stops.
   std::exception_ptr bvh_error;
   bool told_spool = false;  // the rows' spool failed and that was said
+  // Takes of this subject before this one (its source restarted: a BVH
+  // starts a new take, NAME-take2.bvh and on); `superseded` once a later
+  // take has begun, which is the subject's from then on.
+  int take_number = 1;
+  bool superseded = false;
   // The writer's file in `syncer`; -1 when it is synced on the receive
   // thread (no descriptor could be made for the syncer).
   int sync_handle = -1;
@@ -78,6 +86,7 @@ struct Recorder::Impl {
   explicit Impl(RecordOptions o);
   void on_message(const zmq::message_t& topic, const zmq::message_t& payload);
   Track* track_for(std::string_view subject);
+  Track* next_take(Track& t, const v1::Frame& f);
   void on_skeleton(Track& t, const zmq::message_t& payload);
   void on_frame(Track& t, const zmq::message_t& payload);
   void on_eos(Track& t, const zmq::message_t& payload);
@@ -213,7 +222,7 @@ Recorder::Impl::Impl(RecordOptions o) : options(std::move(o)) {
 
 Track* Recorder::Impl::track_for(std::string_view subject) {
   for (auto& t : tracks)
-    if (t->take.name == subject) return t.get();
+    if (t->take.name == subject && !t->superseded) return t.get();
   if (!options.subjects.empty() && std::find(options.subjects.begin(), options.subjects.end(),
                                              subject) == options.subjects.end())
     return nullptr;  // a longer name sharing a subscribed prefix
@@ -235,6 +244,51 @@ Track* Recorder::Impl::track_for(std::string_view subject) {
   return tracks.back().get();
 }
 
+// The subject's source restarted (Take::restarts): its take so far is kept as
+// it is, and the frames from `f` on go into a new one beside it, NAME-take2
+// (and on), with the skeleton last announced. nullptr past kMaxTakes.
+Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
+  const Take& was = old.take;
+  if (old.take_number >= kMaxTakes) {
+    if (old.take_number == kMaxTakes && status)
+      status(was.name + "'s source restarted again: after " + std::to_string(kMaxTakes) +
+             " takes its frames are no longer recorded when it restarts");
+    old.take_number = kMaxTakes + 1;  // said once
+    return nullptr;
+  }
+  auto t = std::make_unique<Track>(Take(was.name, options.format, options.max_frames));
+  t->take_number = old.take_number + 1;
+  const std::string first = folder_mode ? folder + "/" + was.name + ".bvh" : options.output;
+  const std::string suffix = "-take" + std::to_string(t->take_number);
+  const size_t dot = first.rfind('.');
+  const size_t slash = first.rfind('/');
+  t->path = dot != std::string::npos && (slash == std::string::npos || dot > slash)
+                ? first.substr(0, dot) + suffix + first.substr(dot)
+                : first + suffix;
+  t->name_to_take = t->path;
+  t->take.bvh_path = t->path;
+  std::error_code ec;
+  if (!options.overwrite && fs::exists(t->path, ec))
+    for (int n = 2; fs::exists(t->name_to_take, ec); ++n)
+      t->name_to_take = io::numbered_path(t->path, n);
+  v1::SkeletonUpdate update;
+  if (update.ParseFromString(was.last_update) && t->take.skeleton(update, was.last_update))
+    native_record(*t, io::RecordKind::kSkeleton, was.last_update);
+  old.take.sum.note += std::string(old.take.sum.note.empty() ? "" : "; ") +
+                       "its source restarted after frame " +
+                       std::to_string(was.sum.last_frame_number) + ": the frames from " +
+                       std::to_string(f.frame_number()) + " on are the next take";
+  if (status)
+    status(was.name + "'s source restarted (frame " + std::to_string(f.frame_number()) +
+           " came after frame " + std::to_string(was.sum.last_frame_number) +
+           ", later in time): its take so far is kept, and a new take begins in " +
+           t->name_to_take);
+  old.superseded = true;
+  if (chosen == &old) chosen = t.get();
+  tracks.push_back(std::move(t));
+  return tracks.back().get();
+}
+
 void Recorder::Impl::on_skeleton(Track& t, const zmq::message_t& payload) {
   if (!update_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) return;
   const std::string_view raw(static_cast<const char*>(payload.data()), payload.size());
@@ -244,14 +298,21 @@ void Recorder::Impl::on_skeleton(Track& t, const zmq::message_t& payload) {
   if (record) native_record(t, io::RecordKind::kSkeleton, raw);
 }
 
-void Recorder::Impl::on_frame(Track& t, const zmq::message_t& payload) {
-  if (!folder_mode && chosen && chosen != &t) {
-    if (std::find(not_recorded.begin(), not_recorded.end(), t.take.name) == not_recorded.end())
-      not_recorded.push_back(t.take.name);
+void Recorder::Impl::on_frame(Track& subject, const zmq::message_t& payload) {
+  if (!folder_mode && chosen && chosen != &subject) {
+    if (std::find(not_recorded.begin(), not_recorded.end(), subject.take.name) ==
+        not_recorded.end())
+      not_recorded.push_back(subject.take.name);
     return;
   }
-  if (!t.take.open() ||
-      !frame_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+  const bool parsed = frame_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()));
+  // After its end of stream too: a source stopped and started again.
+  Track* next = nullptr;
+  if (parsed && subject.take.has_skeleton && !subject.take.full && !stopped(subject) &&
+      subject.take.restarts(frame_msg))
+    next = next_take(subject, frame_msg);
+  Track& t = next ? *next : subject;
+  if (!t.take.open() || !parsed) {
     ++t.take.sum.ignored;
     return;
   }
@@ -347,6 +408,7 @@ bool Recorder::Impl::finished(std::string* why) const {
   // a skeleton alone does not make a subject one to wait for).
   bool any = false, any_eos = false, any_full = false, any_failed = false;
   for (const auto& t : tracks) {
+    if (t->superseded) continue;  // the subject's later take is the one that counts
     const Take& k = t->take;
     const bool named = std::find(options.subjects.begin(), options.subjects.end(), k.name) !=
                        options.subjects.end();

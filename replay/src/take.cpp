@@ -110,6 +110,11 @@ bool Take::frame(const v1::Frame& f) {
   return true;
 }
 
+bool Take::restarts(const v1::Frame& f) const {
+  return format == RecordFormat::kBvh && sum.frames > 0 &&
+         f.frame_number() < sum.last_frame_number && f.capture_time_us() > last_capture_us;
+}
+
 bool Take::end_of_stream() {
   if (!open()) return false;  // the end of a take never seen, or one already over
   eos = true;

@@ -38,6 +38,12 @@ struct Take {
   // frame makes the BvhWriter of `bvh_path`, and throws its FileError when
   // the skeleton is one a BVH cannot hold: nothing is counted then.
   bool frame(const v1::Frame& f);
+  // Whether `f` starts the take again: a BVH take that holds frames, and a
+  // frame number below its last one at a later capture time (a source that
+  // restarted counts from its first frame again). A BVH holds increasing
+  // frames only, so the recorder starts a new take there, where frame()
+  // would leave every frame out until the numbers passed the old ones.
+  bool restarts(const v1::Frame& f) const;
   // The end of the stream; true when a native file records it.
   bool end_of_stream();
 

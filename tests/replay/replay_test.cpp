@@ -774,6 +774,68 @@ TEST(ReplayRecord, GapsAreReportedAndHeldInTheBvh) {
   }
 }
 
+// A source that restarts counts its frames from the start again, later in
+// time. A BVH holds increasing frames only: the take so far is kept, and the
+// frames after the restart are a new take beside it (they were all left out
+// until their numbers passed the old ones). A frame number that goes back in
+// time too is a stray, left out as before. One file (-o) and a folder alike.
+TEST(ReplayRecord, ARestartedSourceBeginsANewTake) {
+  const Motion clip = short_walk();
+  for (const bool folder : {false, true}) {
+    const std::string dir = test::temp_dir("restart");
+    RawSource source;
+    std::vector<std::string> said;
+    std::mutex said_mutex;
+    RecorderThread rec(record_options(source.endpoint, folder ? dir + "/" : dir + "/ivy.bvh",
+                                      {"ivy"}, replay::RecordFormat::kBvh),
+                       [&](const std::string& line) {
+                         std::lock_guard<std::mutex> lock(said_mutex);
+                         said.push_back(line);
+                       });
+    ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}}));
+    for (int n = 0; n < 6; ++n)
+      source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
+    v1::Frame stray = clip_frame(clip, 0, 2);  // number and time both back: a stray
+    source.send("frame/ivy", stray.SerializeAsString());
+    for (int n = 0; n < 3; ++n) {
+      v1::Frame f = clip_frame(clip, n + 6, n);
+      f.set_capture_time_us(kStartUs + (20 + n) * 50000);  // the restarted source, later
+      source.send("frame/ivy", f.SerializeAsString());
+    }
+    source.send("eos/ivy", end_of_stream(2));
+    ASSERT_TRUE(rec.finish());
+    ASSERT_EQ(rec.error, "");
+    ASSERT_EQ(rec.summary.subjects.size(), 2u) << replay::format_summary(rec.summary);
+    const replay::RecordSubjectSummary& a = rec.summary.subjects[0];
+    const replay::RecordSubjectSummary& b = rec.summary.subjects[1];
+    EXPECT_EQ(a.path, dir + "/ivy.bvh");
+    EXPECT_EQ(b.path, dir + "/ivy-take2.bvh");
+    EXPECT_EQ(a.frames, 6u);
+    EXPECT_EQ(a.ignored, 1u);  // the stray
+    EXPECT_FALSE(a.eos);
+    EXPECT_NE(a.note.find("restarted after frame 5"), std::string::npos) << a.note;
+    EXPECT_EQ(b.frames, 3u);
+    EXPECT_EQ(b.ignored, 0u);
+    EXPECT_TRUE(b.eos);
+    const Motion first = io::read_bvh(a.path), second = io::read_bvh(b.path);
+    ASSERT_EQ(first.frame_count(), 6);
+    ASSERT_EQ(second.frame_count(), 3);
+    EXPECT_EQ(second.frame_time_s, 0.05);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < clip.channel_count(); ++c)
+        EXPECT_NEAR(second.values(r, c), clip.values(r + 6, c),
+                    1e-4 + 1e-6 * std::fabs(clip.values(r + 6, c)));
+    std::lock_guard<std::mutex> lock(said_mutex);
+    EXPECT_TRUE(std::any_of(said.begin(), said.end(), [](const std::string& l) {
+      return l.find("ivy's source restarted") != std::string::npos &&
+             l.find("ivy-take2.bvh") != std::string::npos;
+    }));
+    // No journal is left behind.
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+      EXPECT_EQ(e.path().string().find("partial"), std::string::npos) << e.path();
+  }
+}
+
 // A frame with a NaN (a source's glitch): a BVH cannot hold it, so it is
 // left out and its row held over from the frame before, as a lost frame's
 // is; the frames after it are the take's, where the whole BVH once failed.
