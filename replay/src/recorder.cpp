@@ -313,7 +313,7 @@ void Recorder::Impl::on_frame(Track& subject, const zmq::message_t& payload) {
     next = next_take(subject, frame_msg);
   Track& t = next ? *next : subject;
   if (!t.take.open() || !parsed) {
-    ++t.take.sum.ignored;
+    t.take.leave_out(!t.take.has_skeleton ? kBeforeSkeleton : !parsed ? kUnreadable : kAfterEnd);
     return;
   }
   // A native file must open before its frame counts; a BVH's journal opens
@@ -321,7 +321,7 @@ void Recorder::Impl::on_frame(Track& subject, const zmq::message_t& payload) {
   const bool native = options.format == RecordFormat::kNative;
   if (native && !t.writer && !t.write_error) open_writer(t);
   if (stopped(t)) {
-    ++t.take.sum.ignored;
+    t.take.leave_out(kFileFailed);
     if (!folder_mode) chosen = &t;  // the one file failed: recording stops
     return;
   }
@@ -330,7 +330,7 @@ void Recorder::Impl::on_frame(Track& subject, const zmq::message_t& payload) {
   } catch (const io::FileError&) {
     t.bvh_error = std::current_exception();
     failed(t, t.bvh_error);
-    ++t.take.sum.ignored;
+    t.take.leave_out(kFileFailed);
     if (!folder_mode) chosen = &t;
     return;
   }
@@ -677,6 +677,19 @@ RecordSummary Recorder::run(const volatile std::sig_atomic_t& stop) {
   return sum;
 }
 
+std::string not_recorded_reasons(const std::uint64_t (&left_out)[kNotRecordedReasons]) {
+  static const char* const kWhy[kNotRecordedReasons] = {
+      "before its skeleton",    "unreadable",
+      "out of order",           "of another layout",
+      "with a NaN or infinity", "after its end or --frames",
+      "after its file failed"};
+  std::string out;
+  for (int i = 0; i < kNotRecordedReasons; ++i)
+    if (left_out[i] > 0)
+      out += (out.empty() ? "" : ", ") + std::to_string(left_out[i]) + " " + kWhy[i];
+  return out;
+}
+
 std::string format_summary(const RecordSummary& sum) {
   std::string line = "recorded ";
   char b[256];
@@ -710,7 +723,9 @@ std::string format_summary(const RecordSummary& sum) {
         line += ", kept as gaps in the recording";
       }
     }
-    if (s.ignored) line += "; " + std::to_string(s.ignored) + " frames not recorded";
+    if (s.ignored)
+      line += "; " + std::to_string(s.ignored) + (s.ignored == 1 ? " frame" : " frames") +
+              " not recorded (" + not_recorded_reasons(s.left_out) + ")";
     if (!s.styles.empty()) line += "; styles: " + s.styles;
     if (!s.note.empty()) line += "; " + s.note;
     line += s.eos ? "; ended by end of stream)" : ")";

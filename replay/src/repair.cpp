@@ -47,7 +47,7 @@ class Keeper {
         return false;
       }
       if (!take_.open()) {  // after its end of stream (a BVH's only)
-        ++take_.sum.ignored;
+        take_.leave_out(kAfterEnd);
         return false;
       }
       frame_.ParseFromArray(m.payload.data(), size);

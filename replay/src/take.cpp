@@ -61,9 +61,16 @@ bool Take::frame(const v1::Frame& f) {
     const bool layout_ok = (f.skeleton_id() == 0 || f.skeleton_id() == layout) &&
                            f.channels_size() == skeleton_.channel_count();
     const auto finite = [](float v) { return std::isfinite(v); };
-    if (!layout_ok || (s.frames > 0 && number <= s.last_frame_number) ||
-        !std::all_of(f.channels().begin(), f.channels().end(), finite)) {
-      ++s.ignored;
+    if (!layout_ok) {
+      leave_out(kOtherLayout);
+      return false;
+    }
+    if (s.frames > 0 && number <= s.last_frame_number) {
+      leave_out(kOutOfOrder);
+      return false;
+    }
+    if (!std::all_of(f.channels().begin(), f.channels().end(), finite)) {
+      leave_out(kNotFinite);
       return false;
     }
     if (!bvh) bvh = std::make_unique<io::BvhWriter>(bvh_path, skeleton_);

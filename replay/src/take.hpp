@@ -82,6 +82,12 @@ struct Take {
   int style_changes = 0;
   bool any_style = false;
   std::string style_list;
+
+  // One frame not recorded, for `why`.
+  void leave_out(NotRecorded why) {
+    ++sum.left_out[why];
+    ++sum.ignored;
+  }
 };
 
 }  // namespace restyle::replay

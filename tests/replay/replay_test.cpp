@@ -812,6 +812,9 @@ TEST(ReplayRecord, ARestartedSourceBeginsANewTake) {
     EXPECT_EQ(b.path, dir + "/ivy-take2.bvh");
     EXPECT_EQ(a.frames, 6u);
     EXPECT_EQ(a.ignored, 1u);  // the stray
+    EXPECT_EQ(a.left_out[replay::kOutOfOrder], 1u);
+    const std::string line = replay::format_summary(rec.summary);
+    EXPECT_NE(line.find("1 frame not recorded (1 out of order)"), std::string::npos) << line;
     EXPECT_FALSE(a.eos);
     EXPECT_NE(a.note.find("restarted after frame 5"), std::string::npos) << a.note;
     EXPECT_EQ(b.frames, 3u);
@@ -857,6 +860,10 @@ TEST(ReplayRecord, AFrameABvhCannotHoldIsHeldOverNotTheTakesEnd) {
   const replay::RecordSubjectSummary& s = rec.summary.subjects.at(0);
   EXPECT_EQ(s.frames, 4u);
   EXPECT_EQ(s.ignored, 1u);
+  EXPECT_EQ(s.left_out[replay::kNotFinite], 1u);
+  EXPECT_NE(replay::format_summary(rec.summary).find("(1 with a NaN or infinity)"),
+            std::string::npos)
+      << replay::format_summary(rec.summary);
   EXPECT_EQ(s.held, 1u);
   EXPECT_EQ(s.rows, 5u);
   const Motion m = io::read_bvh(out);

@@ -43,6 +43,20 @@ struct RecordOptions {
   std::function<int(int fd)> sync_file;
 };
 
+// Why a frame was not recorded: an index into RecordSubjectSummary::left_out.
+enum NotRecorded : int {
+  kBeforeSkeleton,  // no skeleton known yet
+  kUnreadable,      // its bytes are not a Frame
+  kOutOfOrder,      // a BVH: its number not after the last recorded frame's
+  kOtherLayout,     // a BVH: a skeleton id or channel count not the take's
+  kNotFinite,       // a BVH: a NaN or infinite value
+  kAfterEnd,        // after the subject's end of stream, or its --frames limit
+  kFileFailed,      // its file could not be written
+  kNotRecordedReasons
+};
+// "5 before the skeleton, 2 out of order": the reasons with a count, or "".
+std::string not_recorded_reasons(const std::uint64_t (&left_out)[kNotRecordedReasons]);
+
 struct RecordSubjectSummary {
   std::string subject;
   std::string path;          // written file, "" when nothing was written
@@ -53,8 +67,9 @@ struct RecordSubjectSummary {
   std::uint64_t gaps = 0;     // jumps in frame_number
   std::uint64_t missing = 0;  // frame numbers missing in those jumps
   std::uint64_t held = 0;     // BVH rows filled by holding the previous frame
-  std::uint64_t ignored = 0;  // frames not recorded: before the skeleton, out of order,
-                              // wrong layout, after the end of stream or the limit
+  std::uint64_t ignored = 0;  // frames not recorded, the sum of `left_out`
+  // Why, one count a reason (NotRecorded): ignored is their sum.
+  std::uint64_t left_out[kNotRecordedReasons] = {};
   bool eos = false;
   std::string styles;  // "elderly from frame 0, active from frame 121" (daemon output)
   std::string note;    // anything else worth a word (a skeleton change)
