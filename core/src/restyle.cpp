@@ -107,33 +107,43 @@ Motion restyle_offline(const ActionModel& model, const Motion& clip,
   return out;
 }
 
+std::vector<double> action_distances(const StyleLibrary& library, const Motion& clip) {
+  std::vector<double> out;
+  for (const ActionModel& m : library.actions) {
+    double d = std::numeric_limits<double>::infinity();
+    const PreparedClip p = prepare_clip(m, clip, "input");
+    if (!p.seg.cycles.empty()) {
+      std::vector<MotionMatrix> cycles;
+      for (const Cycle& c : p.seg.cycles)
+        cycles.push_back(warp_cycle(p.unwrapped, c, m.samples_per_step));
+      std::vector<char> is_angle(static_cast<size_t>(clip.channel_count()), 1);
+      const MotionMatrix mean = mean_of_cycles(cycles, is_angle);
+      double s = 0;
+      int n = 0;
+      for (Eigen::Index c = 0; c < mean.cols(); ++c) {
+        if (!m.phi_channels[static_cast<size_t>(c)]) continue;
+        for (Eigen::Index r = 0; r < mean.rows(); ++r) {
+          const double e = wrap_deg(mean(r, c) - m.reference_cycle(r, c));
+          s += e * e;
+          ++n;
+        }
+      }
+      if (n) d = std::sqrt(s / n);
+    }
+    out.push_back(d);
+  }
+  return out;
+}
+
 std::string recognise_action(const StyleLibrary& library, const Motion& clip) {
+  const std::vector<double> d = action_distances(library, clip);
   std::string best;
   double best_d = std::numeric_limits<double>::infinity();
-  for (const ActionModel& m : library.actions) {
-    const PreparedClip p = prepare_clip(m, clip, "input");
-    if (p.seg.cycles.empty()) continue;
-    std::vector<MotionMatrix> cycles;
-    for (const Cycle& c : p.seg.cycles)
-      cycles.push_back(warp_cycle(p.unwrapped, c, m.samples_per_step));
-    std::vector<char> is_angle(static_cast<size_t>(clip.channel_count()), 1);
-    const MotionMatrix mean = mean_of_cycles(cycles, is_angle);
-    double s = 0;
-    int n = 0;
-    for (Eigen::Index c = 0; c < mean.cols(); ++c) {
-      if (!m.phi_channels[static_cast<size_t>(c)]) continue;
-      for (Eigen::Index r = 0; r < mean.rows(); ++r) {
-        const double d = wrap_deg(mean(r, c) - m.reference_cycle(r, c));
-        s += d * d;
-        ++n;
-      }
+  for (size_t i = 0; i < d.size(); ++i)
+    if (d[i] < best_d) {
+      best_d = d[i];
+      best = library.actions[i].name;
     }
-    const double d = n ? std::sqrt(s / n) : std::numeric_limits<double>::infinity();
-    if (d < best_d) {
-      best_d = d;
-      best = m.name;
-    }
-  }
   return best;
 }
 

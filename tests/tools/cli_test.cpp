@@ -335,6 +335,35 @@ TEST_F(Cli, OneClipEvalPrintsWhatStylescorePyPrints) {
   EXPECT_EQ(cli({"eval", "--data", dir_, "--json"}), 2);  // --json reports one clip
 }
 
+// A run given to a library of walks was restyled as a walk without a word
+// (the nearest action is taken, however far). apply now says how far the
+// clip's cycle is from the action's base cycle, and warns when it is far.
+TEST_F(Cli, ApplyWarnsWhenTheClipIsFarFromTheActionsBaseCycle) {
+  RESTYLE_REQUIRE_DATA(data, "bandai-2");
+  const auto take = [&](const std::string& name) { return data + "/dataset-2_" + name + ".bvh"; };
+  ASSERT_EQ(cli({"train", "--action", "walk", "--from", "normal", "--to", "elderly", "--base",
+                 take("walk_normal_001"), take("walk_normal_003"), "--target",
+                 take("walk_elderly_001"), take("walk_elderly_003"), "-o", path("walk.rslib")}),
+            0);
+  for (const bool run : {true, false}) {
+    const std::string in = take(run ? "run_normal_002" : "walk_normal_002");
+    ::testing::internal::CaptureStdout();
+    ::testing::internal::CaptureStderr();
+    const int rc = cli(
+        {"apply", "--model", path("walk.rslib"), "--style", "elderly", in, "-o", path("o.bvh")});
+    const std::string out = ::testing::internal::GetCapturedStdout();
+    const std::string err = ::testing::internal::GetCapturedStderr();
+    EXPECT_EQ(rc, 0) << err;
+    EXPECT_NE(out.find("deg from walk's normal cycle"), std::string::npos) << out;
+    if (run) {
+      EXPECT_NE(err.find(in + ": warning: its cycle is"), std::string::npos) << err;
+      EXPECT_NE(err.find("it may be another action"), std::string::npos) << err;
+    } else {
+      EXPECT_EQ(err, "");
+    }
+  }
+}
+
 TEST_F(Cli, TrainNamesTheClipItCannotUseAndKeepsAnActionsShape) {
   ASSERT_EQ(cli({"synth", "--style", "elderly", "--duration", "0.6", "-o", path("short.bvh")}), 0);
   const auto train = [&](std::vector<std::string> extra) {

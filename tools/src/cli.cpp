@@ -172,6 +172,12 @@ bool same_file(const std::string& out, const std::string& other) {
   return std::filesystem::equivalent(out, other, ec) && !ec;
 }
 
+// Farther than this from an action's base cycle (degrees, action_distances)
+// a clip is said to be perhaps another action. On the Bandai takes a base
+// take of walk or run is 1.0-2.5 deg from its own action's base cycle and
+// 18-19.5 from the other's; takes of the other styles 6-17 from their own.
+constexpr double kFarFromBaseDeg = 10.0;
+
 int do_apply(const ApplyArgs& a) {
   // One slip of the shell would replace the take or the trained library.
   if (same_file(a.out, a.in))
@@ -211,14 +217,29 @@ int do_apply(const ApplyArgs& a) {
         a.model + " has no action '" + action + "'" +
         it_has(lib.actions, [](const ActionModel& m) -> const std::string& { return m.name; }));
   }
+  // How near the clip's mean cycle is to the action's base cycle: the nearest
+  // action is taken whatever its distance, so a run given to a library of
+  // walks would be restyled as a walk without a word.
+  const std::vector<double> distances = action_distances(lib, clip);
+  const double distance = distances[static_cast<size_t>(model - lib.actions.data())];
+  const std::string base = model->offsets.empty() ? "base" : model->offsets.front().from_style;
   ApplyOptions o;
   o.method = a.method == "interpolate" ? Method::kInterpolate : Method::kGamma;
   ApplyReport rep;
   const Motion out = restyle_offline(*model, clip, mix, o, &rep);
   io::write_bvh(a.out, out);
-  std::printf("restyled %s as %s (%d cycles, %d boundaries, max offset %.1f deg) -> %s\n",
-              a.in.c_str(), action.c_str(), rep.cycles, rep.boundaries, rep.max_offset_deg,
-              a.out.c_str());
+  std::printf(
+      "restyled %s as %s (%d cycles, %d boundaries, max offset %.1f deg; its cycle %.1f deg from "
+      "%s's %s cycle) -> %s\n",
+      a.in.c_str(), action.c_str(), rep.cycles, rep.boundaries, rep.max_offset_deg, distance,
+      action.c_str(), base.c_str(), a.out.c_str());
+  if (distance > kFarFromBaseDeg)
+    std::fprintf(stderr,
+                 "restyle: %s: warning: its cycle is %.1f deg from %s's %s cycle, where a %s %s "
+                 "take is a few degrees from it: it may be another action, or not %s (--action "
+                 "names the action)\n",
+                 a.in.c_str(), distance, action.c_str(), base.c_str(), base.c_str(), action.c_str(),
+                 base.c_str());
   return 0;
 }
 

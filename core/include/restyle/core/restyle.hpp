@@ -50,4 +50,10 @@ Motion restyle_offline(const ActionModel& model, const Motion& clip,
 // cycle; "" when no action finds a cycle in the clip.
 std::string recognise_action(const StyleLibrary& library, const Motion& clip);
 
+// Every action's distance to the clip: the RMS over its Φ channels and the
+// canonical cycle of the wrapped difference between the clip's mean cycle
+// and the action's base reference cycle, in degrees; infinity for an action
+// that finds no cycle in the clip. In library order.
+std::vector<double> action_distances(const StyleLibrary& library, const Motion& clip);
+
 }  // namespace restyle
