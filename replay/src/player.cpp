@@ -23,6 +23,7 @@
 #include "restyle/io/recording.hpp"
 #include "restyle/io/stream.hpp"
 #include "restyle/io/zap.hpp"
+#include "restyle/replay/frame_steps.hpp"
 #include "restyle/replay/repair.hpp"
 
 namespace restyle::replay {
@@ -162,6 +163,10 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
   bool have_skeleton = false;
   std::int64_t last_capture = 0;
   std::uint64_t first_number = 0, last_number = 0;
+  // The microseconds a frame number between frames in a row whose number and
+  // capture time both went forward: frames lost before the recording leave
+  // their numbers out, and the rate is the source's, not frames / span.
+  FrameSteps steps;
   const auto add = [&](const io::RecordView& m) {
     NativeItem item{m.kind, m.payload};
     const auto reencode = [&](auto& msg) {
@@ -185,6 +190,10 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
       if (s.frames_per_pass == 0) {
         s.first_capture_us = item.capture_us;
         first_number = item.frame_number;
+      } else if (item.frame_number > last_number && item.capture_us > last_capture) {
+        steps.add(static_cast<double>(static_cast<std::uint64_t>(item.capture_us) -
+                                      static_cast<std::uint64_t>(last_capture)) /
+                  static_cast<double>(item.frame_number - last_number));
       }
       last_capture = item.capture_us;
       last_number = item.frame_number;
@@ -233,7 +242,9 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
   // timeline and the frame numbers keep increasing.
   const std::int64_t span = last_capture - s.first_capture_us;
   const std::int64_t period =
-      s.frames_per_pass > 1 ? span / static_cast<std::int64_t>(s.frames_per_pass - 1) : 50000;
+      steps.count() > 0       ? static_cast<std::int64_t>(std::llround(steps.median()))
+      : s.frames_per_pass > 1 ? span / static_cast<std::int64_t>(s.frames_per_pass - 1)
+                              : 50000;
   s.pass_period_us = std::max<std::int64_t>(span + std::max<std::int64_t>(period, 1), 1);
   s.pass_frames = last_number >= first_number ? last_number - first_number + 1 : s.frames_per_pass;
   s.rate_hz = period > 0 ? 1e6 / static_cast<double>(period) : 0;

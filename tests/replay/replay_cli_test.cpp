@@ -607,6 +607,33 @@ TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
   EXPECT_FALSE(fs::exists(path("p.rsrec")));
 }
 
+// A recording with frames lost before it was made (their numbers are not in
+// it) plays at its source's rate: the median step a frame number, where
+// frames / span said 29.71 Hz for a 30 Hz take with 1 frame in 100 lost.
+TEST_F(ReplayCli, ARecordingWithLostFramesPlaysAtItsSourcesRate) {
+  io::Recording r = jo_recording(0);
+  for (int i = 0; i < 40; ++i) {
+    if (i == 5 || i == 6 || i == 20) continue;  // lost: 3 of 40
+    v1::Frame f;
+    f.set_frame_number(static_cast<std::uint64_t>(i));
+    f.set_capture_time_us(1000 + i * 50000);
+    for (int c = 0; c < bandai_like_skeleton().channel_count(); ++c) f.add_channels(1.0f * c);
+    r.messages.push_back({io::RecordKind::kFrame, 0, f.SerializeAsString()});
+  }
+  io::write_file_atomic(path("lost.rsrec"), io::encode_recording(r, "lost.rsrec"));
+  PlayOptions o;
+  o.files = {path("lost.rsrec")};
+  o.pub_endpoint = "tcp://127.0.0.1:*";
+  o.speed = 0;
+  o.wait_subscribers = 0;
+  Player player(o);
+  const volatile std::sig_atomic_t never = 0;
+  const PlaySummary played = player.run(never);
+  ASSERT_EQ(played.subjects.size(), 1u);
+  EXPECT_EQ(played.subjects[0].frames_sent, 37u);
+  EXPECT_DOUBLE_EQ(played.subjects[0].frame_rate_hz, 20.0);  // not 37 frames over 1.95 s
+}
+
 // A source whose capture times jitter and that announces no rate: the BVH's
 // frame time is the median step, as every step sorted gives it.
 TEST_F(ReplayCli, RepairIntoABvhTakesTheMedianStepOfJitteredStamps) {

@@ -74,7 +74,7 @@ struct PlaySubjectSummary {
   std::string subject;
   std::string file;
   bool native = false;       // played from a native recording
-  double frame_rate_hz = 0;  // as played (recordings: the recorded mean rate)
+  double frame_rate_hz = 0;  // as played (recordings: the median step a frame number)
   std::uint64_t frames_sent = 0;
   std::uint64_t passes = 0;  // times the file was started (loops + 1)
   bool eos_sent = false;
