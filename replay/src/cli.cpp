@@ -123,6 +123,10 @@ int do_play(const PlayArgs& a) {
   ProgressBar bar;
   std::function<void(const PlayProgress&)> progress;
   if (tty) progress = [&](const PlayProgress& p) { bar.update(p); };
+  player.set_status([&](const std::string& line) {
+    bar.clear();
+    std::fprintf(stderr, "restyle-replay play: %s\n", line.c_str());
+  });
   const PlaySummary sum = player.run(g_stop, progress);
   bar.clear();
   std::printf("%s\n", format_summary(sum).c_str());
@@ -326,7 +330,8 @@ int run_replay_cli(int argc, char** argv) {
   CLI::Option* wait =
       play->add_option("--wait-subscribers", pa.wait,
                        "before the first frame, wait until N subscriptions cover every subject's "
-                       "frame/, skeleton/ and eos/ topics")
+                       "frame/, skeleton/ and eos/ topics (the topics not covered yet are said "
+                       "after a second, then every 10 s)")
           ->capture_default_str()
           ->check(io::kNonNegative);
   play->add_flag("--no-wait", pa.no_wait, "start at once, subscribed or not")->excludes(wait);

@@ -298,6 +298,9 @@ struct Player::Impl {
 
   void drain_subscriptions();
   bool subscribers_ready() const;
+  // What subscribers_ready() waits for: the topics with fewer than
+  // wait_subscribers subscriptions, and the subscriptions there are.
+  std::string waiting_for() const;
   // Sends [topic, payload], blocking while a subscriber's queue is full;
   // false when `stop` (or the deadline) came first.
   bool send(const std::string& topic, std::string_view payload,
@@ -327,6 +330,7 @@ struct Player::Impl {
   zmq::socket_t pub{context, zmq::socket_type::xpub};
   std::string endpoint;
   std::map<std::string, int> subscriptions;  // prefix -> live subscriptions
+  std::function<void(const std::string&)> status;
   std::string buffer;
   Clock::time_point last_announce{};
 };
@@ -438,17 +442,47 @@ void Player::Impl::drain_subscriptions() {
   }
 }
 
+namespace {
+int covering(const std::map<std::string, int>& subscriptions, const std::string& topic) {
+  int n = 0;
+  for (const auto& [prefix, count] : subscriptions)
+    if (topic.compare(0, prefix.size(), prefix) == 0) n += count;
+  return n;
+}
+}  // namespace
+
 bool Player::Impl::subscribers_ready() const {
-  const auto covered = [&](const std::string& topic) {
-    int n = 0;
-    for (const auto& [prefix, count] : subscriptions)
-      if (topic.compare(0, prefix.size(), prefix) == 0) n += count;
-    return n;
-  };
   for (const auto& s : sources)
     for (const std::string* t : {&s->frame_topic, &s->skeleton_topic, &s->eos_topic})
-      if (covered(*t) < options.wait_subscribers) return false;
+      if (covering(subscriptions, *t) < options.wait_subscribers) return false;
   return true;
+}
+
+std::string Player::Impl::waiting_for() const {
+  constexpr int kListed = 6;  // topics named; the rest are counted
+  std::string topics, subscribed;
+  int uncovered = 0, all = 0;
+  for (const auto& s : sources)
+    for (const std::string* t : {&s->frame_topic, &s->skeleton_topic, &s->eos_topic}) {
+      ++all;
+      if (covering(subscriptions, *t) >= options.wait_subscribers) continue;
+      if (uncovered++ < kListed) topics += (topics.empty() ? "" : ", ") + *t;
+    }
+  if (uncovered > kListed) topics += " and " + std::to_string(uncovered - kListed) + " more";
+  int prefixes = 0;
+  for (const auto& [prefix, count] : subscriptions) {
+    if (count <= 0) continue;
+    if (prefixes++ < kListed)
+      subscribed += (subscribed.empty() ? "" : ", ") +
+                    (prefix.empty() ? std::string("everything") : "'" + prefix + "'") +
+                    (count > 1 ? " x" + std::to_string(count) : "");
+  }
+  if (prefixes > kListed) subscribed += " and " + std::to_string(prefixes - kListed) + " more";
+  return "still waiting for " + std::to_string(options.wait_subscribers) +
+         " subscriber(s) on every topic: " + std::to_string(uncovered) + " of " +
+         std::to_string(all) + " topics not covered (" + topics +
+         "); subscribed: " + (subscribed.empty() ? std::string("nothing yet") : subscribed) +
+         " (--no-wait plays at once)";
 }
 
 bool Player::Impl::send(const std::string& topic, std::string_view payload,
@@ -638,6 +672,10 @@ std::vector<std::string> Player::subjects() const {
   return names;
 }
 
+void Player::set_status(std::function<void(const std::string&)> status) {
+  impl_->status = std::move(status);
+}
+
 void Player::announce() {
   const volatile std::sig_atomic_t never = 0;
   for (auto& s : impl_->sources)
@@ -658,7 +696,12 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
 
   if (p.options.wait_subscribers > 0) {
     p.drain_subscriptions();
+    Clock::time_point next_told = Clock::now() + std::chrono::seconds(1);
     while (!p.subscribers_ready()) {
+      if (p.status && Clock::now() >= next_told) {
+        p.status(p.waiting_for());
+        next_told += std::chrono::seconds(10);
+      }
       if (stop) {
         sum.never_started = true;
         sum.interrupted = true;

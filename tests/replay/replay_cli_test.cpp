@@ -16,12 +16,14 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <new>
 #include <string>
 #include <thread>
 #include <tuple>
 #include <utility>
 #include <vector>
+#include <zmq.hpp>
 
 #include "restyle/core/synth.hpp"
 #include "restyle/io/bvh.hpp"
@@ -605,6 +607,57 @@ TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
             static_cast<std::uint64_t>(io::read_bvh(path("ok.bvh")).frame_count()));
   EXPECT_FALSE(fs::exists(path("z.rsrec")));
   EXPECT_FALSE(fs::exists(path("p.rsrec")));
+}
+
+// play waiting for subscribers says, after a second, which topics nobody
+// covers yet and what is subscribed: a renderer that subscribed to one
+// performer of two was a silent hang. Once the other is covered it plays.
+TEST_F(ReplayCli, WaitingForSubscribersNamesTheTopicsNotCovered) {
+  fs::copy_file(path("ok.bvh"), path("alice.bvh"));
+  fs::copy_file(path("ok.bvh"), path("bob.bvh"));
+  PlayOptions o;
+  o.files = {path("alice.bvh"), path("bob.bvh")};
+  o.pub_endpoint = "tcp://127.0.0.1:*";
+  o.speed = 0;
+  o.wait_subscribers = 1;
+  Player player(o);
+  std::mutex m;
+  std::vector<std::string> said;
+  player.set_status([&](const std::string& line) {
+    std::lock_guard<std::mutex> lock(m);
+    said.push_back(line);
+  });
+  zmq::context_t context(1);
+  zmq::socket_t sub(context, zmq::socket_type::sub);
+  sub.set(zmq::sockopt::subscribe, "frame/alice");
+  sub.set(zmq::sockopt::subscribe, "skeleton/alice");
+  sub.set(zmq::sockopt::subscribe, "eos/alice");
+  sub.connect(player.endpoint());
+  volatile std::sig_atomic_t stop = 0;
+  PlaySummary played;
+  std::thread run([&] { played = player.run(stop); });
+  const auto told = [&] {
+    std::lock_guard<std::mutex> lock(m);
+    return !said.empty();
+  };
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!told() && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_FALSE(said.empty());
+    const std::string& line = said.front();
+    EXPECT_NE(line.find("3 of 6 topics not covered (frame/bob, skeleton/bob, eos/bob)"),
+              std::string::npos)
+        << line;
+    EXPECT_NE(line.find("subscribed: 'eos/alice', 'frame/alice', 'skeleton/alice'"),
+              std::string::npos)
+        << line;
+  }
+  sub.set(zmq::sockopt::subscribe, "");  // now everything: it plays
+  run.join();
+  EXPECT_FALSE(played.never_started);
+  EXPECT_GT(played.frames_sent, 0u);
 }
 
 // A recording with frames lost before it was made (their numbers are not in

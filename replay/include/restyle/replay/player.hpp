@@ -130,6 +130,10 @@ class Player {
   // Sends every subject's skeleton now (for a caller's own handshake).
   void announce();
 
+  // Told, while run() waits for subscribers, which topics no subscriber
+  // covers yet: after a second, then every 10 s.
+  void set_status(std::function<void(const std::string&)> status);
+
   // Waits for subscribers (unless wait_subscribers is 0), plays, sends the
   // end-of-stream messages and returns what happened. Returns early, after
   // sending end-of-stream for every subject, when `stop` becomes non-zero
