@@ -65,28 +65,29 @@ bool Take::frame(const v1::Frame& f) {
       leave_out(kOtherLayout);
       return false;
     }
-    if (s.frames > 0 && number <= s.last_frame_number) {
+    if (s.frames > 0 && number <= last_row) {
       leave_out(kOutOfOrder);
       return false;
     }
     if (!std::all_of(f.channels().begin(), f.channels().end(), finite)) {
       leave_out(kNotFinite);
+      // Its row holds the frame before over, as a lost frame's does; it came,
+      // so it is no gap in the numbers.
+      if (s.frames > 0) {
+        fill_gap_to(number);
+        bvh->repeat(1);
+        ++s.held;
+        last_row = number;
+      }
       return false;
     }
     if (!bvh) bvh = std::make_unique<io::BvhWriter>(bvh_path, skeleton_);
   }
-  if (s.frames > 0 && number > s.last_frame_number + 1) {
-    const std::uint64_t missing = number - s.last_frame_number - 1;
-    ++s.gaps;
-    s.missing += missing;
-    if (to_bvh && missing <= kMaxHeldRows) {
-      bvh->repeat(missing);
-      s.held += missing;
-    }
-  }
+  fill_gap_to(number);
   if (to_bvh) {
     [[maybe_unused]] const bool added = bvh->add(f.channels().data());
     assert(added);  // its values were checked above
+    last_row = number;
   }
   const std::int64_t capture_us = f.capture_time_us();
   if (s.frames > 0 && number > last_number && capture_us > last_capture_us)
@@ -115,6 +116,20 @@ bool Take::frame(const v1::Frame& f) {
   ++s.frames;
   if (max_frames > 0 && s.frames >= max_frames) full = true;
   return true;
+}
+
+void Take::fill_gap_to(std::uint64_t number) {
+  RecordSubjectSummary& s = sum;
+  const bool to_bvh = format == RecordFormat::kBvh;
+  const std::uint64_t last = to_bvh ? last_row : s.last_frame_number;
+  if (s.frames == 0 || number <= last + 1) return;
+  const std::uint64_t missing = number - last - 1;
+  ++s.gaps;
+  s.missing += missing;
+  if (to_bvh && missing <= kMaxHeldRows) {
+    bvh->repeat(missing);
+    s.held += missing;
+  }
 }
 
 bool Take::restarts(const v1::Frame& f) const {

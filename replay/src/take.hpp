@@ -77,11 +77,18 @@ struct Take {
   FrameSteps steps;
   std::uint64_t last_number = 0;
   std::int64_t last_capture_us = 0;
+  // A BVH: the frame number of its last row, recorded or held over for a
+  // frame it could not hold (a NaN); what a gap is measured from.
+  std::uint64_t last_row = 0;
   RecordSubjectSummary sum;
   std::string last_style;
   int style_changes = 0;
   bool any_style = false;
   std::string style_list;
+
+  // Counts a jump from the last frame (a BVH: its last row) to `number` as a
+  // gap, and in a BVH holds the last row over for the numbers missing.
+  void fill_gap_to(std::uint64_t number);
 
   // One frame not recorded, for `why`.
   void leave_out(NotRecorded why) {

@@ -861,6 +861,8 @@ TEST(ReplayRecord, AFrameABvhCannotHoldIsHeldOverNotTheTakesEnd) {
   EXPECT_EQ(s.frames, 4u);
   EXPECT_EQ(s.ignored, 1u);
   EXPECT_EQ(s.left_out[replay::kNotFinite], 1u);
+  EXPECT_EQ(s.gaps, 0u);  // it came: no number is missing
+  EXPECT_EQ(s.missing, 0u);
   EXPECT_NE(replay::format_summary(rec.summary).find("(1 with a NaN or infinity)"),
             std::string::npos)
       << replay::format_summary(rec.summary);
