@@ -28,12 +28,10 @@ void lfilter_in_place(const Biquad& f, double z0, double z1, std::vector<double>
   }
 }
 
-}  // namespace
-
-double pairwise_sum(const double* a, Eigen::Index n, Eigen::Index stride) {
-  // numpy's pairwise_sum: up to 8 terms in turn; up to 128 in eight running
-  // sums joined as ((0+1)+(2+3))+((4+5)+(6+7)), then the rest in turn; more
-  // split in two at a multiple of 8 near the middle.
+// numpy's pairwise_sum: up to 8 terms in turn; up to 128 in eight running
+// sums joined as ((0+1)+(2+3))+((4+5)+(6+7)), then the rest in turn; more
+// split in two at a multiple of 8 near the middle.
+double pairwise(const double* a, Eigen::Index n, Eigen::Index stride) {
   if (n < 8) {
     double s = 0.;
     for (Eigen::Index i = 0; i < n; ++i) s += a[i * stride];
@@ -51,7 +49,19 @@ double pairwise_sum(const double* a, Eigen::Index n, Eigen::Index stride) {
   }
   Eigen::Index half = n / 2;
   half -= half % 8;
-  return pairwise_sum(a, half, stride) + pairwise_sum(a + half * stride, n - half, stride);
+  return pairwise(a, half, stride) + pairwise(a + half * stride, n - half, stride);
+}
+
+}  // namespace
+
+double pairwise_sum(const double* a, Eigen::Index n, Eigen::Index stride) {
+  // numpy's reduction hands its loop 8,192 values at a time (its buffer) and
+  // adds the blocks' pairwise sums in turn.
+  constexpr Eigen::Index kBlock = 8192;
+  double s = 0.;
+  for (Eigen::Index i = 0; i < n; i += kBlock)
+    s += pairwise(a + i * stride, std::min(kBlock, n - i), stride);
+  return s;
 }
 
 ChannelStats channel_stats(const MotionMatrix& a) {
@@ -225,7 +235,10 @@ int step_period_frames(const Eigen::VectorXd& phi, double fps) {
   // The scorer's argmax over an empty window raises; a clip that short has
   // no measurable period, and the shortest admissible step is returned.
   if (hi <= lo) return lo;
-  const double mean = phi.size() > 0 ? phi.mean() : 0.0;
+  // numpy's phi.mean(), summed in its order.
+  const double mean =
+      phi.size() > 0 ? pairwise_sum(phi.data(), phi.size(), 1) / static_cast<double>(phi.size())
+                     : 0.0;
   // Autocorrelation of the mean-removed Φ (numpy.correlate 'full', the
   // non-negative lags), needed only up to lag hi.
   std::vector<double> ac(static_cast<size_t>(hi + 1), 0.0);

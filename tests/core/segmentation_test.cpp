@@ -97,6 +97,14 @@ TEST(PairwiseSum, AddsInNumpysOrder) {
   double in_turn = 0;
   for (double v : tenth) in_turn += v;
   EXPECT_NE(in_turn, 100.00000000000001);
+  // Past 8,192 values numpy adds blocks of 8,192 in turn: 0.1 twenty
+  // thousand times is 2000.0000000000005 there, 1999.9999999999998 summed
+  // pairwise throughout; the harmonic series to 1/20000, 10.480728217229329.
+  const std::vector<double> many(20000, 0.1);
+  EXPECT_EQ(pairwise_sum(many.data(), 20000, 1), 2000.0000000000005);
+  std::vector<double> harmonic(20000);
+  for (int i = 0; i < 20000; ++i) harmonic[static_cast<size_t>(i)] = 1.0 / (i + 1);
+  EXPECT_EQ(pairwise_sum(harmonic.data(), 20000, 1), 10.480728217229329);
   // Strided: every other value of 0, 1, 2, ...: 0 + 2 + 4 + ... exact.
   std::vector<double> ramp(300);
   for (int i = 0; i < 300; ++i) ramp[static_cast<size_t>(i)] = i;

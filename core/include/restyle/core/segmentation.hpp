@@ -15,8 +15,8 @@ struct ChannelStats {
 };
 ChannelStats channel_stats(const MotionMatrix& unwrapped);
 
-// The sum of n values `stride` apart, added in numpy's pairwise order (what
-// numpy.sum gives over a contiguous axis).
+// The sum of n values `stride` apart, added in numpy's order (numpy.sum over
+// one axis): pairwise within blocks of 8,192 values, the blocks in turn.
 double pairwise_sum(const double* a, Eigen::Index n, Eigen::Index stride);
 
 // The channels Φ counts by default: every rotation channel except those of the
@@ -46,10 +46,13 @@ struct Biquad {
   double a[3];  // a[0] == 1
 };
 Biquad butter2_lowpass(double cutoff_hz, double fps);
-// The same filter as scipy.signal.butter designs it, to the bit on a machine
-// with FMA (the closed form above can differ in the last bit): what Φ is
-// smoothed with, so that minima of Φ that tie to the last bit fall where
-// eval/stylescore.py finds them.
+// The same filter as scipy.signal.butter designs it, step by step through
+// its zeros and poles (the closed form above can differ in the last bit):
+// what Φ is smoothed with, so that minima of Φ that tie to the last bit fall
+// where eval/stylescore.py finds them. To the bit where numpy's tan is
+// glibc's and its complex products use FMA: on this machine kind (AVX-512)
+// numpy's tan is SVML's, and with a 6 Hz cutoff 12, 15, 24, 60 and 144 fps
+// still differ in the last bit (10, 20, 30, 120 fps agree; tested).
 Biquad butter2_lowpass_scipy(double cutoff_hz, double fps);
 // scipy.signal.filtfilt(b, a, x) with padtype 'odd', padlen 9, lfilter_zi.
 // scipy raises for x.size() <= 9; here such a signal is returned unchanged
