@@ -31,8 +31,9 @@ constexpr auto kPollTimeout = std::chrono::milliseconds(100);
 constexpr int kBatch = 1024;  // messages handled between two looks at the stop conditions
 // A round of syncs that has run this long is said (check_syncs()).
 constexpr auto kSlowSync = std::chrono::seconds(2);
-// Takes a subject's restarts may make (each holds two open files until the
-// recording stops); past it a restart's frames are left out, as before.
+// Takes a subject's restarts may make (each is written when the next one
+// begins, so only the last holds files open); past it a restart's frames are
+// left out, as before.
 constexpr int kMaxTakes = 100;
 
 std::int64_t wall_us() {
@@ -75,6 +76,10 @@ struct Track {
   // take has begun, which is the subject's from then on.
   int take_number = 1;
   bool superseded = false;
+  // A superseded take is written at once (it gets no more frames), its
+  // journal and descriptors let go: `closed`, and why it failed if it did.
+  bool closed = false;
+  std::exception_ptr close_error;
   // The writer's file in `syncer`; -1 when it is synced on the receive
   // thread (no descriptor could be made for the syncer).
   int sync_handle = -1;
@@ -87,6 +92,8 @@ struct Recorder::Impl {
   void on_message(const zmq::message_t& topic, const zmq::message_t& payload);
   Track* track_for(std::string_view subject);
   Track* next_take(Track& t, const v1::Frame& f);
+  bool path_taken(const std::string& path) const;
+  void finish_bvh(Track& t, io::Existing existing);
   void on_skeleton(Track& t, const zmq::message_t& payload);
   void on_frame(Track& t, const zmq::message_t& payload);
   void on_eos(Track& t, const zmq::message_t& payload);
@@ -229,6 +236,12 @@ Track* Recorder::Impl::track_for(std::string_view subject) {
   auto t = std::make_unique<Track>(Take(std::string(subject), options.format, options.max_frames));
   const char* ext = options.format == RecordFormat::kBvh ? ".bvh" : ".rsrec";
   t->path = folder_mode ? folder + "/" + t->take.name + ext : options.output;
+  if (folder_mode && path_taken(t->path)) {
+    // Another subject's later take has this name ("ivy-take2.bvh").
+    int n = 2;
+    while (path_taken(io::numbered_path(t->path, n))) ++n;
+    t->path = io::numbered_path(t->path, n);
+  }
   t->name_to_take = t->path;
   t->take.bvh_path = t->path;
   std::error_code ec;
@@ -256,7 +269,9 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
     old.take_number = kMaxTakes + 1;  // said once
     return nullptr;
   }
-  auto t = std::make_unique<Track>(Take(was.name, options.format, options.max_frames));
+  // --frames counts the subject's frames, whatever its takes.
+  const std::uint64_t left = options.max_frames > 0 ? options.max_frames - was.sum.frames : 0;
+  auto t = std::make_unique<Track>(Take(was.name, options.format, left));
   t->take_number = old.take_number + 1;
   const std::string first = folder_mode ? folder + "/" + was.name + ".bvh" : options.output;
   const std::string suffix = "-take" + std::to_string(t->take_number);
@@ -265,6 +280,12 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
   t->path = dot != std::string::npos && (slash == std::string::npos || dot > slash)
                 ? first.substr(0, dot) + suffix + first.substr(dot)
                 : first + suffix;
+  // A subject may be named so too ("ivy-take2"): each take a path of its own.
+  if (path_taken(t->path)) {
+    int n = 2;
+    while (path_taken(io::numbered_path(t->path, n))) ++n;
+    t->path = io::numbered_path(t->path, n);
+  }
   t->name_to_take = t->path;
   t->take.bvh_path = t->path;
   std::error_code ec;
@@ -286,7 +307,30 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
   old.superseded = true;
   if (chosen == &old) chosen = t.get();
   tracks.push_back(std::move(t));
+  // The old take gets no more frames: its BVH is written now, so that it is
+  // whole on disk at once and a source that keeps restarting does not hold
+  // a journal, its sync and a spool open for every take.
+  if (old.sync_handle >= 0 && syncer) {
+    syncer->remove(old.sync_handle);
+    old.sync_handle = -1;
+  }
+  old.take.sum.styles = old.take.any_style ? old.take.style_list : "";
+  try {
+    finish_bvh(old, options.overwrite ? io::Existing::kReplace : io::Existing::kKeep);
+    if (status) status(was.name + "'s take so far is written: " + old.take.sum.path);
+  } catch (const io::FileError& e) {
+    old.close_error = std::current_exception();
+    if (status) status(e.what());
+  }
+  old.closed = true;
   return tracks.back().get();
+}
+
+// Whether another take (of any subject) writes `path`.
+bool Recorder::Impl::path_taken(const std::string& path) const {
+  for (const auto& t : tracks)
+    if (t->path == path || t->name_to_take == path) return true;
+  return false;
 }
 
 void Recorder::Impl::on_skeleton(Track& t, const zmq::message_t& payload) {
@@ -542,6 +586,32 @@ void Recorder::Impl::failed(Track& t, const std::exception_ptr& error) {
   }
 }
 
+// A BVH take's file, written, and its journal let go; throws io::FileError
+// (the journal kept, and named, when it holds the take).
+void Recorder::Impl::finish_bvh(Track& t, io::Existing existing) {
+  Take& k = t.take;
+  if (t.bvh_error) std::rethrow_exception(t.bvh_error);
+  try {
+    k.sum.path = k.write_bvh(existing);
+  } catch (const io::FileError& e) {
+    // The journal keeps the take for repair, once what it holds is on
+    // disk; without one the BVH's error is all there is to say.
+    if (!t.writer || t.write_error) throw;
+    try {
+      t.writer->flush(true);
+    } catch (const io::FileError&) {
+      throw e;
+    }
+    throw io::FileError(t.path, 0,
+                        e.reason() + "; its frames are in " + t.writer->partial_path() +
+                            " (restyle-replay repair " + t.writer->partial_path() + " -o " +
+                            t.name_to_take + " writes the BVH)");
+  }
+  if (t.writer) t.writer->discard();
+  k.sum.rows = k.rows();
+  k.sum.frame_time_s = k.frame_time();
+}
+
 void Recorder::Impl::write(RecordSummary& sum) {
   stop_syncing();
   const io::Existing existing = options.overwrite ? io::Existing::kReplace : io::Existing::kKeep;
@@ -566,26 +636,12 @@ void Recorder::Impl::write(RecordSummary& sum) {
     }
     try {
       if (options.format == RecordFormat::kBvh) {
-        if (t.bvh_error) std::rethrow_exception(t.bvh_error);
-        try {
-          k.sum.path = k.write_bvh(existing);
-        } catch (const io::FileError& e) {
-          // The journal keeps the take for repair, once what it holds is on
-          // disk; without one the BVH's error is all there is to say.
-          if (!t.writer || t.write_error) throw;
-          try {
-            t.writer->flush(true);
-          } catch (const io::FileError&) {
-            throw e;
-          }
-          throw io::FileError(t.path, 0,
-                              e.reason() + "; its frames are in " + t.writer->partial_path() +
-                                  " (restyle-replay repair " + t.writer->partial_path() + " -o " +
-                                  t.name_to_take + " writes the BVH)");
+        if (t.closed) {
+          // Written when a later take began (next_take).
+          if (t.close_error) std::rethrow_exception(t.close_error);
+        } else {
+          finish_bvh(t, existing);
         }
-        if (t.writer) t.writer->discard();
-        k.sum.rows = k.rows();
-        k.sum.frame_time_s = k.frame_time();
       } else {
         if (t.write_error) std::rethrow_exception(t.write_error);
         k.sum.path = t.writer->finish(wall_us(), existing);
@@ -726,6 +782,9 @@ std::string format_summary(const RecordSummary& sum) {
     if (s.ignored)
       line += "; " + std::to_string(s.ignored) + (s.ignored == 1 ? " frame" : " frames") +
               " not recorded (" + not_recorded_reasons(s.left_out) + ")";
+    if (s.held_bad)
+      line += "; " + std::to_string(s.held_bad) + " BVH row" + (s.held_bad == 1 ? "" : "s") +
+              " hold the frame before over for frames with a NaN or infinity";
     if (!s.styles.empty()) line += "; styles: " + s.styles;
     if (!s.note.empty()) line += "; " + s.note;
     line += s.eos ? "; ended by end of stream)" : ")";

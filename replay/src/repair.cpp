@@ -68,6 +68,8 @@ class Keeper {
     sum_.gaps = take_.sum.gaps;
     sum_.missing = take_.sum.missing;
     sum_.not_in_bvh = take_.sum.ignored;
+    sum_.not_in_bvh_why = not_recorded_reasons(take_.sum.left_out);
+    sum_.held_bad = take_.sum.held_bad;
   }
 
  private:
@@ -244,8 +246,11 @@ std::string format_repair(const RepairSummary& s) {
     if (s.bvh) out += " (" + std::to_string(s.held) + " rows filled by holding the frame before)";
   }
   if (s.not_in_bvh > 0)
-    out += "; " + std::to_string(s.not_in_bvh) +
-           " frames a BVH cannot hold (another layout, or not after the frame before)";
+    out += "; " + std::to_string(s.not_in_bvh) + " frames a BVH cannot hold (" + s.not_in_bvh_why +
+           ")";
+  if (s.held_bad > 0)
+    out += "; " + std::to_string(s.held_bad) +
+           " BVH rows hold the frame before over for frames with a NaN or infinity";
   if (s.damage.empty()) {
     out += s.bvh ? std::string("; the file was whole")
            : s.input_version < io::kRecordingFormatVersion

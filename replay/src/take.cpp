@@ -76,7 +76,7 @@ bool Take::frame(const v1::Frame& f) {
       if (s.frames > 0) {
         fill_gap_to(number);
         bvh->repeat(1);
-        ++s.held;
+        ++s.held_bad;
         last_row = number;
       }
       return false;

@@ -839,6 +839,48 @@ TEST(ReplayRecord, ARestartedSourceBeginsANewTake) {
   }
 }
 
+// The take before a restart is written when the next begins (it gets no more
+// frames, and keeps no file open); --frames counts the subject's frames over
+// its takes; a subject named like another's later take keeps its own file.
+TEST(ReplayRecord, ATakeBeforeARestartIsWrittenAtOnceAndTheLimitSpansTakes) {
+  const Motion clip = short_walk();
+  const std::string dir = test::temp_dir("restart-limit");
+  RawSource source;
+  std::mutex said_mutex;
+  std::vector<std::string> said;
+  replay::RecordOptions o =
+      record_options(source.endpoint, dir + "/", {"ivy", "ivy-take2"}, replay::RecordFormat::kBvh);
+  o.max_frames = 8;
+  RecorderThread rec(o, [&](const std::string& line) {
+    std::lock_guard<std::mutex> lock(said_mutex);
+    said.push_back(line);
+  });
+  ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}, {"ivy-take2", &clip.skeleton}}));
+  for (int n = 0; n < 8; ++n)
+    source.send("frame/ivy-take2", clip_frame(clip, n, n).SerializeAsString());
+  for (int n = 0; n < 6; ++n) source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
+  for (int n = 0; n < 4; ++n) {
+    v1::Frame f = clip_frame(clip, n, n);
+    f.set_capture_time_us(kStartUs + (20 + n) * 50000);
+    source.send("frame/ivy", f.SerializeAsString());
+  }
+  // The first take is on disk while the recorder still runs.
+  EXPECT_TRUE(wait_until([&] { return std::filesystem::exists(dir + "/ivy.bvh"); }, 10s));
+  ASSERT_TRUE(rec.finish());  // ends by itself: 8 frames each
+  ASSERT_EQ(rec.error, "");
+  std::map<std::string, std::uint64_t> frames_at;
+  for (const replay::RecordSubjectSummary& s : rec.summary.subjects) frames_at[s.path] = s.frames;
+  EXPECT_EQ(frames_at[dir + "/ivy-take2.bvh"], 8u) << replay::format_summary(rec.summary);
+  EXPECT_EQ(frames_at[dir + "/ivy.bvh"], 6u);
+  EXPECT_EQ(frames_at[dir + "/ivy-take2-2.bvh"], 2u);  // 8 in all; the other subject's name kept
+  EXPECT_EQ(io::read_bvh(dir + "/ivy-take2-2.bvh").frame_count(), 2);
+  EXPECT_EQ(io::read_bvh(dir + "/ivy-take2.bvh").frame_count(), 8);
+  std::lock_guard<std::mutex> lock(said_mutex);
+  EXPECT_TRUE(std::any_of(said.begin(), said.end(), [&](const std::string& l) {
+    return l.find("ivy's take so far is written: " + dir + "/ivy.bvh") != std::string::npos;
+  }));
+}
+
 // A frame with a NaN (a source's glitch): a BVH cannot hold it, so it is
 // left out and its row held over from the frame before, as a lost frame's
 // is; the frames after it are the take's, where the whole BVH once failed.
@@ -863,10 +905,12 @@ TEST(ReplayRecord, AFrameABvhCannotHoldIsHeldOverNotTheTakesEnd) {
   EXPECT_EQ(s.left_out[replay::kNotFinite], 1u);
   EXPECT_EQ(s.gaps, 0u);  // it came: no number is missing
   EXPECT_EQ(s.missing, 0u);
-  EXPECT_NE(replay::format_summary(rec.summary).find("(1 with a NaN or infinity)"),
+  const std::string line = replay::format_summary(rec.summary);
+  EXPECT_NE(line.find("no gaps; 1 frame not recorded (1 with a NaN or infinity); 1 BVH row hold"),
             std::string::npos)
-      << replay::format_summary(rec.summary);
-  EXPECT_EQ(s.held, 1u);
+      << line;
+  EXPECT_EQ(s.held, 0u);  // no gap to fill
+  EXPECT_EQ(s.held_bad, 1u);
   EXPECT_EQ(s.rows, 5u);
   const Motion m = io::read_bvh(out);
   ASSERT_EQ(m.frame_count(), 5);

@@ -64,10 +64,11 @@ struct RecordSubjectSummary {
   std::uint64_t rows = 0;    // BVH rows written (frames + held frames)
   double frame_time_s = 0;   // BVH frame time written
   std::uint64_t first_frame_number = 0, last_frame_number = 0;
-  std::uint64_t gaps = 0;     // jumps in frame_number
-  std::uint64_t missing = 0;  // frame numbers missing in those jumps
-  std::uint64_t held = 0;     // BVH rows filled by holding the previous frame
-  std::uint64_t ignored = 0;  // frames not recorded, the sum of `left_out`
+  std::uint64_t gaps = 0;      // jumps in frame_number
+  std::uint64_t missing = 0;   // frame numbers missing in those jumps
+  std::uint64_t held = 0;      // BVH rows filled by holding the previous frame, for gaps
+  std::uint64_t held_bad = 0;  // ... for frames that came but a BVH cannot hold (a NaN)
+  std::uint64_t ignored = 0;   // frames not recorded, the sum of `left_out`
   // Why, one count a reason (NotRecorded): ignored is their sum.
   std::uint64_t left_out[kNotRecordedReasons] = {};
   bool eos = false;

@@ -25,6 +25,8 @@ struct RepairSummary {
   std::uint64_t frames_without_skeleton = 0;  // dropped: no skeleton before them survived
   bool bvh = false;                           // written as a BVH (OUT ends in .bvh)
   std::uint64_t not_in_bvh = 0;  // frames a BVH cannot hold (another layout, out of order)
+  std::string not_in_bvh_why;    // "2 out of order, 1 with a NaN or infinity"
+  std::uint64_t held_bad = 0;    // BVH rows held over for frames with a NaN or infinity
   std::uint64_t rows = 0;        // BVH rows written (frames + held frames)
   std::uint64_t held = 0;        // BVH rows filled by holding the frame before
   double frame_time_s = 0;       // the BVH's frame time
