@@ -234,9 +234,6 @@ TEST_F(Cli, EvalRefusesBadTakeListsAndAProtocolWithNoClip) {
   EXPECT_NE(table.find("walk    elderly      002"), std::string::npos) << table;
 }
 
-// A clip that cannot be trained on is named by its file ("target clip 1"
-// left the user to count), and extending a library with another K or N
-// than its action has is refused rather than ignored.
 // What a command prints on stdout and its exit status.
 std::pair<int, std::string> shell(const std::string& cmd) {
   std::string out;
@@ -296,6 +293,10 @@ TEST_F(Cli, OneClipEvalPrintsWhatStylescorePyPrints) {
       ASSERT_EQ(la.size(), lb.size()) << text << py_text;
       for (size_t i = 0; i < la.size(); ++i) {
         EXPECT_EQ(la[i].first, lb[i].first);
+        if (la[i].second == "null" || lb[i].second == "null") {
+          EXPECT_EQ(la[i].second, lb[i].second) << la[i].first;  // an undefined gap_closed
+          continue;
+        }
         EXPECT_NEAR(std::stod(la[i].second), std::stod(lb[i].second),
                     1e-6 * std::max(1.0, std::fabs(std::stod(lb[i].second))))
             << la[i].first;
@@ -307,6 +308,10 @@ TEST_F(Cli, OneClipEvalPrintsWhatStylescorePyPrints) {
     EXPECT_GE(la.size(), 17u);  // cycles, jerks, frames and the root's translation among them
     for (size_t i = 0; i < la.size(); ++i) {
       EXPECT_EQ(la[i].first, lb[i].first);
+      if (la[i].second == "None" || lb[i].second == "None") {
+        EXPECT_EQ(la[i].second, lb[i].second) << la[i].first;  // an undefined gap_closed
+        continue;
+      }
       // Four decimals each: a last digit may round the other way.
       EXPECT_NEAR(std::stod(la[i].second), std::stod(lb[i].second), 1.01e-4) << la[i].first;
     }
@@ -364,6 +369,9 @@ TEST_F(Cli, ApplyWarnsWhenTheClipIsFarFromTheActionsBaseCycle) {
   }
 }
 
+// A clip that cannot be trained on is named by its file ("target clip 1"
+// left the user to count), and extending a library with another K or N
+// than its action has is refused rather than ignored.
 TEST_F(Cli, TrainNamesTheClipItCannotUseAndKeepsAnActionsShape) {
   ASSERT_EQ(cli({"synth", "--style", "elderly", "--duration", "0.6", "-o", path("short.bvh")}), 0);
   const auto train = [&](std::vector<std::string> extra) {

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -205,9 +206,18 @@ int do_apply(const ApplyArgs& a) {
     std::printf("restyled %s (live) -> %s\n", a.in.c_str(), a.out.c_str());
     return 0;
   }
+  // How near the clip's mean cycle is to each action's base cycle: the
+  // nearest is the one recognised, whatever its distance, so a run given to
+  // a library of walks would be restyled as a walk without a word.
+  const std::vector<double> distances = action_distances(lib, clip);
   std::string action = a.action;
   if (action.empty()) {
-    action = recognise_action(lib, clip);
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < distances.size(); ++i)
+      if (distances[i] < best) {
+        best = distances[i];
+        action = lib.actions[i].name;
+      }
     if (action.empty())
       throw io::FileError(a.in, 0, "no gait cycle of any action in the library was found");
   }
@@ -217,23 +227,24 @@ int do_apply(const ApplyArgs& a) {
         a.model + " has no action '" + action + "'" +
         it_has(lib.actions, [](const ActionModel& m) -> const std::string& { return m.name; }));
   }
-  // How near the clip's mean cycle is to the action's base cycle: the nearest
-  // action is taken whatever its distance, so a run given to a library of
-  // walks would be restyled as a walk without a word.
-  const std::vector<double> distances = action_distances(lib, clip);
   const double distance = distances[static_cast<size_t>(model - lib.actions.data())];
-  const std::string base = model->offsets.empty() ? "base" : model->offsets.front().from_style;
+  const std::string& base = model->base_style;
   ApplyOptions o;
   o.method = a.method == "interpolate" ? Method::kInterpolate : Method::kGamma;
   ApplyReport rep;
   const Motion out = restyle_offline(*model, clip, mix, o, &rep);
   io::write_bvh(a.out, out);
-  std::printf(
-      "restyled %s as %s (%d cycles, %d boundaries, max offset %.1f deg; its cycle %.1f deg from "
-      "%s's %s cycle) -> %s\n",
-      a.in.c_str(), action.c_str(), rep.cycles, rep.boundaries, rep.max_offset_deg, distance,
-      action.c_str(), base.c_str(), a.out.c_str());
-  if (distance > kFarFromBaseDeg)
+  char near[160];
+  if (std::isfinite(distance))
+    std::snprintf(near, sizeof near, "its cycle %.1f deg from %s's %s cycle", distance,
+                  action.c_str(), base.c_str());
+  else
+    std::snprintf(near, sizeof near, "no complete cycle to compare with %s's %s cycle",
+                  action.c_str(), base.c_str());
+  std::printf("restyled %s as %s (%d cycles, %d boundaries, max offset %.1f deg; %s) -> %s\n",
+              a.in.c_str(), action.c_str(), rep.cycles, rep.boundaries, rep.max_offset_deg, near,
+              a.out.c_str());
+  if (std::isfinite(distance) && distance > kFarFromBaseDeg)
     std::fprintf(stderr,
                  "restyle: %s: warning: its cycle is %.1f deg from %s's %s cycle, where a %s %s "
                  "take is a few degrees from it: it may be another action, or not %s (--action "

@@ -90,7 +90,7 @@ std::string format_score_report(const StyleScore& s, bool json) {
     e.push_back({"root_translation_change", true, s.root_translation_change, true});
 
   std::string o = json ? "{" : "";
-  char buf[96];
+  char buf[512];  // a double in %.4f is at most 309 digits before the point
   for (size_t i = 0; i < e.size(); ++i) {
     const Entry& x = e[i];
     if (json) {
