@@ -75,6 +75,9 @@ struct Track {
   // starts a new take, NAME-take2.bvh and on); `superseded` once a later
   // take has begun, which is the subject's from then on.
   int take_number = 1;
+  // The name the subject's first take is written as: later takes are named
+  // from it (one-2.bvh, then one-2-take2.bvh).
+  std::string first_name;
   bool superseded = false;
   // A superseded take is written at once (it gets no more frames), its
   // journal and descriptors let go: `closed`, and why it failed if it did.
@@ -273,7 +276,8 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
   const std::uint64_t left = options.max_frames > 0 ? options.max_frames - was.sum.frames : 0;
   auto t = std::make_unique<Track>(Take(was.name, options.format, left));
   t->take_number = old.take_number + 1;
-  const std::string first = folder_mode ? folder + "/" + was.name + ".bvh" : options.output;
+  t->first_name = old.first_name.empty() ? old.name_to_take : old.first_name;
+  const std::string& first = t->first_name;
   const std::string suffix = "-take" + std::to_string(t->take_number);
   const size_t dot = first.rfind('.');
   const size_t slash = first.rfind('/');
@@ -295,15 +299,18 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
   v1::SkeletonUpdate update;
   if (update.ParseFromString(was.last_update) && t->take.skeleton(update, was.last_update))
     native_record(*t, io::RecordKind::kSkeleton, was.last_update);
+  const std::string last = std::to_string(was.sum.last_frame_number);
+  const std::string next = std::to_string(f.frame_number());
   old.take.sum.note += std::string(old.take.sum.note.empty() ? "" : "; ") +
-                       "its source restarted after frame " +
-                       std::to_string(was.sum.last_frame_number) + ": the frames from " +
-                       std::to_string(f.frame_number()) + " on are the next take";
+                       (was.eos ? "its stream ended after frame " + last + " and began again"
+                                : "its source restarted after frame " + last) +
+                       ": the frames from " + next + " on are the next take";
   if (status)
-    status(was.name + "'s source restarted (frame " + std::to_string(f.frame_number()) +
-           " came after frame " + std::to_string(was.sum.last_frame_number) +
-           ", later in time): its take so far is kept, and a new take begins in " +
-           t->name_to_take);
+    status(was.name +
+           (was.eos ? "'s stream began again after its end of stream (frame " + next + ")"
+                    : "'s source restarted (frame " + next + " came after frame " + last +
+                          ", later in time)") +
+           ": its take so far is kept, and a new take begins in " + t->name_to_take);
   old.superseded = true;
   if (chosen == &old) chosen = t.get();
   tracks.push_back(std::move(t));
@@ -316,7 +323,15 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
   }
   old.take.sum.styles = old.take.any_style ? old.take.style_list : "";
   try {
-    finish_bvh(old, options.overwrite ? io::Existing::kReplace : io::Existing::kKeep);
+    const io::Existing existing = options.overwrite ? io::Existing::kReplace : io::Existing::kKeep;
+    if (options.format == RecordFormat::kBvh) {
+      finish_bvh(old, existing);
+    } else {
+      if (old.write_error) std::rethrow_exception(old.write_error);
+      if (!old.writer) throw io::FileError(old.path, 0, "cannot write: the take holds no frame");
+      old.take.sum.path = old.writer->finish(wall_us(), existing);
+      old.take.sum.frame_time_s = old.take.frame_time();
+    }
     if (status) status(was.name + "'s take so far is written: " + old.take.sum.path);
   } catch (const io::FileError& e) {
     old.close_error = std::current_exception();
@@ -353,7 +368,8 @@ void Recorder::Impl::on_frame(Track& subject, const zmq::message_t& payload) {
   // After its end of stream too: a source stopped and started again.
   Track* next = nullptr;
   if (parsed && subject.take.has_skeleton && !subject.take.full && !stopped(subject) &&
-      subject.take.restarts(frame_msg))
+      subject.take.sum.frames > 0 &&
+      (subject.take.restarts(frame_msg) || (options.through_end && subject.take.eos)))
     next = next_take(subject, frame_msg);
   Track& t = next ? *next : subject;
   if (!t.take.open() || !parsed) {
@@ -458,7 +474,7 @@ bool Recorder::Impl::finished(std::string* why) const {
                        options.subjects.end();
     if (!named && k.sum.frames == 0 && !stopped(*t)) continue;
     if (!folder_mode && chosen && chosen != t.get()) continue;
-    if (!k.eos && !k.full && !stopped(*t)) return false;
+    if (!(k.eos && !options.through_end) && !k.full && !stopped(*t)) return false;
     any = true;
     any_eos |= k.eos;
     any_full |= k.full;
@@ -642,6 +658,8 @@ void Recorder::Impl::write(RecordSummary& sum) {
         } else {
           finish_bvh(t, existing);
         }
+      } else if (t.closed) {
+        if (t.close_error) std::rethrow_exception(t.close_error);
       } else {
         if (t.write_error) std::rethrow_exception(t.write_error);
         k.sum.path = t.writer->finish(wall_us(), existing);

@@ -16,6 +16,7 @@
 #include <condition_variable>
 #include <csignal>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <map>
 #include <mutex>
@@ -781,8 +782,14 @@ TEST(ReplayRecord, GapsAreReportedAndHeldInTheBvh) {
 // time too is a stray, left out as before. One file (-o) and a folder alike.
 TEST(ReplayRecord, ARestartedSourceBeginsANewTake) {
   const Motion clip = short_walk();
-  for (const bool folder : {false, true}) {
+  // One file, a folder, and one file whose name is taken (the takes are named
+  // from the name the first one gets: ivy-2.bvh, ivy-2-take2.bvh).
+  for (const int mode : {0, 1, 2}) {
+    const bool folder = mode == 1;
     const std::string dir = test::temp_dir("restart");
+    if (mode == 2) std::ofstream(dir + "/ivy.bvh") << "an older take";
+    const std::string first = dir + (mode == 2 ? "/ivy-2.bvh" : "/ivy.bvh");
+    const std::string second = dir + (mode == 2 ? "/ivy-2-take2.bvh" : "/ivy-take2.bvh");
     RawSource source;
     std::vector<std::string> said;
     std::mutex said_mutex;
@@ -808,8 +815,8 @@ TEST(ReplayRecord, ARestartedSourceBeginsANewTake) {
     ASSERT_EQ(rec.summary.subjects.size(), 2u) << replay::format_summary(rec.summary);
     const replay::RecordSubjectSummary& a = rec.summary.subjects[0];
     const replay::RecordSubjectSummary& b = rec.summary.subjects[1];
-    EXPECT_EQ(a.path, dir + "/ivy.bvh");
-    EXPECT_EQ(b.path, dir + "/ivy-take2.bvh");
+    EXPECT_EQ(a.path, first);
+    EXPECT_EQ(b.path, second);
     EXPECT_EQ(a.frames, 6u);
     EXPECT_EQ(a.ignored, 1u);  // the stray
     EXPECT_EQ(a.left_out[replay::kOutOfOrder], 1u);
@@ -820,18 +827,18 @@ TEST(ReplayRecord, ARestartedSourceBeginsANewTake) {
     EXPECT_EQ(b.frames, 3u);
     EXPECT_EQ(b.ignored, 0u);
     EXPECT_TRUE(b.eos);
-    const Motion first = io::read_bvh(a.path), second = io::read_bvh(b.path);
-    ASSERT_EQ(first.frame_count(), 6);
-    ASSERT_EQ(second.frame_count(), 3);
-    EXPECT_EQ(second.frame_time_s, 0.05);
+    const Motion take1 = io::read_bvh(a.path), take2 = io::read_bvh(b.path);
+    ASSERT_EQ(take1.frame_count(), 6);
+    ASSERT_EQ(take2.frame_count(), 3);
+    EXPECT_EQ(take2.frame_time_s, 0.05);
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < clip.channel_count(); ++c)
-        EXPECT_NEAR(second.values(r, c), clip.values(r + 6, c),
+        EXPECT_NEAR(take2.values(r, c), clip.values(r + 6, c),
                     1e-4 + 1e-6 * std::fabs(clip.values(r + 6, c)));
     std::lock_guard<std::mutex> lock(said_mutex);
-    EXPECT_TRUE(std::any_of(said.begin(), said.end(), [](const std::string& l) {
+    EXPECT_TRUE(std::any_of(said.begin(), said.end(), [&](const std::string& l) {
       return l.find("ivy's source restarted") != std::string::npos &&
-             l.find("ivy-take2.bvh") != std::string::npos;
+             l.find(second) != std::string::npos;
     }));
     // No journal is left behind.
     for (const auto& e : std::filesystem::directory_iterator(dir))
@@ -879,6 +886,51 @@ TEST(ReplayRecord, ATakeBeforeARestartIsWrittenAtOnceAndTheLimitSpansTakes) {
   EXPECT_TRUE(std::any_of(said.begin(), said.end(), [&](const std::string& l) {
     return l.find("ivy's take so far is written: " + dir + "/ivy.bvh") != std::string::npos;
   }));
+}
+
+// With --through-end a source played again after its end of stream is the
+// subject's next take, in either format, and the end of stream stops
+// nothing; without it the recording stops there (the default).
+TEST(ReplayRecord, ThroughTheEndASourcePlayedAgainIsTheNextTake) {
+  const Motion clip = short_walk();
+  for (replay::RecordFormat format : {replay::RecordFormat::kBvh, replay::RecordFormat::kNative}) {
+    const bool bvh = format == replay::RecordFormat::kBvh;
+    const std::string dir = test::temp_dir("through-end");
+    RawSource source;
+    replay::RecordOptions o = record_options(source.endpoint, dir + "/", {"ivy"}, format);
+    o.through_end = true;
+    RecorderThread rec(o);
+    ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}}));
+    for (int n = 0; n < 5; ++n)
+      source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
+    source.send("eos/ivy", end_of_stream(4));
+    for (int n = 0; n < 3; ++n) {
+      v1::Frame f = clip_frame(clip, n, n);
+      f.set_capture_time_us(kStartUs + (20 + n) * 50000);
+      source.send("frame/ivy", f.SerializeAsString());
+    }
+    const std::string second = dir + (bvh ? "/ivy-take2.bvh" : "/ivy-take2.rsrec");
+    EXPECT_TRUE(wait_until(
+        [&] {
+          return rec.recorder.frames_recorded() == 8 &&
+                 std::filesystem::exists(dir + (bvh ? "/ivy.bvh" : "/ivy.rsrec"));
+        },
+        10s));
+    EXPECT_FALSE(rec.finish(500ms));  // the end of stream did not stop it
+    ASSERT_EQ(rec.error, "");
+    ASSERT_EQ(rec.summary.subjects.size(), 2u) << replay::format_summary(rec.summary);
+    EXPECT_EQ(rec.summary.subjects[0].frames, 5u);
+    EXPECT_TRUE(rec.summary.subjects[0].eos);
+    EXPECT_NE(rec.summary.subjects[0].note.find("ended after frame 4 and began again"),
+              std::string::npos)
+        << rec.summary.subjects[0].note;
+    EXPECT_EQ(rec.summary.subjects[1].path, second);
+    EXPECT_EQ(rec.summary.subjects[1].frames, 3u);
+    if (bvh)
+      EXPECT_EQ(io::read_bvh(second).frame_count(), 3);
+    else
+      EXPECT_EQ(io::read_recording(second).frame_count(), 3u);
+  }
 }
 
 // A frame with a NaN (a source's glitch): a BVH cannot hold it, so it is

@@ -37,6 +37,10 @@ struct RecordOptions {
   // NAME-2.EXT (or -3, ...), said when the subject appears and in the
   // summary. True: it replaces the file.
   bool overwrite = false;
+  // An end of stream does not stop recording: a subject's frames after it
+  // (its source started again) are its next take, NAME-take2. Recording
+  // stops at --frames, --duration or a signal.
+  bool through_end = false;
   // How a file being recorded is made durable, once a second, on a thread of
   // the recorder's own (replay/syncer.hpp): 0 or the errno of the failure.
   // Empty: fdatasync. Tests stand in a slow or failing disk.
