@@ -130,8 +130,10 @@ int do_play(const PlayArgs& a) {
   const PlaySummary sum = player.run(g_stop, progress);
   bar.clear();
   std::printf("%s\n", format_summary(sum).c_str());
+  // Stopped before it could start: nothing was played, which a script must
+  // not take for a take played.
+  int status = sum.never_started ? 1 : 0;
   // A file that went away while it played ended its subject early: an error.
-  int status = 0;
   for (const PlaySubjectSummary& s : sum.subjects)
     if (!s.lost.empty()) {
       std::fprintf(stderr, "restyle-replay: %s\n", s.lost.c_str());
@@ -163,7 +165,7 @@ struct RecordArgs {
   std::vector<std::string> subjects;
   std::uint64_t frames = 0;
   double duration = 0;
-  bool overwrite = false;
+  bool overwrite = false, through_end = false;
 };
 
 // A recorder keeps two files open a subject while a take goes (a BVH's
@@ -215,6 +217,7 @@ int do_record(const RecordArgs& a) {
   o.max_frames = a.frames;
   o.duration_s = a.duration;
   o.overwrite = a.overwrite;
+  o.through_end = a.through_end;
   Recorder recorder(o);
   recorder.set_status([](const std::string& line) {
     std::fprintf(stderr, "restyle-replay record: %s\n", line.c_str());
@@ -356,11 +359,13 @@ int run_replay_cli(int argc, char** argv) {
   CLI::App* record = app.add_subcommand(
       "record",
       "record a stream (SUB, connected) into one file per subject, with the stream's skeleton\n"
-      "and frame time. Stops at the end of stream of every recorded subject, at --frames or\n"
-      "--duration, or on SIGINT/SIGTERM. Each file takes its name complete when recording stops;\n"
+      "and frame time. Stops at the end of stream of every recorded subject (not with\n"
+      "--through-end), at --frames or --duration, or on SIGINT/SIGTERM. Each file takes its name "
+      "complete when recording stops;\n"
       "until then the stream goes to disk as it comes, into NAME.partial-XXXXXX (a BVH's as\n"
       "NAME.bvh.rsrec.partial-XXXXXX), which `repair` turns into the file after a crash.\n"
-      "Gaps in frame numbers are reported (a BVH holds the previous frame).");
+      "Gaps in frame numbers are reported (a BVH holds the previous frame). A source that\n"
+      "restarts (its frame numbers from the start again) begins a new take, NAME-take2.bvh.");
   record->add_option("--sub", ra.sub, "endpoint to connect to, e.g. tcp://127.0.0.1:5570")
       ->required();
   record
@@ -385,6 +390,10 @@ int run_replay_cli(int argc, char** argv) {
   record->add_option("--duration", ra.duration, "stop after S seconds (0 = no limit)")
       ->capture_default_str()
       ->check(io::kNonNegative);
+  record->add_flag("--through-end", ra.through_end,
+                   "do not stop at an end of stream: a subject whose stream ends and begins again "
+                   "(a source played again) gets its next take, NAME-take2; stop with --frames, "
+                   "--duration or SIGINT");
   record->add_flag("--overwrite", ra.overwrite,
                    "replace an existing file; without it a take whose file exists is written as "
                    "NAME-2.bvh (or the next free number): a take is never lost to a reused name");

@@ -322,6 +322,8 @@ struct Player::Impl {
   // Keeps the stream open up to `seconds` while a subscription is left; a
   // second at most once `stop` is set (it may be already).
   void drain(double seconds, const volatile std::sig_atomic_t& stop);
+  // Every subject's line of the summary, as it stands.
+  void summarise(PlaySummary& sum) const;
 
   PlayOptions options;
   std::vector<std::unique_ptr<Source>> sources;
@@ -705,7 +707,11 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
       if (stop) {
         sum.never_started = true;
         sum.interrupted = true;
+        // The subscribers there are wait for frames that will not come: the
+        // end of stream tells them, as after any stop.
+        for (auto& s : p.sources) p.send_eos(*s, stop);
         if (p.zap) sum.subscribers_refused = p.zap->refused();
+        p.summarise(sum);
         return sum;
       }
       zmq::pollitem_t item{p.pub.handle(), 0, ZMQ_POLLIN, 0};
@@ -789,7 +795,12 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
   p.drain(p.options.drain_s, stop);
   sum.elapsed_s = std::chrono::duration<double>(last_send - sum.start_clock).count();
   if (p.zap) sum.subscribers_refused = p.zap->refused();
-  for (auto& s : p.sources) {
+  p.summarise(sum);
+  return sum;
+}
+
+void Player::Impl::summarise(PlaySummary& sum) const {
+  for (const auto& s : sources) {
     PlaySubjectSummary ss;
     ss.subject = s->name;
     ss.file = s->file;
@@ -801,7 +812,6 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
     ss.lost = s->lost;
     sum.subjects.push_back(ss);
   }
-  return sum;
 }
 
 std::string format_summary(const PlaySummary& sum) {

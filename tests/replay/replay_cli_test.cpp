@@ -660,6 +660,39 @@ TEST_F(ReplayCli, WaitingForSubscribersNamesTheTopicsNotCovered) {
   EXPECT_GT(played.frames_sent, 0u);
 }
 
+// Stopped while it waits (Ctrl-C): the summary names the subjects, the
+// subscribers there are get each subject's end of stream (a recorder of one
+// of them was left waiting), and `play` exits 1: nothing was played.
+TEST_F(ReplayCli, StoppedWhileWaitingItSaysWhoAndEndsTheStream) {
+  fs::copy_file(path("ok.bvh"), path("alice.bvh"));
+  fs::copy_file(path("ok.bvh"), path("bob.bvh"));
+  PlayOptions o;
+  o.files = {path("alice.bvh"), path("bob.bvh")};
+  o.pub_endpoint = "tcp://127.0.0.1:*";
+  o.wait_subscribers = 1;
+  Player player(o);
+  zmq::context_t context(1);
+  zmq::socket_t sub(context, zmq::socket_type::sub);
+  sub.set(zmq::sockopt::subscribe, "eos/alice");
+  sub.set(zmq::sockopt::rcvtimeo, 5000);
+  sub.connect(player.endpoint());
+  volatile std::sig_atomic_t stop = 0;
+  PlaySummary played;
+  std::thread run([&] { played = player.run(stop); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  stop = 1;
+  run.join();
+  EXPECT_TRUE(played.never_started);
+  const std::string line = format_summary(played);
+  EXPECT_NE(line.find("played alice (0 frames"), std::string::npos) << line;
+  EXPECT_NE(line.find("bob (0 frames"), std::string::npos) << line;
+  EXPECT_NE(line.find("stopped while waiting for subscribers, nothing sent"), std::string::npos)
+      << line;
+  zmq::message_t topic;
+  ASSERT_TRUE(sub.recv(topic));
+  EXPECT_EQ(topic.to_string(), "eos/alice");
+}
+
 // A recording with frames lost before it was made (their numbers are not in
 // it) plays at its source's rate: the median step a frame number, where
 // frames / span said 29.71 Hz for a 30 Hz take with 1 frame in 100 lost.
