@@ -168,9 +168,16 @@ TEST_F(Cli, BadUsageExitsTwo) {
               2)
         << hz;
   // ... and what the options rule out, found after CLI11 is done.
-  EXPECT_EQ(cli({"synth", "--style", "normal"}), 2);       // neither -o nor --dataset
-  EXPECT_EQ(cli({"eval", "--input", path("b1.bvh")}), 2);  // --input without the other three
-  EXPECT_EQ(cli({"eval"}), 2);                             // neither --data nor --input
+  EXPECT_EQ(cli({"synth", "--style", "normal"}), 2);             // neither -o nor --dataset
+  EXPECT_EQ(cli({"eval", "--input", path("b1.bvh")}), 2);        // --input without the other three
+  EXPECT_EQ(cli({"eval", "--truth-other", path("b1.bvh")}), 2);  // one clip's option alone
+  // One clip with the protocol's options, which it would ignore.
+  for (const char* extra : {"--data", "--out-dir"})
+    EXPECT_EQ(cli({"eval", "--base-ref", path("b1.bvh"), "--input", path("b2.bvh"), "--output",
+                   path("b2.bvh"), "--truth", path("t1.bvh"), extra, dir_}),
+              2)
+        << extra;
+  EXPECT_EQ(cli({"eval"}), 2);  // neither --data nor --input
   EXPECT_EQ(cli({"apply", "--model", path("lib.rslib"), "--style", "elderly:0.5+elderly:0.5",
                  "--mode", "live", path("b1.bvh"), "-o", path("x.bvh")}),
             2);  // a mix, live
@@ -350,23 +357,28 @@ TEST_F(Cli, ApplyWarnsWhenTheClipIsFarFromTheActionsBaseCycle) {
                  take("walk_normal_001"), take("walk_normal_003"), "--target",
                  take("walk_elderly_001"), take("walk_elderly_003"), "-o", path("walk.rslib")}),
             0);
-  for (const bool run : {true, false}) {
-    const std::string in = take(run ? "run_normal_002" : "walk_normal_002");
-    ::testing::internal::CaptureStdout();
-    ::testing::internal::CaptureStderr();
-    const int rc = cli(
-        {"apply", "--model", path("walk.rslib"), "--style", "elderly", in, "-o", path("o.bvh")});
-    const std::string out = ::testing::internal::GetCapturedStdout();
-    const std::string err = ::testing::internal::GetCapturedStderr();
-    EXPECT_EQ(rc, 0) << err;
-    EXPECT_NE(out.find("deg from walk's normal cycle"), std::string::npos) << out;
-    if (run) {
-      EXPECT_NE(err.find(in + ": warning: its cycle is"), std::string::npos) << err;
-      EXPECT_NE(err.find("it may be another action"), std::string::npos) << err;
-    } else {
-      EXPECT_EQ(err, "");
+  for (const char* mode : {"offline", "live"})
+    for (const bool run : {true, false}) {
+      const std::string in = take(run ? "run_normal_002" : "walk_normal_002");
+      ::testing::internal::CaptureStdout();
+      ::testing::internal::CaptureStderr();
+      const int rc = cli({"apply", "--model", path("walk.rslib"), "--style", "elderly", "--mode",
+                          mode, in, "-o", path("o.bvh")});
+      const std::string out = ::testing::internal::GetCapturedStdout();
+      const std::string err = ::testing::internal::GetCapturedStderr();
+      EXPECT_EQ(rc, 0) << err;
+      EXPECT_NE(out.find("deg from walk's normal cycle"), std::string::npos) << mode << out;
+      if (run) {
+        EXPECT_NE(err.find(in + ": warning: its cycle is"), std::string::npos) << mode << err;
+        // --action could not help: the library has walk alone.
+        EXPECT_NE(err.find("it may be another action, or not normal (the library has no other "
+                           "action)"),
+                  std::string::npos)
+            << err;
+      } else {
+        EXPECT_EQ(err, "") << mode;
+      }
     }
-  }
 }
 
 // A clip that cannot be trained on is named by its file ("target clip 1"

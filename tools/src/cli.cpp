@@ -200,12 +200,6 @@ int do_apply(const ApplyArgs& a) {
       throw UsageError("--weight applies to no style: every style in --style '" + a.style +
                        "' has a weight of its own");
   }
-  if (a.mode == "live") {
-    const Motion out = restyle_live(lib, clip, mix, a.action, a.live);
-    io::write_bvh(a.out, out);
-    std::printf("restyled %s (live) -> %s\n", a.in.c_str(), a.out.c_str());
-    return 0;
-  }
   // How near the clip's mean cycle is to each action's base cycle: the
   // nearest is the one recognised, whatever its distance, so a run given to
   // a library of walks would be restyled as a walk without a word.
@@ -218,39 +212,58 @@ int do_apply(const ApplyArgs& a) {
         best = distances[i];
         action = lib.actions[i].name;
       }
-    if (action.empty())
+    if (action.empty() && a.mode != "live")
       throw io::FileError(a.in, 0, "no gait cycle of any action in the library was found");
   }
-  const ActionModel* model = lib.find_action(action);
-  if (!model) {
+  const ActionModel* model = action.empty() ? nullptr : lib.find_action(action);
+  if (!model && !action.empty()) {
     throw std::invalid_argument(
         a.model + " has no action '" + action + "'" +
         it_has(lib.actions, [](const ActionModel& m) -> const std::string& { return m.name; }));
   }
-  const double distance = distances[static_cast<size_t>(model - lib.actions.data())];
-  const std::string& base = model->base_style;
+  // "its cycle 1.3 deg from walk's normal cycle", and a warning when far.
+  std::string near = "no complete cycle to compare with the library's actions";
+  if (model) {
+    const double distance = distances[static_cast<size_t>(model - lib.actions.data())];
+    const std::string& base = model->base_style;
+    char b[200];
+    if (std::isfinite(distance))
+      std::snprintf(b, sizeof b, "its cycle %.1f deg from %s's %s cycle", distance, action.c_str(),
+                    base.c_str());
+    else
+      std::snprintf(b, sizeof b, "no complete cycle to compare with %s's %s cycle", action.c_str(),
+                    base.c_str());
+    near = b;
+    if (std::isfinite(distance) && distance > kFarFromBaseDeg) {
+      const std::string hint = !a.action.empty()        ? ""
+                               : lib.actions.size() > 1 ? " (--action names the action)"
+                                                        : " (the library has no other action)";
+      std::fprintf(stderr,
+                   "restyle: %s: warning: its cycle is %.1f deg from %s's %s cycle, where a %s %s "
+                   "take is a few degrees from it: it may be another action, or not %s%s\n",
+                   a.in.c_str(), distance, action.c_str(), base.c_str(), base.c_str(),
+                   action.c_str(), base.c_str(), hint.c_str());
+    }
+  }
+  if (a.mode == "live") {
+    const Motion out = restyle_live(lib, clip, mix, a.action, a.live);
+    io::write_bvh(a.out, out);
+    std::printf("restyled %s (live; %s) -> %s\n", a.in.c_str(), near.c_str(), a.out.c_str());
+    return 0;
+  }
   ApplyOptions o;
   o.method = a.method == "interpolate" ? Method::kInterpolate : Method::kGamma;
   ApplyReport rep;
-  const Motion out = restyle_offline(*model, clip, mix, o, &rep);
+  Motion out;
+  try {
+    out = restyle_offline(*model, clip, mix, o, &rep);
+  } catch (const std::runtime_error& e) {
+    throw io::FileError(a.in, 0, e.what());  // "no gait cycle found ...": which clip
+  }
   io::write_bvh(a.out, out);
-  char near[160];
-  if (std::isfinite(distance))
-    std::snprintf(near, sizeof near, "its cycle %.1f deg from %s's %s cycle", distance,
-                  action.c_str(), base.c_str());
-  else
-    std::snprintf(near, sizeof near, "no complete cycle to compare with %s's %s cycle",
-                  action.c_str(), base.c_str());
-  std::printf("restyled %s as %s (%d cycles, %d boundaries, max offset %.1f deg; %s) -> %s\n",
-              a.in.c_str(), action.c_str(), rep.cycles, rep.boundaries, rep.max_offset_deg, near,
-              a.out.c_str());
-  if (std::isfinite(distance) && distance > kFarFromBaseDeg)
-    std::fprintf(stderr,
-                 "restyle: %s: warning: its cycle is %.1f deg from %s's %s cycle, where a %s %s "
-                 "take is a few degrees from it: it may be another action, or not %s (--action "
-                 "names the action)\n",
-                 a.in.c_str(), distance, action.c_str(), base.c_str(), base.c_str(), action.c_str(),
-                 base.c_str());
+  std::printf("restyled %s as %s (%d cycle%s, %d boundaries, max offset %.1f deg; %s) -> %s\n",
+              a.in.c_str(), action.c_str(), rep.cycles, rep.cycles == 1 ? "" : "s", rep.boundaries,
+              rep.max_offset_deg, near.c_str(), a.out.c_str());
   return 0;
 }
 
@@ -364,9 +377,24 @@ std::vector<std::string> split(const std::string& s) {
 }
 
 int do_eval(EvalArgs& a) {
-  if (!a.input.empty()) {
-    if (a.base_ref.empty() || a.output.empty() || a.truth.empty())
-      throw UsageError("eval --input needs --base-ref, --output and --truth too");
+  const bool one_clip = !a.input.empty() || !a.base_ref.empty() || !a.output.empty() ||
+                        !a.truth.empty() || !a.truth_other.empty();
+  if (one_clip) {
+    std::string missing;
+    for (const auto& [name, value] :
+         {std::pair<const char*, const std::string*>{"--base-ref", &a.base_ref},
+          {"--input", &a.input},
+          {"--output", &a.output},
+          {"--truth", &a.truth}})
+      if (value->empty()) missing += (missing.empty() ? "" : ", ") + std::string(name);
+    if (!missing.empty())
+      throw UsageError(
+          "eval of one clip needs --base-ref, --input, --output and --truth; missing: " + missing);
+    // The protocol's options would be ignored here without a word.
+    if (!a.config.data_dir.empty() || !a.config.out_dir.empty() || a.mode != "offline")
+      throw UsageError(
+          "eval --input scores one clip as given; --data, --out-dir and --mode belong to the "
+          "protocol (eval --data DIR)");
     const Motion ref = io::read_bvh(a.base_ref), in = io::read_bvh(a.input),
                  out = io::read_bvh(a.output), tru = io::read_bvh(a.truth);
     Motion other;

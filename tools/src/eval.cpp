@@ -2,6 +2,7 @@
 #include "restyle/tools/eval.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -55,6 +56,19 @@ std::vector<std::string> styles_in(const EvalConfig& c, const std::string& actio
 
 }  // namespace
 
+namespace {
+// A finite double as Python's repr writes it where it matters to a reader of
+// the JSON: the shortest text that reads back as the same double, and a
+// float always (1.0, not 1).
+std::string python_float(double v) {
+  char b[64];
+  const auto r = std::to_chars(b, b + sizeof b, v);
+  std::string t(b, r.ptr);
+  if (t.find_first_of(".e") == std::string::npos) t += ".0";
+  return t;
+}
+}  // namespace
+
 std::string format_score_report(const StyleScore& s, bool json) {
   // One entry a key; a number with is_float false is written as an integer,
   // an empty one (gap_closed undefined) as None or null.
@@ -94,11 +108,12 @@ std::string format_score_report(const StyleScore& s, bool json) {
   for (size_t i = 0; i < e.size(); ++i) {
     const Entry& x = e[i];
     if (json) {
-      // %.17g reads back as the same double; JSON has no NaN or infinity.
+      // The shortest text that reads back as the same double; JSON has no NaN or infinity.
       if (!x.defined || !std::isfinite(x.value))
         std::snprintf(buf, sizeof buf, "%s\"%s\": null", i ? ", " : "", x.key);
       else if (x.is_float)
-        std::snprintf(buf, sizeof buf, "%s\"%s\": %.17g", i ? ", " : "", x.key, x.value);
+        std::snprintf(buf, sizeof buf, "%s\"%s\": %s", i ? ", " : "", x.key,
+                      python_float(x.value).c_str());
       else
         std::snprintf(buf, sizeof buf, "%s\"%s\": %.0f", i ? ", " : "", x.key, x.value);
     } else if (!x.defined) {
