@@ -96,6 +96,7 @@ struct Recorder::Impl {
   Track* track_for(std::string_view subject);
   Track* next_take(Track& t, const v1::Frame& f);
   bool path_taken(const std::string& path) const;
+  bool name_track(Track& t, std::string wanted) const;
   void finish_bvh(Track& t, io::Existing existing);
   void on_skeleton(Track& t, const zmq::message_t& payload);
   void on_frame(Track& t, const zmq::message_t& payload);
@@ -238,24 +239,11 @@ Track* Recorder::Impl::track_for(std::string_view subject) {
     return nullptr;  // a longer name sharing a subscribed prefix
   auto t = std::make_unique<Track>(Take(std::string(subject), options.format, options.max_frames));
   const char* ext = options.format == RecordFormat::kBvh ? ".bvh" : ".rsrec";
-  t->path = folder_mode ? folder + "/" + t->take.name + ext : options.output;
-  if (folder_mode && path_taken(t->path)) {
-    // Another subject's later take has this name ("ivy-take2.bvh").
-    int n = 2;
-    while (path_taken(io::numbered_path(t->path, n))) ++n;
-    t->path = io::numbered_path(t->path, n);
-  }
-  t->name_to_take = t->path;
-  t->take.bvh_path = t->path;
-  std::error_code ec;
-  if (!options.overwrite && fs::exists(t->path, ec)) {
-    // The name it will most likely take (another writer may take it first).
-    for (int n = 2; fs::exists(t->name_to_take, ec); ++n)
-      t->name_to_take = io::numbered_path(t->path, n);
-    if (status)
-      status(t->path + " exists and is kept: " + t->take.name + "'s take will be written as " +
-             t->name_to_take + "; --overwrite replaces it");
-  }
+  // In a folder, another subject's later take may have this name already
+  // ("ivy-take2.bvh" for a subject ivy-take2).
+  if (name_track(*t, folder_mode ? folder + "/" + t->take.name + ext : options.output) && status)
+    status(t->path + " exists and is kept: " + t->take.name + "'s take will be written as " +
+           t->name_to_take + "; --overwrite replaces it");
   tracks.push_back(std::move(t));
   return tracks.back().get();
 }
@@ -285,17 +273,7 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
                 ? first.substr(0, dot) + suffix + first.substr(dot)
                 : first + suffix;
   // A subject may be named so too ("ivy-take2"): each take a path of its own.
-  if (path_taken(t->path)) {
-    int n = 2;
-    while (path_taken(io::numbered_path(t->path, n))) ++n;
-    t->path = io::numbered_path(t->path, n);
-  }
-  t->name_to_take = t->path;
-  t->take.bvh_path = t->path;
-  std::error_code ec;
-  if (!options.overwrite && fs::exists(t->path, ec))
-    for (int n = 2; fs::exists(t->name_to_take, ec); ++n)
-      t->name_to_take = io::numbered_path(t->path, n);
+  name_track(*t, t->path);
   v1::SkeletonUpdate update;
   if (update.ParseFromString(was.last_update) && t->take.skeleton(update, was.last_update))
     native_record(*t, io::RecordKind::kSkeleton, was.last_update);
@@ -346,6 +324,22 @@ bool Recorder::Impl::path_taken(const std::string& path) const {
   for (const auto& t : tracks)
     if (t->path == path || t->name_to_take == path) return true;
   return false;
+}
+
+// Gives `t` the path `wanted`, or its first numbered name no other take has,
+// and the name it will most likely be written as (another writer may take it
+// first): true when that differs because a file has its name.
+bool Recorder::Impl::name_track(Track& t, std::string wanted) const {
+  t.path = wanted;
+  // One file (-o FILE) is every subject's path until one is chosen.
+  for (int n = 2; folder_mode && path_taken(t.path); ++n) t.path = io::numbered_path(wanted, n);
+  t.name_to_take = t.path;
+  t.take.bvh_path = t.path;
+  std::error_code ec;
+  if (options.overwrite || !fs::exists(t.path, ec)) return false;
+  for (int n = 2; fs::exists(t.name_to_take, ec); ++n)
+    t.name_to_take = io::numbered_path(t.path, n);
+  return true;
 }
 
 void Recorder::Impl::on_skeleton(Track& t, const zmq::message_t& payload) {

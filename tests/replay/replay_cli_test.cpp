@@ -612,15 +612,21 @@ TEST_F(ReplayCli, DevicesArePlainlyRefusedAndPipesRead) {
 // play waiting for subscribers says, after a second, which topics nobody
 // covers yet and what is subscribed: a renderer that subscribed to one
 // performer of two was a silent hang. Once the other is covered it plays.
-TEST_F(ReplayCli, WaitingForSubscribersNamesTheTopicsNotCovered) {
-  fs::copy_file(path("ok.bvh"), path("alice.bvh"));
-  fs::copy_file(path("ok.bvh"), path("bob.bvh"));
+// Subjects alice and bob (copies of ok.bvh), played flat out once one
+// subscriber covers each.
+PlayOptions alice_and_bob(const std::string& dir) {
+  fs::copy_file(dir + "/ok.bvh", dir + "/alice.bvh");
+  fs::copy_file(dir + "/ok.bvh", dir + "/bob.bvh");
   PlayOptions o;
-  o.files = {path("alice.bvh"), path("bob.bvh")};
+  o.files = {dir + "/alice.bvh", dir + "/bob.bvh"};
   o.pub_endpoint = "tcp://127.0.0.1:*";
   o.speed = 0;
   o.wait_subscribers = 1;
-  Player player(o);
+  return o;
+}
+
+TEST_F(ReplayCli, WaitingForSubscribersNamesTheTopicsNotCovered) {
+  Player player(alice_and_bob(dir_));
   std::mutex m;
   std::vector<std::string> said;
   player.set_status([&](const std::string& line) {
@@ -664,13 +670,7 @@ TEST_F(ReplayCli, WaitingForSubscribersNamesTheTopicsNotCovered) {
 // subscribers there are get each subject's end of stream (a recorder of one
 // of them was left waiting), and `play` exits 1: nothing was played.
 TEST_F(ReplayCli, StoppedWhileWaitingItSaysWhoAndEndsTheStream) {
-  fs::copy_file(path("ok.bvh"), path("alice.bvh"));
-  fs::copy_file(path("ok.bvh"), path("bob.bvh"));
-  PlayOptions o;
-  o.files = {path("alice.bvh"), path("bob.bvh")};
-  o.pub_endpoint = "tcp://127.0.0.1:*";
-  o.wait_subscribers = 1;
-  Player player(o);
+  Player player(alice_and_bob(dir_));
   zmq::context_t context(1);
   zmq::socket_t sub(context, zmq::socket_type::sub);
   sub.set(zmq::sockopt::subscribe, "eos/alice");
