@@ -309,10 +309,9 @@ int run_replay_cli(int argc, char** argv) {
       "play BVH files and native recordings into a stream (XPUB, bound), one subject per file,\n"
       "all at once. Each skeleton is announced before the first frame and every second; frame k\n"
       "leaves at start + k*dt/speed on an absolute schedule (late frames are counted) and carries\n"
-      "capture_time_us = start + k*dt; each subject ends with an end-of-stream message. A "
-      "progress\n"
-      "bar on a terminal, one summary line otherwise. SIGINT/SIGTERM stop it (end of stream "
-      "sent).");
+      "capture_time_us = start + k*dt; each subject ends with an end-of-stream message. A\n"
+      "progress bar on a terminal, one summary line otherwise. SIGINT/SIGTERM stop it (end of\n"
+      "stream sent); stopped before it could start, it exits 1.");
   play->add_option("files", pa.files, "BVH files and native recordings (.rsrec)")->required();
   play->add_option("--pub", pa.pub, "endpoint to bind, e.g. tcp://127.0.0.1:5560")->required();
   play->add_option("--rate", pa.rate,
@@ -360,12 +359,13 @@ int run_replay_cli(int argc, char** argv) {
       "record",
       "record a stream (SUB, connected) into one file per subject, with the stream's skeleton\n"
       "and frame time. Stops at the end of stream of every recorded subject (not with\n"
-      "--through-end), at --frames or --duration, or on SIGINT/SIGTERM. Each file takes its name "
-      "complete when recording stops;\n"
-      "until then the stream goes to disk as it comes, into NAME.partial-XXXXXX (a BVH's as\n"
-      "NAME.bvh.rsrec.partial-XXXXXX), which `repair` turns into the file after a crash.\n"
+      "--through-end), at --frames or --duration, or on SIGINT/SIGTERM. Each file takes its\n"
+      "name complete when recording stops; until then the stream goes to disk as it comes,\n"
+      "into NAME.partial-XXXXXX (a BVH's as NAME.bvh.rsrec.partial-XXXXXX), which `repair`\n"
+      "turns into the file after a crash.\n"
       "Gaps in frame numbers are reported (a BVH holds the previous frame). A source that\n"
-      "restarts (its frame numbers from the start again) begins a new take, NAME-take2.bvh.");
+      "restarts (its frame numbers from the start again) begins a new take, NAME-take2, and\n"
+      "the take before is written then.");
   record->add_option("--sub", ra.sub, "endpoint to connect to, e.g. tcp://127.0.0.1:5570")
       ->required();
   record

@@ -708,8 +708,14 @@ PlaySummary Player::run(const volatile std::sig_atomic_t& stop,
         sum.never_started = true;
         sum.interrupted = true;
         // The subscribers there are wait for frames that will not come: the
-        // end of stream tells them, as after any stop.
-        for (auto& s : p.sources) p.send_eos(*s, stop);
+        // end of stream tells them, as after any stop, after the skeleton a
+        // recorder needs to take it for a subject's.
+        const volatile std::sig_atomic_t never = 0;
+        for (auto& s : p.sources) {
+          (void)p.send(s->skeleton_topic, s->skeleton_payload, never,
+                       Clock::now() + std::chrono::seconds(1));
+          p.send_eos(*s, stop);
+        }
         if (p.zap) sum.subscribers_refused = p.zap->refused();
         p.summarise(sum);
         return sum;

@@ -261,7 +261,7 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
     return nullptr;
   }
   // --frames counts the subject's frames, whatever its takes.
-  const std::uint64_t left = options.max_frames > 0 ? options.max_frames - was.sum.frames : 0;
+  const std::uint64_t left = was.max_frames > 0 ? was.max_frames - was.sum.frames : 0;
   auto t = std::make_unique<Track>(Take(was.name, options.format, left));
   t->take_number = old.take_number + 1;
   t->first_name = old.first_name.empty() ? old.name_to_take : old.first_name;
@@ -308,6 +308,7 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
       if (old.write_error) std::rethrow_exception(old.write_error);
       if (!old.writer) throw io::FileError(old.path, 0, "cannot write: the take holds no frame");
       old.take.sum.path = old.writer->finish(wall_us(), existing);
+      old.writer.reset();  // nothing more to flush or sync
       old.take.sum.frame_time_s = old.take.frame_time();
     }
     if (status) status(was.name + "'s take so far is written: " + old.take.sum.path);
@@ -360,6 +361,12 @@ void Recorder::Impl::on_frame(Track& subject, const zmq::message_t& payload) {
   }
   const bool parsed = frame_msg.ParseFromArray(payload.data(), static_cast<int>(payload.size()));
   // After its end of stream too: a source stopped and started again.
+  if (parsed && options.through_end && subject.take.eos && subject.take.sum.frames == 0) {
+    // An end of stream before any frame (a skeleton and an end): the take
+    // it ended is still to come.
+    subject.take.eos = false;
+    subject.take.sum.eos = false;
+  }
   Track* next = nullptr;
   if (parsed && subject.take.has_skeleton && !subject.take.full && !stopped(subject) &&
       subject.take.sum.frames > 0 &&
@@ -617,7 +624,10 @@ void Recorder::Impl::finish_bvh(Track& t, io::Existing existing) {
                             " (restyle-replay repair " + t.writer->partial_path() + " -o " +
                             t.name_to_take + " writes the BVH)");
   }
-  if (t.writer) t.writer->discard();
+  if (t.writer) {
+    t.writer->discard();
+    t.writer.reset();  // nothing more to flush or sync
+  }
   k.sum.rows = k.rows();
   k.sum.frame_time_s = k.frame_time();
 }

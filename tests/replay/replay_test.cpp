@@ -857,40 +857,53 @@ TEST(ReplayRecord, ATakeBeforeARestartIsWrittenAtOnceAndTheLimitSpansTakes) {
   std::vector<std::string> said;
   replay::RecordOptions o =
       record_options(source.endpoint, dir + "/", {"ivy", "ivy-take2"}, replay::RecordFormat::kBvh);
-  o.max_frames = 8;
+  o.max_frames = 10;
   RecorderThread rec(o, [&](const std::string& line) {
     std::lock_guard<std::mutex> lock(said_mutex);
     said.push_back(line);
   });
   ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}, {"ivy-take2", &clip.skeleton}}));
-  for (int n = 0; n < 8; ++n)
+  for (int n = 0; n < 10; ++n)
     source.send("frame/ivy-take2", clip_frame(clip, n, n).SerializeAsString());
-  for (int n = 0; n < 6; ++n) source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
-  for (int n = 0; n < 4; ++n) {
-    v1::Frame f = clip_frame(clip, n, n);
-    f.set_capture_time_us(kStartUs + (20 + n) * 50000);
-    source.send("frame/ivy", f.SerializeAsString());
+  // ivy: 4 frames, restarted for 3, restarted again for 5 (3 of them under
+  // the limit of 10 over its takes).
+  int pass = 0;
+  for (const int count : {4, 3, 5}) {
+    for (int n = 0; n < count; ++n) {
+      v1::Frame f = clip_frame(clip, n, n);
+      f.set_capture_time_us(kStartUs + (20 * pass + n) * 50000);
+      source.send("frame/ivy", f.SerializeAsString());
+    }
+    // A turn or two of the recorder, and a round of syncs, with the written
+    // take's files behind it.
+    if (pass++ == 1) std::this_thread::sleep_for(1200ms);
   }
   // The first take is on disk while the recorder still runs.
   EXPECT_TRUE(wait_until([&] { return std::filesystem::exists(dir + "/ivy.bvh"); }, 10s));
-  ASSERT_TRUE(rec.finish());  // ends by itself: 8 frames each
+  ASSERT_TRUE(rec.finish());  // ends by itself: 10 frames each
   ASSERT_EQ(rec.error, "");
   std::map<std::string, std::uint64_t> frames_at;
   for (const replay::RecordSubjectSummary& s : rec.summary.subjects) frames_at[s.path] = s.frames;
-  EXPECT_EQ(frames_at[dir + "/ivy-take2.bvh"], 8u) << replay::format_summary(rec.summary);
-  EXPECT_EQ(frames_at[dir + "/ivy.bvh"], 6u);
-  EXPECT_EQ(frames_at[dir + "/ivy-take2-2.bvh"], 2u);  // 8 in all; the other subject's name kept
-  EXPECT_EQ(io::read_bvh(dir + "/ivy-take2-2.bvh").frame_count(), 2);
-  EXPECT_EQ(io::read_bvh(dir + "/ivy-take2.bvh").frame_count(), 8);
+  const std::string line = replay::format_summary(rec.summary);
+  EXPECT_EQ(frames_at[dir + "/ivy-take2.bvh"], 10u) << line;
+  EXPECT_EQ(frames_at[dir + "/ivy.bvh"], 4u) << line;
+  EXPECT_EQ(frames_at[dir + "/ivy-take2-2.bvh"], 3u) << line;  // the other subject's name kept
+  EXPECT_EQ(frames_at[dir + "/ivy-take3.bvh"], 3u) << line;    // 10 in all
+  EXPECT_EQ(io::read_bvh(dir + "/ivy-take3.bvh").frame_count(), 3);
+  EXPECT_EQ(io::read_bvh(dir + "/ivy-take2.bvh").frame_count(), 10);
   std::lock_guard<std::mutex> lock(said_mutex);
   EXPECT_TRUE(std::any_of(said.begin(), said.end(), [&](const std::string& l) {
     return l.find("ivy's take so far is written: " + dir + "/ivy.bvh") != std::string::npos;
   }));
+  // A written take's journal is gone, and nothing says it could not be
+  // written (its closed writer was once flushed again).
+  for (const std::string& l : said) EXPECT_EQ(l.find("cannot write"), std::string::npos) << l;
 }
 
 // With --through-end a source played again after its end of stream is the
 // subject's next take, in either format, and the end of stream stops
-// nothing; without it the recording stops there (the default).
+// nothing (without it the recording stops there: GapsAreReportedAndHeldInTheBvh
+// and the others end by it).
 TEST(ReplayRecord, ThroughTheEndASourcePlayedAgainIsTheNextTake) {
   const Motion clip = short_walk();
   for (replay::RecordFormat format : {replay::RecordFormat::kBvh, replay::RecordFormat::kNative}) {
@@ -901,6 +914,8 @@ TEST(ReplayRecord, ThroughTheEndASourcePlayedAgainIsTheNextTake) {
     o.through_end = true;
     RecorderThread rec(o);
     ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}}));
+    // An end before any frame (a play stopped while it waited) ends no take.
+    source.send("eos/ivy", end_of_stream(0));
     for (int n = 0; n < 5; ++n)
       source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
     source.send("eos/ivy", end_of_stream(4));

@@ -172,9 +172,15 @@ TEST_F(Cli, BadUsageExitsTwo) {
   EXPECT_EQ(cli({"eval", "--input", path("b1.bvh")}), 2);        // --input without the other three
   EXPECT_EQ(cli({"eval", "--truth-other", path("b1.bvh")}), 2);  // one clip's option alone
   // One clip with the protocol's options, which it would ignore.
-  for (const char* extra : {"--data", "--out-dir"})
+  for (const auto& [extra, value] :
+       std::vector<std::pair<std::string, std::string>>{{"--data", dir_},
+                                                        {"--out-dir", dir_},
+                                                        {"--method", "interpolate"},
+                                                        {"--styles", "elderly"},
+                                                        {"--offset-cutoff", "3"},
+                                                        {"--mode", "live"}})
     EXPECT_EQ(cli({"eval", "--base-ref", path("b1.bvh"), "--input", path("b2.bvh"), "--output",
-                   path("b2.bvh"), "--truth", path("t1.bvh"), extra, dir_}),
+                   path("b2.bvh"), "--truth", path("t1.bvh"), extra, value}),
               2)
         << extra;
   EXPECT_EQ(cli({"eval"}), 2);  // neither --data nor --input

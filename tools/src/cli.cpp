@@ -390,11 +390,6 @@ int do_eval(EvalArgs& a) {
     if (!missing.empty())
       throw UsageError(
           "eval of one clip needs --base-ref, --input, --output and --truth; missing: " + missing);
-    // The protocol's options would be ignored here without a word.
-    if (!a.config.data_dir.empty() || !a.config.out_dir.empty() || a.mode != "offline")
-      throw UsageError(
-          "eval --input scores one clip as given; --data, --out-dir and --mode belong to the "
-          "protocol (eval --data DIR)");
     const Motion ref = io::read_bvh(a.base_ref), in = io::read_bvh(a.input),
                  out = io::read_bvh(a.output), tru = io::read_bvh(a.truth);
     Motion other;
@@ -617,6 +612,16 @@ int run_cli(int argc, char** argv) {
     }
     if (*synth) return do_synth(sa);
     if (*eval) {
+      // One clip is scored as given: the protocol's options would be ignored.
+      const bool one_clip = !ea.input.empty() || !ea.base_ref.empty() || !ea.output.empty() ||
+                            !ea.truth.empty() || !ea.truth_other.empty();
+      for (const char* name :
+           {"--data", "--pattern", "--base-style", "--actions", "--styles", "--train-takes",
+            "--test-takes", "--other-take", "--ref-take", "--mode", "--method", "--cutoff",
+            "--offset-cutoff", "--match-hz", "--mask", "--out-dir"})
+        if (one_clip && eval->get_option(name)->count() > 0)
+          throw UsageError(std::string("eval --input scores one clip as given; ") + name +
+                           " belongs to the protocol (eval --data DIR)");
       check_mode_options(*eval, ea.mode, ea.method);
       return do_eval(ea);
     }
