@@ -482,7 +482,12 @@ std::string Player::Impl::waiting_for() const {
   if (prefixes > kListed) subscribed += " and " + std::to_string(prefixes - kListed) + " more";
   return "still waiting for " + std::to_string(options.wait_subscribers) +
          " subscriber(s) on every topic: " + std::to_string(uncovered) + " of " +
-         std::to_string(all) + " topics not covered (" + topics +
+         std::to_string(all) +
+         (options.wait_subscribers > 1
+              ? " topics with fewer than " + std::to_string(options.wait_subscribers) +
+                    " subscribers ("
+              : " topics not covered (") +
+         topics +
          "); subscribed: " + (subscribed.empty() ? std::string("nothing yet") : subscribed) +
          " (--no-wait plays at once)";
 }

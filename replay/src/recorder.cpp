@@ -273,7 +273,8 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
                 ? first.substr(0, dot) + suffix + first.substr(dot)
                 : first + suffix;
   // A subject may be named so too ("ivy-take2"): each take a path of its own.
-  name_track(*t, t->path);
+  const std::string wanted = t->path;
+  const bool exists = name_track(*t, wanted);
   v1::SkeletonUpdate update;
   if (update.ParseFromString(was.last_update) && t->take.skeleton(update, was.last_update))
     native_record(*t, io::RecordKind::kSkeleton, was.last_update);
@@ -288,7 +289,10 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
            (was.eos ? "'s stream began again after its end of stream (frame " + next + ")"
                     : "'s source restarted (frame " + next + " came after frame " + last +
                           ", later in time)") +
-           ": its take so far is kept, and a new take begins in " + t->name_to_take);
+           ": its take so far is kept, and a new take begins in " + t->name_to_take +
+           (exists              ? " (" + t->path + " exists and is kept)"
+            : t->path != wanted ? " (" + wanted + " is another subject's)"
+                                : ""));
   old.superseded = true;
   if (chosen == &old) chosen = t.get();
   tracks.push_back(std::move(t));
