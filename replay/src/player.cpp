@@ -818,6 +818,7 @@ void Player::Impl::summarise(PlaySummary& sum) const {
     ss.native = s->native;
     ss.frame_rate_hz = s->rate_hz;
     ss.frames_sent = s->sent;
+    ss.frames_in_file = s->frames_in_file();
     ss.passes = s->pass + (s->sent % std::max<std::uint64_t>(s->frames_in_file(), 1) ? 1 : 0);
     ss.eos_sent = s->eos_sent;
     ss.lost = s->lost;
@@ -830,8 +831,12 @@ std::string format_summary(const PlaySummary& sum) {
   std::string line = "played ";
   for (std::size_t i = 0; i < sum.subjects.size(); ++i) {
     const PlaySubjectSummary& s = sum.subjects[i];
-    std::snprintf(b, sizeof b, "%s%s (%llu frames at %.4g Hz%s%s)", i ? ", " : "",
-                  s.subject.c_str(), static_cast<unsigned long long>(s.frames_sent),
+    // A take cut short says of how many: "41 of 176 frames".
+    const std::string of = s.frames_sent < s.frames_in_file
+                               ? " of " + std::to_string(s.frames_in_file)
+                               : std::string();
+    std::snprintf(b, sizeof b, "%s%s (%llu%s frames at %.4g Hz%s%s)", i ? ", " : "",
+                  s.subject.c_str(), static_cast<unsigned long long>(s.frames_sent), of.c_str(),
                   s.frame_rate_hz, s.native ? ", recorded" : "",
                   s.passes > 1 ? (", " + std::to_string(s.passes) + " passes").c_str() : "");
     line += b;

@@ -12,6 +12,7 @@
 #include <exception>
 #include <filesystem>
 #include <optional>
+#include <unordered_map>
 #include <zmq.hpp>
 
 #include "restyle/io/bvh.hpp"
@@ -278,6 +279,12 @@ Track* Recorder::Impl::next_take(Track& old, const v1::Frame& f) {
   v1::SkeletonUpdate update;
   if (update.ParseFromString(was.last_update) && t->take.skeleton(update, was.last_update))
     native_record(*t, io::RecordKind::kSkeleton, was.last_update);
+  if (was.skeleton_noted_at == was.sum.frames) {
+    // The skeleton changed with the restart, after the old take's last frame:
+    // it is the new take's, which holds it, not a change within the old one.
+    old.take.sum.note.clear();
+    t->take.sum.note = "its skeleton is not the take before's";
+  }
   const std::string last = std::to_string(was.sum.last_frame_number);
   const std::string next = std::to_string(f.frame_number());
   old.take.sum.note += std::string(old.take.sum.note.empty() ? "" : "; ") +
@@ -378,7 +385,10 @@ void Recorder::Impl::on_frame(Track& subject, const zmq::message_t& payload) {
     next = next_take(subject, frame_msg);
   Track& t = next ? *next : subject;
   if (!t.take.open() || !parsed) {
-    t.take.leave_out(!t.take.has_skeleton ? kBeforeSkeleton : !parsed ? kUnreadable : kAfterEnd);
+    t.take.leave_out(!t.take.has_skeleton ? kBeforeSkeleton
+                     : !parsed            ? kUnreadable
+                     : t.take.full        ? kAfterLimit
+                                          : kAfterEnd);
     return;
   }
   // A native file must open before its frame counts; a BVH's journal opens
@@ -680,6 +690,14 @@ void Recorder::Impl::write(RecordSummary& sum) {
     }
     sum.subjects.push_back(k.sum);
   }
+  // A subject's takes together, in the order the subjects appeared (a
+  // later take is made after other subjects' tracks).
+  std::unordered_map<std::string, std::size_t> appeared;
+  for (const auto& t : tracks) appeared.emplace(t->take.name, appeared.size());
+  std::stable_sort(sum.subjects.begin(), sum.subjects.end(),
+                   [&](const RecordSubjectSummary& x, const RecordSubjectSummary& y) {
+                     return appeared.at(x.subject) < appeared.at(y.subject);
+                   });
   std::error_code ec;
   if (first_error) {
     if (created_folder && written == 0) fs::remove(folder, ec);
@@ -763,8 +781,8 @@ std::string not_recorded_reasons(const std::uint64_t (&left_out)[kNotRecordedRea
   static const char* const kWhy[kNotRecordedReasons] = {
       "before its skeleton",    "unreadable",
       "out of order",           "of another layout",
-      "with a NaN or infinity", "after its end or --frames",
-      "after its file failed"};
+      "with a NaN or infinity", "after its end of stream",
+      "after --frames",         "after its file failed"};
   std::string out;
   for (int i = 0; i < kNotRecordedReasons; ++i)
     if (left_out[i] > 0)

@@ -41,11 +41,13 @@ bool Take::skeleton(const v1::SkeletonUpdate& update, std::string_view raw) {
       other = io::skeleton_from_proto(update.skeleton()).layout_id();
     } catch (const io::StreamError&) {
     }
+    const std::string when = sum.frames > 0 ? "after frame " + std::to_string(sum.last_frame_number)
+                                            : "before the first frame";
     sum.note = other == layout
-                   ? "the skeleton's offsets changed after frame " + std::to_string(sum.frames) +
-                         "; the BVH keeps the first ones"
-                   : "the skeleton's layout changed after frame " + std::to_string(sum.frames) +
+                   ? "the skeleton's offsets changed " + when + "; the BVH keeps the first ones"
+                   : "the skeleton's layout changed " + when +
                          "; the BVH holds the first layout's frames only";
+    skeleton_noted_at = sum.frames;
   }
   if (!has_skeleton || raw == last_update) return false;
   last_update = std::string(raw);

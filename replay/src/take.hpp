@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -81,6 +82,9 @@ struct Take {
   // frame it could not hold (a NaN); what a gap is measured from.
   std::uint64_t last_row = 0;
   RecordSubjectSummary sum;
+  // sum.frames when a later skeleton was noted in sum.note (else none): a
+  // restart right after it makes that skeleton the next take's.
+  std::optional<std::uint64_t> skeleton_noted_at;
   std::string last_style;
   int style_changes = 0;
   bool any_style = false;

@@ -684,8 +684,11 @@ TEST_F(ReplayCli, StoppedWhileWaitingItSaysWhoAndEndsTheStream) {
   run.join();
   EXPECT_TRUE(played.never_started);
   const std::string line = format_summary(played);
-  EXPECT_NE(line.find("played alice (0 frames"), std::string::npos) << line;
-  EXPECT_NE(line.find("bob (0 frames"), std::string::npos) << line;
+  // Of how many: the clip's frames at play's rate.
+  EXPECT_GT(played.subjects.at(0).frames_in_file, 0u);
+  const std::string of = " of " + std::to_string(played.subjects.at(0).frames_in_file);
+  EXPECT_NE(line.find("played alice (0" + of + " frames"), std::string::npos) << line;
+  EXPECT_NE(line.find("bob (0" + of + " frames"), std::string::npos) << line;
   EXPECT_NE(line.find("stopped while waiting for subscribers, nothing sent"), std::string::npos)
       << line;
   zmq::message_t topic;

@@ -846,6 +846,37 @@ TEST(ReplayRecord, ARestartedSourceBeginsANewTake) {
   }
 }
 
+// A restarted source that announces another skeleton (a new performer's
+// offsets) before its first frame: the new skeleton is the new take's, and
+// the take before is not said to have changed its skeleton.
+TEST(ReplayRecord, ASkeletonThatComesWithARestartIsTheNewTakes) {
+  const Motion clip = short_walk();
+  Skeleton taller = clip.skeleton;
+  taller.joints[1].offset *= 1.1;
+  const std::string dir = test::temp_dir("restart-skeleton");
+  RawSource source;
+  RecorderThread rec(record_options(source.endpoint, dir + "/", {"ivy"}));
+  ASSERT_TRUE(announce(source, rec, {{"ivy", &clip.skeleton}}));
+  for (int n = 0; n < 4; ++n) source.send("frame/ivy", clip_frame(clip, n, n).SerializeAsString());
+  source.send("skeleton/ivy", skeleton_update("ivy", taller));
+  for (int n = 0; n < 3; ++n) {
+    v1::Frame f = clip_frame(clip, n, n);
+    f.set_capture_time_us(kStartUs + (20 + n) * 50000);
+    source.send("frame/ivy", f.SerializeAsString());
+  }
+  source.send("eos/ivy", end_of_stream(2));
+  ASSERT_TRUE(rec.finish());
+  ASSERT_EQ(rec.error, "");
+  ASSERT_EQ(rec.summary.subjects.size(), 2u);
+  const replay::RecordSubjectSummary& a = rec.summary.subjects[0];
+  const replay::RecordSubjectSummary& b = rec.summary.subjects[1];
+  EXPECT_EQ(a.note.find("skeleton"), std::string::npos) << a.note;
+  EXPECT_NE(b.note.find("its skeleton is not the take before's"), std::string::npos) << b.note;
+  EXPECT_EQ(io::read_bvh(a.path).skeleton.joints[1].offset, clip.skeleton.joints[1].offset);
+  EXPECT_TRUE(
+      io::read_bvh(b.path).skeleton.joints[1].offset.isApprox(taller.joints[1].offset, 1e-6));
+}
+
 // The take before a restart is written when the next begins (it gets no more
 // frames, and keeps no file open); --frames counts the subject's frames over
 // its takes; a subject named like another's later take keeps its own file.
@@ -889,6 +920,10 @@ TEST(ReplayRecord, ATakeBeforeARestartIsWrittenAtOnceAndTheLimitSpansTakes) {
   EXPECT_EQ(frames_at[dir + "/ivy.bvh"], 4u) << line;
   EXPECT_EQ(frames_at[dir + "/ivy-take2-2.bvh"], 3u) << line;  // the other subject's name kept
   EXPECT_EQ(frames_at[dir + "/ivy-take3.bvh"], 3u) << line;    // 10 in all
+  // A subject's takes together, subjects as they appeared.
+  std::vector<std::string> order;
+  for (const replay::RecordSubjectSummary& s : rec.summary.subjects) order.push_back(s.subject);
+  EXPECT_EQ(order, (std::vector<std::string>{"ivy", "ivy", "ivy", "ivy-take2"})) << line;
   EXPECT_EQ(io::read_bvh(dir + "/ivy-take3.bvh").frame_count(), 3);
   EXPECT_EQ(io::read_bvh(dir + "/ivy-take2.bvh").frame_count(), 10);
   std::lock_guard<std::mutex> lock(said_mutex);

@@ -76,7 +76,8 @@ struct PlaySubjectSummary {
   bool native = false;       // played from a native recording
   double frame_rate_hz = 0;  // as played (recordings: the median step a frame number)
   std::uint64_t frames_sent = 0;
-  std::uint64_t passes = 0;  // times the file was started (loops + 1)
+  std::uint64_t frames_in_file = 0;  // a pass's frames (after resampling)
+  std::uint64_t passes = 0;          // times the file was started (loops + 1)
   bool eos_sent = false;
   // Why it ended before its file did, when its file was truncated (or the
   // disk failed a read) while it played: the FileError's text; else empty.

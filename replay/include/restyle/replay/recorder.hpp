@@ -54,7 +54,8 @@ enum NotRecorded : int {
   kOutOfOrder,      // a BVH: its number not after the last recorded frame's
   kOtherLayout,     // a BVH: a skeleton id or channel count not the take's
   kNotFinite,       // a BVH: a NaN or infinite value
-  kAfterEnd,        // after the subject's end of stream, or its --frames limit
+  kAfterEnd,        // after the subject's end of stream
+  kAfterLimit,      // after its --frames limit
   kFileFailed,      // its file could not be written
   kNotRecordedReasons
 };
