@@ -222,7 +222,15 @@ int do_record(const RecordArgs& a) {
   recorder.set_status([](const std::string& line) {
     std::fprintf(stderr, "restyle-replay record: %s\n", line.c_str());
   });
-  const RecordSummary sum = recorder.run(g_stop);
+  RecordSummary sum;
+  try {
+    sum = recorder.run(g_stop);
+  } catch (const io::FileError&) {
+    // One take could not be written: the others were, and are told.
+    if (!recorder.written_summary().subjects.empty())
+      std::fputs(format_summary(recorder.written_summary()).c_str(), stdout);
+    throw;
+  }
   std::fputs(format_summary(sum).c_str(), stdout);
   return 0;
 }

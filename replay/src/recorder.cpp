@@ -136,6 +136,8 @@ struct Recorder::Impl {
   Syncer::SyncFn sync_file;
   std::unique_ptr<Syncer> syncer;
   std::optional<Clock::time_point> told_slow_sync;  // when a slow sync was last said
+  // The summary of a recording whose write failed for some file but not all.
+  RecordSummary written_summary;
   v1::SkeletonUpdate update_msg;
   v1::Frame frame_msg;
   v1::EndOfStream eos_msg;
@@ -701,6 +703,7 @@ void Recorder::Impl::write(RecordSummary& sum) {
   std::error_code ec;
   if (first_error) {
     if (created_folder && written == 0) fs::remove(folder, ec);
+    if (written > 0) written_summary = sum;  // what was written is still told
     std::rethrow_exception(first_error);
   }
   if (written == 0) {
@@ -720,6 +723,7 @@ Recorder::Recorder(RecordOptions options) : impl_(std::make_unique<Impl>(std::mo
 Recorder::~Recorder() = default;
 
 int Recorder::subjects_ready() const { return impl_->ready.load(); }
+const RecordSummary& Recorder::written_summary() const { return impl_->written_summary; }
 std::uint64_t Recorder::frames_recorded() const { return impl_->recorded.load(); }
 
 void Recorder::set_status(std::function<void(const std::string&)> status) {

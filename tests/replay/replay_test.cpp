@@ -1058,6 +1058,13 @@ TEST(ReplayRecord, ASkeletonABvhCannotHoldStopsItsSubjectAtTheFirstFrame) {
     }));
     EXPECT_EQ(io::read_bvh(dir + "/b/oak.bvh").frame_count(), 5);
     EXPECT_EQ(names_in(dir + "/b"), std::vector<std::string>{"oak.bvh"});
+    // What was written is still told (record prints it before the error).
+    const replay::RecordSummary& written = rec.recorder.written_summary();
+    ASSERT_EQ(written.subjects.size(), 2u);
+    EXPECT_EQ(written.subjects[1].path, dir + "/b/oak.bvh");
+    EXPECT_EQ(written.subjects[1].frames, 5u);
+    EXPECT_EQ(written.subjects[0].path, "");  // ivy's could not be made
+    EXPECT_NE(replay::format_summary(written).find("oak (5 frames"), std::string::npos);
   }
 }
 

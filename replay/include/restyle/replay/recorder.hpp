@@ -122,6 +122,11 @@ class Recorder {
   // error) or nothing was recorded (nothing is left behind then).
   RecordSummary run(const volatile std::sig_atomic_t& stop);
 
+  // After run() threw because a file could not be written while others
+  // were: the summary of what was (its failed takes without a path); empty
+  // otherwise.
+  const RecordSummary& written_summary() const;
+
   // Subjects whose skeleton has arrived; readable from any thread (a test's
   // slow-joiner handshake).
   int subjects_ready() const;
