@@ -135,8 +135,7 @@ std::vector<double> action_distances(const StyleLibrary& library, const Motion& 
   return out;
 }
 
-std::string recognise_action(const StyleLibrary& library, const Motion& clip) {
-  const std::vector<double> d = action_distances(library, clip);
+std::string recognise_action(const StyleLibrary& library, const std::vector<double>& d) {
   std::string best;
   double best_d = std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < d.size(); ++i)

@@ -191,9 +191,8 @@ void load_native(Source& s, std::string_view bytes, const std::string& rename) {
         s.first_capture_us = item.capture_us;
         first_number = item.frame_number;
       } else if (item.frame_number > last_number && item.capture_us > last_capture) {
-        steps.add(static_cast<double>(static_cast<std::uint64_t>(item.capture_us) -
-                                      static_cast<std::uint64_t>(last_capture)) /
-                  static_cast<double>(item.frame_number - last_number));
+        steps.add(FrameSteps::per_number_us(last_number, last_capture, item.frame_number,
+                                            item.capture_us));
       }
       last_capture = item.capture_us;
       last_number = item.frame_number;

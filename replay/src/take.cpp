@@ -93,11 +93,7 @@ bool Take::frame(const v1::Frame& f) {
   }
   const std::int64_t capture_us = f.capture_time_us();
   if (s.frames > 0 && number > last_number && capture_us > last_capture_us)
-    // In 64 unsigned bits: garbage times far apart would overflow a signed
-    // difference (capture_us > last_capture_us, so the result is exact).
-    steps.add(static_cast<double>(static_cast<std::uint64_t>(capture_us) -
-                                  static_cast<std::uint64_t>(last_capture_us)) /
-              static_cast<double>(number - last_number) * 1e-6);
+    steps.add(FrameSteps::per_number_us(last_number, last_capture_us, number, capture_us) * 1e-6);
   last_number = number;
   last_capture_us = capture_us;
   if (s.frames == 0) s.first_frame_number = number;

@@ -8,7 +8,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -206,12 +205,7 @@ int do_apply(const ApplyArgs& a) {
   const std::vector<double> distances = action_distances(lib, clip);
   std::string action = a.action;
   if (action.empty()) {
-    double best = std::numeric_limits<double>::infinity();
-    for (size_t i = 0; i < distances.size(); ++i)
-      if (distances[i] < best) {
-        best = distances[i];
-        action = lib.actions[i].name;
-      }
+    action = recognise_action(lib, distances);
     if (action.empty() && a.mode != "live")
       throw io::FileError(a.in, 0, "no gait cycle of any action in the library was found");
   }
@@ -344,6 +338,11 @@ struct EvalArgs {
   // One clip, as eval/stylescore.py takes it.
   std::string base_ref, input, output, truth, truth_other;
   bool json = false;
+  // Any one-clip option given: the clip is scored as given, not the protocol.
+  bool one_clip() const {
+    return !input.empty() || !base_ref.empty() || !output.empty() || !truth.empty() ||
+           !truth_other.empty();
+  }
 };
 
 // score_restyle's error with its roles ("input: ...", "... from base_ref",
@@ -359,10 +358,10 @@ std::string name_clips(std::string message, const EvalArgs& a) {
       message.replace(0, role.size(), *path);
       break;
     }
-  const std::string from_ref = "from base_ref";
+  const std::string ref = "base_ref", from_ref = "from " + ref;
   if (message.size() >= from_ref.size() &&
       message.compare(message.size() - from_ref.size(), from_ref.size(), from_ref) == 0)
-    message.replace(message.size() - 8, 8, a.base_ref);
+    message.replace(message.size() - ref.size(), ref.size(), a.base_ref);
   if (message == "too few steps for a reference") message = a.base_ref + ": " + message;
   return message;
 }
@@ -377,9 +376,7 @@ std::vector<std::string> split(const std::string& s) {
 }
 
 int do_eval(EvalArgs& a) {
-  const bool one_clip = !a.input.empty() || !a.base_ref.empty() || !a.output.empty() ||
-                        !a.truth.empty() || !a.truth_other.empty();
-  if (one_clip) {
+  if (a.one_clip()) {
     std::string missing;
     for (const auto& [name, value] :
          {std::pair<const char*, const std::string*>{"--base-ref", &a.base_ref},
@@ -613,13 +610,11 @@ int run_cli(int argc, char** argv) {
     if (*synth) return do_synth(sa);
     if (*eval) {
       // One clip is scored as given: the protocol's options would be ignored.
-      const bool one_clip = !ea.input.empty() || !ea.base_ref.empty() || !ea.output.empty() ||
-                            !ea.truth.empty() || !ea.truth_other.empty();
       for (const char* name :
            {"--data", "--pattern", "--base-style", "--actions", "--styles", "--train-takes",
             "--test-takes", "--other-take", "--ref-take", "--mode", "--method", "--cutoff",
             "--offset-cutoff", "--match-hz", "--mask", "--out-dir"})
-        if (one_clip && eval->get_option(name)->count() > 0)
+        if (ea.one_clip() && eval->get_option(name)->count() > 0)
           throw UsageError(std::string("eval --input scores one clip as given; ") + name +
                            " belongs to the protocol (eval --data DIR)");
       check_mode_options(*eval, ea.mode, ea.method);

@@ -46,14 +46,14 @@ Motion restyle_offline(const ActionModel& model, const Motion& clip,
                        const std::vector<StyleWeight>& styles, const ApplyOptions& options,
                        ApplyReport* report = nullptr);
 
-// The action of `library` whose base cycle is nearest the clip's own mean
-// cycle; "" when no action finds a cycle in the clip.
-std::string recognise_action(const StyleLibrary& library, const Motion& clip);
-
 // Every action's distance to the clip: the RMS over its Φ channels and the
 // canonical cycle of the wrapped difference between the clip's mean cycle
 // and the action's base reference cycle, in degrees; infinity for an action
 // that finds no cycle in the clip. In library order.
 std::vector<double> action_distances(const StyleLibrary& library, const Motion& clip);
+
+// The action of `library` whose base cycle is nearest the clip's own mean
+// cycle, from its action_distances(); "" when no action finds a cycle.
+std::string recognise_action(const StyleLibrary& library, const std::vector<double>& distances);
 
 }  // namespace restyle

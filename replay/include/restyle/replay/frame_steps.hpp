@@ -26,6 +26,14 @@ namespace restyle::replay {
 // of more (whose times say nothing steady anyway).
 class FrameSteps {
  public:
+  // The microseconds a frame number from (number0, us0) to (number1, us1),
+  // both later. In 64 unsigned bits: garbage times far apart would overflow
+  // a signed difference (us1 > us0, so the result is exact).
+  static double per_number_us(std::uint64_t number0, std::int64_t us0, std::uint64_t number1,
+                              std::int64_t us1) {
+    return static_cast<double>(static_cast<std::uint64_t>(us1) - static_cast<std::uint64_t>(us0)) /
+           static_cast<double>(number1 - number0);
+  }
   static constexpr std::size_t kMaxDistinct = 4096;  // 256 KiB of map, full
 
   // One step; allocates only for a value not seen before, and never past
